@@ -1,0 +1,38 @@
+# bumptool: every target bootstraps what it needs (venv, pip install, npm oracles).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+NPM_DIR := .npm-oracles
+NPM_STAMP := $(NPM_DIR)/.installed
+
+.PHONY: setup test demo bench bench-quick clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+$(NPM_STAMP):
+	mkdir -p $(NPM_DIR)
+	cd $(NPM_DIR) && (test -f package.json || echo '{"private":true}' > package.json) && \
+		npm install --no-audit --no-fund --silent gltf-validator@2.0.0-dev.3.10 mikktspace@1.1.1 meshoptimizer@1.3.0
+	touch $(NPM_STAMP)
+
+setup: $(STAMP) $(NPM_STAMP)
+
+test: setup
+	$(PY) -m pytest -n 2 -q
+
+demo: setup
+	$(PY) -m bumptool demo samples -o out
+
+bench: setup
+	$(PY) -m bumptool bench -o bench-out
+
+bench-quick: setup
+	$(PY) -m bumptool bench --quick -o bench-out
+
+clean:
+	rm -rf out bench-out .pytest_cache

@@ -1,0 +1,251 @@
+"""What every subcommand shares: reports, batch expansion, progress, output checks.
+
+Subcommand modules stay thin: they parse options, call the library and fill a
+:class:`Report`. Diagnostics go to stderr; ``--json`` reports go to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from bumptool.errors import BumptoolError, UsageError
+
+PLACEHOLDERS = ("{stem}", "{name}", "{ext}", "{dir}")
+
+
+@dataclass
+class Report:
+    """What one unit of work did: the shape of every ``--json`` object.
+
+    seconds maps stage name -> wall seconds; warnings are one-line strings.
+    """
+
+    command: str
+    inputs: list[str] = field(default_factory=list)
+    outputs: list[str] = field(default_factory=list)
+    options: dict[str, Any] = field(default_factory=dict)
+    seconds: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
+    ok: bool = True
+    error: str | None = None
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Time a stage; the seconds accumulate under ``name``."""
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = round(self.seconds.get(name, 0.0) + time.perf_counter() - t0, 6)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {
+            "command": self.command,
+            "ok": self.ok,
+            "inputs": self.inputs,
+            "outputs": self.outputs,
+            "options": self.options,
+            "seconds": self.seconds,
+            "warnings": self.warnings,
+            "results": self.results,
+        }
+        if self.error is not None:
+            d["error"] = self.error
+        return d
+
+
+def add_common_options(parser: argparse.ArgumentParser) -> None:
+    """-v and --json, accepted after any subcommand."""
+    parser.add_argument("-v", "--verbose", action="store_true", help="show tracebacks and more detail on errors")
+    parser.add_argument("--json", action="store_true", help="print a machine-readable report on stdout (JSON Lines in batch mode)")
+
+
+def add_batch_options(parser: argparse.ArgumentParser) -> None:
+    """-j for commands that take several inputs."""
+    parser.add_argument("-j", "--jobs", type=positive_int, default=None, metavar="N",
+                        help="files processed in parallel in batch mode (default: the core count)")
+
+
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    import math
+
+    value = float(text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
+def options_of(args: argparse.Namespace, *, drop: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The options a run used, JSON-safe, for the report."""
+    skip = {"func", "command", "verbose", "json", *drop}
+    out = {}
+    for k, v in vars(args).items():
+        if k in skip or k.startswith("_"):
+            continue
+        out[k] = v if isinstance(v, (int, float, str, bool, type(None), list)) else str(v)
+    return out
+
+
+def has_glob(text: str) -> bool:
+    return any(ch in text for ch in "*?[")
+
+
+def has_placeholder(template: str) -> bool:
+    return any(p in template for p in PLACEHOLDERS)
+
+
+def expand_inputs(patterns: list[str]) -> list[str]:
+    """Expand shell-style globs (sorted, deduplicated); plain names are kept as given.
+
+    A glob that matches nothing is a UsageError naming the pattern.
+    """
+    out: list[str] = []
+    seen: set[str] = set()
+    for pattern in patterns:
+        matches = sorted(glob.glob(pattern, recursive=True)) if has_glob(pattern) else [pattern]
+        if not matches:
+            raise UsageError("no files match this pattern", pattern)
+        for m in matches:
+            if m not in seen:
+                seen.add(m)
+                out.append(m)
+    return out
+
+
+def output_for(template: str, input_path: str) -> str:
+    """Fill an output template for one input: {stem}, {name}, {ext} (with dot), {dir}."""
+    p = Path(input_path)
+    return template.format(stem=p.stem, name=p.name, ext=p.suffix, dir=str(p.parent))
+
+
+def is_batch(patterns: list[str], template: str | None) -> bool:
+    return len(patterns) > 1 or any(has_glob(p) for p in patterns) or bool(template and has_placeholder(template))
+
+
+class Progress:
+    """A minimal progress bar on stderr, shown only on a TTY."""
+
+    def __init__(self, total: int, label: str, *, enabled: bool | None = None):
+        self.total = total
+        self.done = 0
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._lock = threading.Lock()
+        self._t0 = time.perf_counter()
+
+    def step(self, n: int = 1) -> None:
+        with self._lock:
+            self.done += n
+            if self.enabled:
+                width = 30
+                frac = self.done / max(self.total, 1)
+                bar = "#" * int(frac * width)
+                sys.stderr.write(f"\r{self.label} [{bar:<{width}}] {self.done}/{self.total} "
+                                 f"{time.perf_counter() - self._t0:5.1f}s")
+                if self.done >= self.total:
+                    sys.stderr.write("\n")
+                sys.stderr.flush()
+
+
+def emit_json(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, sort_keys=False, default=str) + "\n")
+    sys.stdout.flush()
+
+
+def print_warnings(report: Report) -> None:
+    for w in report.warnings:
+        print(f"bumptool: warning: {w}", file=sys.stderr)
+
+
+def run_files(args: argparse.Namespace, command: str, patterns: list[str], template: str | None,
+              work: Callable[[str, str | None, Report], None], *, default_output: Callable[[str], str] | None = None) -> int:
+    """Run ``work(input, output, report)`` on one file or on a batch.
+
+    Single mode (one plain input, no placeholders): errors propagate to main,
+    which prints one line and exits 1/2. Batch mode (globs, several inputs or a
+    template): each file is isolated; one bad file does not stop the others,
+    the summary on stderr names each failure, JSON Lines go to stdout, and the
+    exit code is 1 if any file failed.
+    """
+    if not is_batch(patterns, template):
+        inp = patterns[0]
+        out = template if template else (default_output(inp) if default_output else None)
+        report = Report(command=command, inputs=[inp], options=options_of(args))
+        work(inp, out, report)
+        print_warnings(report)
+        if args.json:
+            emit_json(report.to_dict())
+        return 0
+
+    inputs = expand_inputs(patterns)
+    if template is None and default_output is None:
+        raise UsageError("batch mode needs -o with a template such as 'out/{stem}_n.png'")
+    if template is not None and not has_placeholder(template) and len(inputs) > 1:
+        raise UsageError(f"-o {template!r} names one file for {len(inputs)} inputs; use a template with {{stem}}")
+    outputs = [output_for(template, i) if template else default_output(i) for i in inputs]
+    dupes = {o for o in outputs if outputs.count(o) > 1}
+    if dupes:
+        raise UsageError(f"two inputs would write the same output: {sorted(dupes)[0]}")
+    jobs = getattr(args, "jobs", None) or os.cpu_count() or 1
+    progress = Progress(len(inputs), command)
+    failures: list[str] = []
+    lock = threading.Lock()
+
+    def one(inp: str, out: str) -> Report:
+        report = Report(command=command, inputs=[inp], options=options_of(args))
+        try:
+            work(inp, out, report)
+        except BumptoolError as e:
+            report.ok = False
+            report.error = str(e) if e.path else f"{inp}: {e}"
+        except Exception as e:  # noqa: BLE001 - a bug on one asset must not stop the batch
+            report.ok = False
+            report.error = f"{inp}: internal error: {type(e).__name__}: {e}"
+            if args.verbose:
+                import traceback
+
+                traceback.print_exc()
+        return report
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(one, i, o) for i, o in zip(inputs, outputs)]
+        for fut in as_completed(futures):
+            report = fut.result()
+            with lock:
+                print_warnings(report)
+                if not report.ok:
+                    failures.append(report.error or "?")
+                if args.json:
+                    emit_json(report.to_dict())
+            progress.step()
+    done = len(inputs) - len(failures)
+    if failures:
+        print(f"bumptool: {command}: {done} done, {len(failures)} failed:", file=sys.stderr)
+        for f in sorted(failures):
+            print(f"bumptool: error: {f}", file=sys.stderr)
+        return 1
+    if not args.json:
+        print(f"bumptool: {command}: {done} done", file=sys.stderr)
+    return 0

@@ -1,0 +1,87 @@
+"""The ``bumptool`` command: argument parsing, dispatch and the error contract.
+
+Exit codes: 0 success, 1 the work failed, 2 usage error. A user error is one
+line on stderr, ``bumptool: error: FILE: what is wrong``; ``-v`` adds the
+traceback. Each subcommand lives in ``bumptool/cli/<name>.py`` and provides
+``HELP``, ``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``;
+heavy libraries are imported inside ``run`` so start-up stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+
+from bumptool import __version__
+from bumptool.cli.common import add_common_options
+from bumptool.errors import BumptoolError
+
+COMMANDS = ("normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview", "build", "bench")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line + exit 2, as argparse does, with our prefix
+        self.print_usage(sys.stderr)
+        self.exit(2, f"bumptool: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="bumptool",
+        description="Prepare assets for bump, normal and parallax mapping.",
+        epilog="Run 'bumptool COMMAND --help' for a command's options and an example.",
+    )
+    parser.add_argument("--version", action="version", version=f"bumptool {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"bumptool.cli.{name}")
+        except ModuleNotFoundError as e:
+            if e.name == f"bumptool.cli.{name}":
+                continue  # not written yet
+            raise
+        p = sub.add_parser(
+            name,
+            help=module.HELP,
+            description=module.HELP,
+            epilog="example:\n  " + module.EXAMPLE.strip().replace("\n", "\n  "),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        module.add_arguments(p)
+        add_common_options(p)
+        p.set_defaults(func=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run bumptool with ``argv`` (default: sys.argv[1:]) and return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # argparse: --help, --version, usage errors
+        return int(e.code or 0)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except BumptoolError as e:
+        if args.verbose:
+            traceback.print_exc()
+        print(f"bumptool: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print("bumptool: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a bug: still one line unless -v
+        if args.verbose:
+            traceback.print_exc()
+        print(f"bumptool: error: internal error: {type(e).__name__}: {e} (run with -v for a traceback)", file=sys.stderr)
+        return 1
+
+
+def entry() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

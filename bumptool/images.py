@@ -1,0 +1,312 @@
+"""Image I/O at the edge: read and write data textures with OpenImageIO.
+
+Every read and write sets ``oiio:UnassociatedAlpha = 1`` (OIIO would otherwise
+premultiply PNG alpha on read and divide by it on write, destroying packed
+normal+depth texels where alpha is small), tags pixels as raw data (no sRGB
+transfer), fixes ``DateTime`` so the same pixels give the same bytes, and
+writes atomically (temp file + rename).
+
+Pixels in memory are ``(H, W, C)`` float32, row 0 = top of the image.
+Integer files are scaled to [0, 1] (value / (2**bits - 1)).
+
+bumptool metadata (depth scale, alpha mode, normal convention) is written as
+``bumptool:*`` attributes (PNG tEXt, EXR header) and, for formats that drop
+custom attributes (TIFF, TGA), as JSON in ``ImageDescription``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bumptool import __version__
+from bumptool.errors import BumptoolError, UsageError
+from bumptool.fileio import atomic_output
+
+FIXED_DATETIME = "1970:01:01 00:00:00"
+"""Stamped into every output instead of the wall clock, for byte-identical reruns."""
+
+PNG_COMPRESSION_LEVEL = 6
+"""zlib level for PNG output; see docs/benchmarks.md (io) for the measured trade-off."""
+
+CHANNELS = ("r", "g", "b", "a", "luma")
+REC709_LUMA = (0.2126, 0.7152, 0.0722)
+
+_FORMAT_BITS = {  # format -> (allowed bits, default bits)
+    "png": ((8, 16), 16),
+    "tiff": ((8, 16, 32), 16),
+    "openexr": ((16, 32), 32),
+    "targa": ((8,), 8),
+}
+_EXTENSIONS = {
+    ".png": "png",
+    ".tif": "tiff",
+    ".tiff": "tiff",
+    ".exr": "openexr",
+    ".tga": "targa",
+}
+_META_PREFIX = "bumptool:"
+_DESC_PREFIX = "bumptool "
+
+
+@dataclass
+class Image:
+    """Pixels and what the file said about them.
+
+    pixels : (H, W, C) float32; integer data scaled to [0, 1], row 0 at the top.
+    bits : bits per channel in the file (8, 16; 16 or 32 for float).
+    is_float : True for half/float files.
+    channel_names : e.g. ("R", "G", "B", "A") or ("Y",).
+    format : OIIO format name ("png", "tiff", "openexr", ...).
+    metadata : bumptool:* values found in the file (without the prefix).
+    """
+
+    pixels: np.ndarray
+    bits: int
+    is_float: bool
+    channel_names: tuple[str, ...]
+    format: str
+    path: str = ""
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def height(self) -> int:
+        return int(self.pixels.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.pixels.shape[1])
+
+    @property
+    def nchannels(self) -> int:
+        return int(self.pixels.shape[2])
+
+    @property
+    def has_alpha(self) -> bool:
+        return self.nchannels in (2, 4)
+
+
+def _oiio():
+    import OpenImageIO as oiio  # lazy: keeps `bumptool --help` fast
+
+    return oiio
+
+
+def format_for_path(path: str | os.PathLike) -> str:
+    """OIIO format name for an output path, from its extension; UsageError if unsupported."""
+    ext = Path(path).suffix.lower()
+    if ext not in _EXTENSIONS:
+        raise UsageError(
+            f"unsupported output format {ext or '(no extension)'!r}; use one of "
+            + ", ".join(sorted(_EXTENSIONS)),
+            path,
+        )
+    return _EXTENSIONS[ext]
+
+
+def output_bits(path: str | os.PathLike, bits: int | None) -> int:
+    """Bits per channel to write ``path`` with: ``bits`` if the format allows it, else its default."""
+    fmt = format_for_path(path)
+    allowed, default = _FORMAT_BITS[fmt]
+    if bits is None:
+        return default
+    if bits not in allowed:
+        raise UsageError(f"--bits {bits} is not possible for {fmt}; allowed: {', '.join(map(str, allowed))}", path)
+    return bits
+
+
+def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Image:
+    """Read any OIIO-readable image (PNG, TIFF, TGA, JPEG, EXR, ...) as float32 (H, W, C).
+
+    Raises BumptoolError naming the file if it is missing, empty, not an image,
+    truncated, has no pixels, or (unless ``allow_nonfinite``) holds NaN/inf.
+    """
+    oiio = _oiio()
+    path = os.fspath(path)
+    p = Path(path)
+    if not p.exists():
+        raise BumptoolError("file not found", path)
+    if p.is_dir():
+        raise BumptoolError("is a folder, not an image", path)
+    if p.stat().st_size == 0:
+        raise BumptoolError("file is empty", path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    inp = oiio.ImageInput.open(path, config)
+    if inp is None:
+        raise BumptoolError(f"not a readable image ({_first_line(oiio.geterror())})", path)
+    try:
+        spec = inp.spec()
+        if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
+            raise BumptoolError(f"image has no pixels ({spec.width}x{spec.height})", path)
+        fmt_name = inp.format_name()
+        base = str(spec.format)
+        is_float = base in ("half", "float", "double")
+        if is_float:
+            bits = 16 if base == "half" else 32
+            data = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
+        else:
+            bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or (8 if base in ("uint8", "int8") else 16)
+            read_type = oiio.UINT8 if bits <= 8 else oiio.UINT16
+            data = inp.read_image(0, 0, 0, spec.nchannels, read_type)
+        if data is None:
+            raise BumptoolError(f"cannot decode pixels ({_first_line(inp.geterror() or oiio.geterror())})", path)
+        err = inp.geterror()
+        if err:
+            raise BumptoolError(f"cannot decode pixels ({_first_line(err)})", path)
+        metadata = _read_metadata(spec)
+        names = tuple(spec.channelnames)
+    finally:
+        inp.close()
+    data = np.asarray(data)
+    if data.ndim == 2:
+        data = data[:, :, None]
+    if is_float:
+        pixels = np.ascontiguousarray(data, dtype=np.float32)
+        if not allow_nonfinite:
+            bad = int(np.count_nonzero(~np.isfinite(pixels)))
+            if bad:
+                raise BumptoolError(f"float data contains {bad} NaN/inf values", path)
+    else:
+        scale = np.float32(1.0 / (255.0 if data.dtype == np.uint8 else 65535.0))
+        pixels = data.astype(np.float32) * scale
+    return Image(pixels=pixels, bits=bits, is_float=is_float, channel_names=names,
+                 format=fmt_name, path=path, metadata=metadata)
+
+
+def select_channel(image: Image, channel: str = "auto") -> np.ndarray:
+    """One channel of ``image`` as (H, W) float32.
+
+    channel : 'auto' (the only channel of a gray image, luma of RGB/RGBA),
+        'r', 'g', 'b', 'a', or 'luma' (Rec.709 weights on linear values).
+    """
+    px = image.pixels
+    c = channel.lower()
+    n = image.nchannels
+    color = n >= 3
+    if c == "auto":
+        c = "luma" if color else "r"
+    if c == "luma":
+        if not color:
+            return np.ascontiguousarray(px[:, :, 0])
+        w = np.asarray(REC709_LUMA, dtype=np.float32)
+        return np.ascontiguousarray(px[:, :, :3] @ w)
+    index = {"r": 0, "g": 1, "b": 2, "a": 3}.get(c)
+    if index is None:
+        raise UsageError(f"unknown channel {channel!r}; expected one of {', '.join(CHANNELS)}", image.path)
+    if not color:  # gray (+ alpha): r/g/b all mean the gray channel
+        index = 1 if c == "a" else 0
+        if c == "a" and n < 2:
+            raise BumptoolError("image has no alpha channel", image.path)
+    elif index >= n:
+        raise BumptoolError(f"image has no {c} channel ({n} channels)", image.path)
+    return np.ascontiguousarray(px[:, :, index])
+
+
+def read_height(path: str | os.PathLike, *, channel: str = "auto") -> tuple[np.ndarray, Image]:
+    """Read a heightmap as (H, W) float32 in the file's range (ints scaled to [0, 1]).
+
+    Returns the height array and the Image it came from (for bits and metadata).
+    """
+    image = read_image(path)
+    return select_channel(image, channel), image
+
+
+def quantize(pixels: np.ndarray, bits: int) -> np.ndarray:
+    """Round [0, 1] floats to unsigned integers of ``bits`` (8 or 16), clipping out-of-range values."""
+    maxv = (1 << bits) - 1
+    dtype = np.uint8 if bits == 8 else np.uint16
+    out = np.clip(pixels, 0.0, 1.0) * np.float32(maxv)
+    return np.rint(out, out=out).astype(dtype)
+
+
+def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None = None,
+                metadata: dict[str, object] | None = None, make_dirs: bool = False,
+                compression_level: int | None = None) -> int:
+    """Write (H, W) or (H, W, C) pixels to ``path`` atomically as raw (linear) data.
+
+    pixels : float in [0, 1] (quantised with rounding for integer formats), or
+        uint8/uint16 already quantised (written as they are when ``bits`` matches).
+    bits : 8, 16 or 32 (float); default is the format's (PNG/TIFF 16, EXR 32 float, TGA 8).
+        For EXR, 16 means half.
+    metadata : values stored as ``bumptool:<key>`` attributes and as JSON in ImageDescription.
+
+    Returns the bits written. Raises BumptoolError if the file cannot be written.
+    """
+    oiio = _oiio()
+    path = os.fspath(path)
+    fmt = format_for_path(path)
+    bits = output_bits(path, bits)
+    px = np.asarray(pixels)
+    if px.ndim == 2:
+        px = px[:, :, None]
+    if px.ndim != 3 or px.shape[0] == 0 or px.shape[1] == 0:
+        raise BumptoolError(f"cannot write an image of shape {px.shape}", path)
+    h, w, c = px.shape
+    if fmt == "openexr" or bits == 32:
+        oiio_type = oiio.HALF if (fmt == "openexr" and bits == 16) else oiio.FLOAT
+        data = np.ascontiguousarray(px, dtype=np.float16 if oiio_type == oiio.HALF else np.float32)
+    else:
+        want = np.uint8 if bits == 8 else np.uint16
+        if px.dtype == want:
+            data = np.ascontiguousarray(px)
+        elif px.dtype.kind in "ui":
+            raise BumptoolError(f"integer pixels of {px.dtype} cannot be written as {bits}-bit", path)
+        else:
+            data = quantize(px, bits)
+        oiio_type = oiio.UINT8 if bits == 8 else oiio.UINT16
+    spec = oiio.ImageSpec(w, h, c, oiio_type)
+    spec.channelnames = _channel_names(c)
+    if c in (2, 4):
+        spec.alpha_channel = c - 1
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    spec.attribute("oiio:ColorSpace", "Raw")
+    spec.attribute("DateTime", FIXED_DATETIME)
+    spec.attribute("Software", f"bumptool {__version__}")
+    if fmt == "png":
+        spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL if compression_level is None else compression_level)
+    elif fmt in ("tiff", "openexr"):
+        spec.attribute("compression", "zip")
+    meta = {"colorspace": "raw", **(metadata or {})}
+    for key, value in meta.items():
+        spec.attribute(_META_PREFIX + key, str(value))
+    spec.attribute("ImageDescription", _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True))
+    with atomic_output(path, make_dirs=make_dirs) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise BumptoolError(f"cannot create writer ({_first_line(oiio.geterror())})", path)
+        try:
+            if not out.open(str(tmp), spec):
+                raise BumptoolError(f"cannot open for writing ({_first_line(out.geterror())})", path)
+            if not out.write_image(data):
+                raise BumptoolError(f"cannot write pixels ({_first_line(out.geterror())})", path)
+        finally:
+            out.close()
+    return bits
+
+
+def _channel_names(c: int) -> list[str]:
+    return {1: ["Y"], 2: ["Y", "A"], 3: ["R", "G", "B"], 4: ["R", "G", "B", "A"]}.get(c, [f"c{i}" for i in range(c)])
+
+
+def _read_metadata(spec) -> dict[str, str]:
+    meta: dict[str, str] = {}
+    desc = spec.get_string_attribute("ImageDescription", "")
+    if desc.startswith(_DESC_PREFIX):
+        try:
+            meta.update({str(k): str(v) for k, v in json.loads(desc[len(_DESC_PREFIX):]).items()})
+        except (ValueError, AttributeError):
+            pass
+    for attr in spec.extra_attribs:
+        if attr.name.startswith(_META_PREFIX):
+            meta[attr.name[len(_META_PREFIX):]] = str(attr.value)
+    return meta
+
+
+def _first_line(message: str) -> str:
+    message = (message or "").strip()
+    return message.splitlines()[0] if message else "unknown error"
