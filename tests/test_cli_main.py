@@ -1,0 +1,63 @@
+"""The CLI contract shared by every subcommand: version, help, exit codes, fast start-up."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from bumptool import __version__
+from bumptool.cli.main import COMMANDS, build_parser
+
+
+def test_version(cli):
+    """--version prints the package version and exits 0."""
+    r = cli("--version")
+    assert r.code == 0
+    assert __version__ in r.out
+
+
+def test_unknown_command_is_usage_error(cli):
+    """An unknown subcommand is a usage error (exit 2) with one error line."""
+    r = cli("no-such-command")
+    assert r.code == 2
+    assert "bumptool: error:" in r.err
+
+
+def test_no_command_is_usage_error(cli):
+    """Running bare `bumptool` prints help and exits 2."""
+    assert cli().code == 2
+
+
+def test_every_subcommand_help_has_an_example(cli):
+    """Each registered subcommand's --help exits 0 and shows an example."""
+    parser = build_parser()
+    names = parser._subparsers._group_actions[0].choices.keys()
+    assert names, "no subcommands registered"
+    for name in names:
+        r = cli(name, "--help")
+        assert r.code == 0, name
+        assert "example:" in r.out, name
+        assert "bumptool " + name in r.out, name
+
+
+def test_startup_does_not_import_heavy_modules():
+    """Building the parser imports none of the heavy libraries (fast --help)."""
+    code = (
+        "import sys, json; from bumptool.cli.main import build_parser; build_parser(); "
+        "heavy = ['OpenImageIO', 'numba', 'trimesh', 'xatlas', 'pymeshlab', 'dask', 'distributed', 'matplotlib', 'scipy']; "
+        "print(json.dumps([m for m in heavy if m in sys.modules]))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out) == []
+
+
+def test_python_dash_m_works():
+    """`python -m bumptool --version` is the same command."""
+    r = subprocess.run([sys.executable, "-m", "bumptool", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and __version__ in r.stdout
+
+
+def test_commands_listed():
+    """The command table names the subcommands the README documents."""
+    assert set(COMMANDS) >= {"normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview", "build", "bench"}
