@@ -1,0 +1,110 @@
+"""Independent truths that the tests compare against, run offline under Node.
+
+* :func:`validate_gltf`: the Khronos glTF-Validator (npm ``gltf-validator``).
+* :func:`mikktspace_tangents`: MikkTSpace (npm ``mikktspace``, the reference C
+  code compiled to WebAssembly).
+
+Both locate their package with ``conftest.npm_package()``, so they skip
+locally when the oracles are not installed and fail in CI (``CI`` set).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from conftest import npm_package
+
+_VALIDATE_JS = r"""
+const fs = require('fs');
+const A = process.argv.slice(1);
+const path = require('path');
+const validator = require(A[0]);
+const file = A[1];
+const bytes = new Uint8Array(fs.readFileSync(file));
+validator.validateBytes(bytes, {
+  uri: path.basename(file),
+  maxIssues: 0,
+  externalResourceFunction: (uri) => new Promise((resolve, reject) => {
+    const p = path.resolve(path.dirname(file), decodeURIComponent(uri));
+    fs.readFile(p, (err, data) => err ? reject(err.toString()) : resolve(new Uint8Array(data)));
+  }),
+}).then((report) => { process.stdout.write(JSON.stringify(report)); },
+        (err) => { process.stderr.write(String(err)); process.exit(3); });
+"""
+
+_MIKK_JS = r"""
+const fs = require('fs');
+const A = process.argv.slice(1);
+const { generateTangents } = require(A[0]);
+const read = (p) => { const b = fs.readFileSync(p); return new Float32Array(b.buffer, b.byteOffset, b.byteLength / 4); };
+const t = generateTangents(read(A[1]), read(A[2]), read(A[3]));
+fs.writeFileSync(A[4], Buffer.from(t.buffer, t.byteOffset, t.byteLength));
+"""
+
+PROBLEM_INFOS = ("UNUSED_OBJECT", "UNUSED_MESH_TANGENT", "UNUSED_MESH_WEIGHTS", "NODE_EMPTY",
+                 "IMAGE_UNRECOGNIZED_FORMAT", "UNSUPPORTED_EXTENSION")
+"""Validator infos/hints that point at a real problem: tests treat them like warnings."""
+
+
+def validate_gltf(path: str | os.PathLike) -> dict:
+    """Run the Khronos glTF-Validator on ``path`` (.gltf with its .bin, or .glb).
+
+    Returns the validator's parsed report plus flat counts: ``errors``,
+    ``warnings``, ``infos``, ``hints``, ``problem_infos`` (infos/hints whose code
+    is in :data:`PROBLEM_INFOS`) and ``messages`` (``"CODE pointer: message"``).
+    """
+    pkg = npm_package("gltf-validator")
+    proc = subprocess.run(["node", "-e", _VALIDATE_JS, str(pkg), os.fspath(path)],
+                          capture_output=True, text=True, timeout=120)
+    if proc.returncode != 0:
+        raise AssertionError(f"gltf-validator could not run on {path}: {proc.stderr.strip()}")
+    report = json.loads(proc.stdout)
+    issues = report.get("issues", {})
+    messages = issues.get("messages", [])
+    report["errors"] = int(issues.get("numErrors", 0))
+    report["warnings"] = int(issues.get("numWarnings", 0))
+    report["infos"] = int(issues.get("numInfos", 0))
+    report["hints"] = int(issues.get("numHints", 0))
+    report["problem_infos"] = sum(1 for m in messages if m.get("code") in PROBLEM_INFOS)
+    report["messages"] = [f"{m.get('code')} {m.get('pointer', '')}: {m.get('message')}" for m in messages]
+    return report
+
+
+def assert_valid_gltf(path: str | os.PathLike) -> dict:
+    """validate_gltf, then assert 0 errors, 0 warnings and no problem infos."""
+    report = validate_gltf(path)
+    bad = report["errors"] + report["warnings"] + report["problem_infos"]
+    assert bad == 0, f"{path}: " + "; ".join(report["messages"])
+    return report
+
+
+def mikktspace_tangents(positions, normals, uvs, faces) -> np.ndarray:
+    """MikkTSpace tangents per corner: (3F, 4) float64, corner k of face f at row 3f + k.
+
+    ``uvs`` must be bumptool's v-up UVs (as Blender feeds MikkTSpace), so that
+    the returned w follows bumptool's contract: bitangent = cross(N, T) * w
+    points along +v (up the image). The oracle works on unindexed triangles,
+    in float32.
+    """
+    pkg = npm_package("mikktspace")
+    faces = np.asarray(faces, dtype=np.int64)
+    arrays = [np.asarray(a, dtype=np.float32)[faces].reshape(-1) for a in (positions, normals, uvs)]
+    with tempfile.TemporaryDirectory() as tmp:
+        names = []
+        for k, a in enumerate(arrays):
+            p = Path(tmp) / f"a{k}.f32"
+            p.write_bytes(np.ascontiguousarray(a).tobytes())
+            names.append(str(p))
+        out = Path(tmp) / "t.f32"
+        proc = subprocess.run(["node", "-e", _MIKK_JS, str(pkg), *names, str(out)],
+                              capture_output=True, text=True, timeout=300)
+        if proc.returncode != 0:
+            raise AssertionError(f"mikktspace failed: {proc.stderr.strip()}")
+        t = np.frombuffer(out.read_bytes(), dtype=np.float32).reshape(-1, 4)
+    return t.astype(np.float64)
