@@ -1,0 +1,193 @@
+"""Plots of a bench record: error against time, Pareto fronts, and subject-specific extras.
+
+matplotlib (the ``bench`` extra) is imported lazily, through its object API
+(``Figure`` + the Agg canvas), never ``pyplot``: no global state, no display,
+safe in threads. Every figure names the machine and the date it was measured
+on, and is written atomically.
+
+The default figure ``<subject>.png`` has one panel per error unit, error
+against seconds, every row as a faint point and each series' Pareto front
+(the settings no other setting of that series beats on both time and error)
+as a line. Extra figures come from the subject's ``PLOTS`` (see
+:mod:`bumptool.bench`), or, when it has none, from well-known row fields:
+``fetches_per_px`` and ``ms_per_mpix`` give Pareto plots, ``tilt`` /
+``tilt_deg`` an error-against-tilt plot (mean over the other settings).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from bumptool import __version__
+from bumptool.errors import BumptoolError
+from bumptool.fileio import atomic_output
+
+INSTALL_HINT = "pip install 'bumptool[bench]'"
+
+_AUTO_PARETO = (("fetches_per_px", "fetches per pixel"), ("ms_per_mpix", "ms per megapixel"))
+_AUTO_TILT = ("tilt", "tilt_deg")
+_MARKERS = "os^vD<>ph*"
+
+
+def require_matplotlib() -> None:
+    """Raise BumptoolError with the install command if matplotlib is missing."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise BumptoolError(f"the bench plots need matplotlib, which is not installed: {INSTALL_HINT}") from None
+
+
+def machine_label(record: dict[str, Any]) -> str:
+    """One line naming the machine, versions, date and load of a record."""
+    m = record.get("machine", {}) or {}
+    v = m.get("versions", {}) or {}
+    load = record.get("load_before")
+    parts = [f"{m.get('cpu', '?')}, {m.get('cores', '?')} cores",
+             f"numpy {v.get('numpy', '?')}, numba {v.get('numba', '?')}, OIIO {v.get('OpenImageIO', '?')}",
+             str(m.get("date", record.get("started", "")))[:10]]
+    if load:
+        parts.append(f"load {load[0]:.1f}")
+    if record.get("quick"):
+        parts.append("quick")
+    return " | ".join(parts)
+
+
+def specs_for(record: dict[str, Any]) -> list[dict[str, Any]]:
+    """The extra figures of a record: its subject's ``PLOTS``, else the automatic ones."""
+    if record.get("plots"):
+        return [dict(s) for s in record["plots"] if isinstance(s, dict) and s.get("x") and s.get("name")]
+    rows = record.get("rows", [])
+    specs = []
+    for key, label in _AUTO_PARETO:
+        if any(_num(r.get(key)) for r in rows):
+            specs.append({"name": key, "x": key, "y": "error", "xlabel": label, "pareto": True})
+    for key in _AUTO_TILT:
+        if any(_num(r.get(key)) for r in rows):
+            specs.append({"name": "tilt", "x": key, "y": "error", "xlabel": "tilt (degrees)",
+                          "aggregate": "mean", "pareto": False, "logx": False})
+            break
+    return specs
+
+
+def plot_record(record: dict[str, Any], out_dir: str | os.PathLike) -> list[str]:
+    """Write ``<subject>.png`` and the extra figures of ``record`` into ``out_dir``; return their paths."""
+    require_matplotlib()
+    subject = record["subject"]
+    rows = [r for r in record.get("rows", []) if _num(r.get("seconds")) and _num(r.get("error"))]
+    if not rows:
+        return []
+    footer = machine_label(record)
+    out = []
+    main = Path(out_dir) / f"{subject}.png"
+    by_unit: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_unit.setdefault(str(r.get("error_unit", "")), []).append(r)
+    panels = [{"rows": rs, "x": "seconds", "y": "error", "xlabel": "seconds per run",
+               "ylabel": f"error ({unit})" if unit else "error", "pareto": True} for unit, rs in by_unit.items()]
+    _draw(main, panels, title=f"{subject}: error against time", footer=footer)
+    out.append(str(main))
+    for spec in specs_for(record):
+        x, y = spec["x"], spec.get("y", "error")
+        srows = [r for r in record["rows"] if _num(r.get(x)) and _num(r.get(y))]
+        if not srows:
+            continue
+        unit = str(srows[0].get("error_unit", "")) if y == "error" else ""
+        path = Path(out_dir) / f"{subject}_{spec['name']}.png"
+        panel = {"rows": srows, "x": x, "y": y, "xlabel": spec.get("xlabel", x),
+                 "ylabel": spec.get("ylabel", f"{y} ({unit})" if unit else y),
+                 "pareto": spec.get("pareto", True), "aggregate": spec.get("aggregate"),
+                 "logx": spec.get("logx"), "logy": spec.get("logy")}
+        title = spec.get("title") or f"{subject}: {panel['ylabel']} against {panel['xlabel']}"
+        _draw(path, [panel], title=title, footer=footer)
+        out.append(str(path))
+    return out
+
+
+def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    series = []
+    for p in panels:
+        for r in p["rows"]:
+            s = str(r.get("series", "?"))
+            if s not in series:
+                series.append(s)
+    fig = Figure(figsize=(8.0, 4.6 * len(panels)), dpi=100)
+    FigureCanvasAgg(fig)
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if len(series) <= 10 else "tab20"]
+    colours = {s: cmap(i % cmap.N) for i, s in enumerate(series)}
+    markers = {s: _MARKERS[i % len(_MARKERS)] for i, s in enumerate(series)}
+    for k, p in enumerate(panels):
+        ax = fig.add_subplot(len(panels), 1, k + 1)
+        x, y = p["x"], p["y"]
+        for s in series:
+            rows = [r for r in p["rows"] if str(r.get("series", "?")) == s]
+            if not rows:
+                continue
+            if p.get("aggregate"):
+                pts = _aggregate(rows, x, y)
+                ax.plot([a for a, _ in pts], [b for _, b in pts], marker=markers[s], color=colours[s],
+                        label=s, linewidth=1.5, markersize=4)
+                continue
+            ax.scatter([r[x] for r in rows], [r[y] for r in rows], s=12, color=colours[s], alpha=0.3,
+                       marker=markers[s], linewidths=0)
+            if p.get("pareto", True):
+                front = _front(rows, x, y)
+                ax.plot([r[x] for r in front], [r[y] for r in front], marker=markers[s], color=colours[s],
+                        label=s, linewidth=1.5, markersize=4)
+            else:
+                ax.scatter([], [], color=colours[s], marker=markers[s], label=s)
+        xs = [r[x] for r in p["rows"]]
+        ys = [r[y] for r in p["rows"]]
+        if _want_log(xs, p.get("logx")):
+            ax.set_xscale("log")
+        if _want_log(ys, p.get("logy")):
+            ax.set_yscale("log")
+        ax.set_xlabel(p["xlabel"] + (" (log)" if ax.get_xscale() == "log" else ""))
+        ax.set_ylabel(p["ylabel"] + (" (log)" if ax.get_yscale() == "log" else ""))
+        ax.grid(True, which="both", alpha=0.25)
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+        if k == 0:
+            extra = " (lines: Pareto front per series)" if p.get("pareto", True) and not p.get("aggregate") else ""
+            extra = " (mean over other settings)" if p.get("aggregate") else extra
+            ax.set_title(title + extra, fontsize=10)
+    fig.text(0.01, 0.005, footer, fontsize=6.5, color="0.35", ha="left", va="bottom")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    with atomic_output(path, make_dirs=True) as tmp:
+        fig.savefig(tmp, format="png", metadata={"Software": f"bumptool {__version__} (matplotlib Agg)"})
+
+
+def _front(rows: list[dict[str, Any]], x: str, y: str) -> list[dict[str, Any]]:
+    pts = sorted(rows, key=lambda r: (r[x], r[y]))
+    front, best = [], math.inf
+    for r in pts:
+        if r[y] < best:
+            front.append(r)
+            best = r[y]
+    return front
+
+
+def _aggregate(rows: list[dict[str, Any]], x: str, y: str) -> list[tuple[float, float]]:
+    groups: dict[float, list[float]] = {}
+    for r in rows:
+        groups.setdefault(float(r[x]), []).append(float(r[y]))
+    return [(k, sum(v) / len(v)) for k, v in sorted(groups.items())]
+
+
+def _want_log(values: list[float], forced: bool | None) -> bool:
+    positive = [v for v in values if v > 0]
+    if forced is not None:
+        return bool(forced) and len(positive) == len(values) and bool(values)
+    if not values or len(positive) != len(values):
+        return False
+    return max(positive) / min(positive) > 30.0
+
+
+def _num(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

@@ -1,0 +1,133 @@
+"""``bumptool bench``: benchmark run time against error, per subject; JSON, plots and a table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+
+from bumptool.bench import SUBJECTS
+
+HELP = "benchmark run time against error (normal, io, tangents, unwrap, parallax, build)"
+EXAMPLE = """
+bumptool bench --quick -o bench-out                 # CI smoke run, < 60 s
+bumptool bench -o bench-out --only normal parallax  # full sweeps of two subjects
+# writes bench-out/<subject>.json (rows + machine) and bench-out/<subject>*.png
+"""
+DEFAULT_OUTPUT = "bench-out"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("-o", "--output", metavar="DIR", default=DEFAULT_OUTPUT,
+                        help=f"folder for <subject>.json and the plots (default: {DEFAULT_OUTPUT})")
+    parser.add_argument("--quick", action="store_true",
+                        help="small sweeps (< 10 s per subject): the CI smoke test")
+    parser.add_argument("--only", nargs="+", action="extend", choices=SUBJECTS, metavar="SUBJECT",
+                        help=f"run only these subjects ({', '.join(SUBJECTS)})")
+    parser.add_argument("--no-plots", dest="plots", action="store_false",
+                        help="write the JSON and the table only (no matplotlib needed)")
+
+
+class _RowProgress:
+    """One progress line per subject on stderr (TTY only): rows done, of the last run's count if known."""
+
+    def __init__(self, subject: str, expected: int | None, enabled: bool):
+        self.subject, self.expected, self.enabled = subject, expected, enabled
+        self.done = 0
+        self.t0 = time.perf_counter()
+        self.lock = threading.Lock()
+        self.draw()
+
+    def __call__(self) -> None:
+        with self.lock:
+            self.done += 1
+            self.draw()
+
+    def draw(self) -> None:
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.t0
+        if self.expected:
+            width = 24
+            frac = min(self.done / self.expected, 1.0)
+            bar = f"[{'#' * int(frac * width):<{width}}] {self.done}/~{self.expected}"
+        else:
+            bar = f"{self.done} rows"
+        sys.stderr.write(f"\rbench {self.subject:<9} {bar} {elapsed:6.1f}s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _expected_rows(out_dir: Path, subject: str, quick: bool) -> int | None:
+    try:
+        with open(out_dir / f"{subject}.json", encoding="utf-8") as f:
+            old = json.load(f)
+        if bool(old.get("quick")) == quick and old.get("status") == "ok":
+            return len(old.get("rows", [])) or None
+    except (OSError, ValueError, AttributeError):
+        pass
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    from bumptool.bench import runner
+    from bumptool.cli.common import Report, emit_json, options_of
+    from bumptool.errors import BumptoolError
+
+    out_dir = Path(args.output)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BumptoolError("output exists and is not a folder", out_dir)
+    tty = sys.stderr.isatty() and not args.json
+    report = Report(command="bench", options=options_of(args))
+    bars: dict[str, _RowProgress] = {}
+
+    def on_start(subject: str):
+        if not runner.is_available(subject):
+            return None
+        bars[subject] = _RowProgress(subject, _expected_rows(out_dir, subject, args.quick), tty)
+        return bars[subject]
+
+    def on_done(record: dict) -> None:
+        subject = record["subject"]
+        if subject in bars:
+            bars.pop(subject).close()
+        report.seconds[subject] = record["seconds"]
+        report.outputs.extend(record.get("outputs", []))
+        report.results[subject] = {"status": record["status"], "rows": len(record["rows"])}
+        if record["status"] == "skipped":
+            print(f"bumptool: bench: {subject}: skipped ({record.get('note', '')})", file=sys.stderr)
+        elif record["status"] == "failed":
+            report.results[subject]["error"] = record.get("error")
+            print(f"bumptool: error: bench: {subject}: {record.get('error')}", file=sys.stderr)
+            if args.verbose and record.get("traceback"):
+                print(record["traceback"], file=sys.stderr, end="")
+        for w in record.get("warnings", []):
+            report.warn(f"{subject}: {w}")
+            print(f"bumptool: warning: bench: {subject}: {w}", file=sys.stderr)
+
+    t0 = time.perf_counter()
+    records = runner.run_bench(out_dir, quick=args.quick, only=args.only, plots=args.plots,
+                               on_start=on_start, on_done=on_done)
+    report.seconds["total"] = round(time.perf_counter() - t0, 3)
+    missing = [r["subject"] for r in records if r["status"] == "skipped"]
+    failed = [r["subject"] for r in records if r["status"] == "failed"]
+    asked_missing = [s for s in missing if args.only]
+    report.ok = not failed and not asked_missing
+    if asked_missing:
+        report.error = f"subject(s) not implemented: {', '.join(asked_missing)}"
+        print(f"bumptool: error: bench: {report.error}", file=sys.stderr)
+    if args.json:
+        emit_json(report.to_dict())
+    else:
+        print(runner.summary_table(records))
+        print(f"bumptool: bench: {len(records) - len(missing) - len(failed)} subject(s) done, "
+              f"{len(failed)} failed, {len(missing)} skipped, {report.seconds['total']:.1f} s -> {out_dir}",
+              file=sys.stderr)
+    return 0 if report.ok else 1
