@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 NPM_DIR := .npm-oracles
 NPM_STAMP := $(NPM_DIR)/.installed
 
-.PHONY: setup test demo bench bench-quick clean
+.PHONY: setup test demo bench bench-quick bench-docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,10 +29,15 @@ demo: setup
 	$(PY) -m bumptool demo samples -o out
 
 bench: setup
+	$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[bench]'
 	$(PY) -m bumptool bench -o bench-out
 
 bench-quick: setup
+	$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[bench]'
 	$(PY) -m bumptool bench --quick -o bench-out
+
+bench-docs:
+	$(PY) scripts/bench_docs.py bench-out
 
 clean:
 	rm -rf out bench-out .pytest_cache

@@ -1,0 +1,238 @@
+#!/usr/bin/env python3
+"""Regenerate the benchmark figures in docs/benchmarks.md and docs/accuracy.md from bench JSON.
+
+    python scripts/bench_docs.py [BENCH_DIR] [--docs DOCS_DIR]
+
+reads ``BENCH_DIR/<subject>.json`` (default ``bench-out``, as written by
+``bumptool bench``), copies the plots to ``DOCS_DIR/bench/`` and writes one
+generated block per subject, between the markers
+
+    <!-- bench:<subject> -->  ...  <!-- /bench:<subject> -->
+
+inside the owning section of each document. Only the text between the
+markers is replaced, so the owners' prose around it is never touched. When a
+document has no markers for a subject yet, the block is added at the end of
+the section whose heading is listed in :data:`PLACES` (or at the end of the
+file if that heading is gone). Each block names the machine, the versions,
+the date and the load the figures were measured under, and the command that
+reproduces them. Subjects without a JSON file are left as they are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import statistics
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bumptool.bench import SUBJECTS  # noqa: E402
+from bumptool.bench.runner import fmt_number, group_by_series, pareto_front, read_record  # noqa: E402
+
+PLACES = {
+    "benchmarks.md": {
+        "normal": "## Height to normal and image I/O",
+        "io": "## Height to normal and image I/O",
+        "tangents": "## Unwrap and tangents",
+        "unwrap": "## Unwrap and tangents",
+        "parallax": "## Preview",
+        "build": "## Scene build",
+    },
+    "accuracy.md": {
+        "normal": "## Height to normal",
+        "tangents": "## Tangents",
+        "parallax": "## Preview techniques",
+    },
+}
+"""document -> subject -> heading (prefix) of the section the generated block belongs in."""
+
+FULL_TABLE_MAX_ROWS = 40
+"""Up to this many rows the benchmarks table lists every row; beyond, each series' Pareto front."""
+
+PARETO_ROWS = 6
+"""Points of each series' Pareto front shown when the rows are too many for one table."""
+
+MAX_EXTRA_COLUMNS = 7
+_REQUIRED = ("series", "setting", "seconds", "error", "error_unit")
+
+
+def begin_marker(subject: str) -> str:
+    return f"<!-- bench:{subject} -->"
+
+
+def end_marker(subject: str) -> str:
+    return f"<!-- /bench:{subject} -->"
+
+
+def machine_line(record: dict) -> str:
+    """One sentence naming the machine, the versions, the date and the load of a record."""
+    m = record.get("machine", {}) or {}
+    v = m.get("versions", {}) or {}
+    libs = ", ".join(f"{k} {v[k]}" for k in ("numpy", "numba", "OpenImageIO", "xatlas") if v.get(k))
+    git = f", git {m['git']}" if m.get("git") else ""
+    mode = "quick sweep" if record.get("quick") else "full sweep"
+    text = (f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores ({m.get('usable_cores', '?')} usable), "
+            f"{m.get('memory_gib', '?')} GiB, {m.get('os', '?')}, Python {m.get('python', '?')}, {libs}. "
+            f"Measured {str(record.get('started', m.get('date', '?')))[:16].replace('T', ' ')} UTC "
+            f"(bumptool {m.get('bumptool', '?')}{git}), {mode}, {fmt_number(record.get('seconds'))} s.")
+    before, after = record.get("load_before"), record.get("load_after")
+    if before:
+        cores = m.get("usable_cores") or m.get("cores") or 1
+        text += f" Load average {before[0]:.2f} before, {after[0]:.2f} after" if after else f" Load {before[0]:.2f}"
+        text += (f": the machine was busy ({max(before[0], (after or before)[0]):.1f} on {cores} cores), "
+                 "so the times are pessimistic." if max(before[0], (after or before)[0]) > 0.5 * cores else ".")
+    return text
+
+
+def _command(record: dict) -> str:
+    quick = " --quick" if record.get("quick") else ""
+    return f"`bumptool bench{quick} --only {record['subject']} -o bench-out && python scripts/bench_docs.py`"
+
+
+def _extra_columns(rows: list[dict]) -> list[str]:
+    counts: dict[str, int] = {}
+    for r in rows:
+        for k, val in r.items():
+            if k in _REQUIRED or isinstance(val, (dict, list)) or val is None:
+                continue
+            counts[k] = counts.get(k, 0) + 1
+    keys = [k for k, n in counts.items() if n * 2 >= len(rows)]
+    return keys[:MAX_EXTRA_COLUMNS]
+
+
+def _spread(rows: list[dict], n: int) -> list[dict]:
+    """At most ``n`` rows, evenly spaced, always keeping the first and the last."""
+    if len(rows) <= n:
+        return rows
+    return [rows[round(i * (len(rows) - 1) / (n - 1))] for i in range(n)]
+
+
+def _cell(value) -> str:
+    return fmt_number(value).replace("|", "\\|")
+
+
+def _table(rows: list[dict], columns: list[str], unit: str) -> list[str]:
+    head = ["series", "setting", "seconds", f"error ({unit})" if unit else "error", *columns]
+    out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i < 2 else "--:" for i in range(len(head))) + "|"]
+    for r in rows:
+        cells = [_cell(r.get("series")), _cell(r.get("setting")), _cell(r.get("seconds")), _cell(r.get("error")),
+                 *(_cell(r.get(c)) for c in columns)]
+        out.append("| " + " | ".join(cells) + " |")
+    return out
+
+
+def _units(rows: list[dict]) -> str:
+    units = sorted({str(r.get("error_unit", "")) for r in rows})
+    return units[0] if len(units) == 1 else "/".join(units)
+
+
+def benchmarks_block(record: dict, figures: list[str]) -> list[str]:
+    """The generated lines for docs/benchmarks.md: machine, figure, rows (or each series' Pareto front)."""
+    rows = [r for r in record["rows"] if isinstance(r.get("seconds"), (int, float)) and isinstance(r.get("error"), (int, float))]
+    lines = [f"_Generated by `scripts/bench_docs.py` from `bench-out/{record['subject']}.json`; do not edit "
+             f"between the markers. Reproduce: {_command(record)}._", "", machine_line(record), ""]
+    if record.get("status") != "ok":
+        lines += [f"**This run failed:** {record.get('error', '?')}", ""]
+    for fig in figures[:1]:
+        lines += [f"![{record['subject']}: error against time]({fig})", ""]
+    columns = _extra_columns(rows)
+    if len(rows) <= FULL_TABLE_MAX_ROWS:
+        shown = rows
+        if rows:
+            lines.append(f"All {len(rows)} settings:")
+    else:
+        shown = [r for rs in group_by_series(rows).values() for r in _spread(pareto_front(rs), PARETO_ROWS)]
+        lines.append(f"Up to {PARETO_ROWS} points of the Pareto front (time against error) of each series: "
+                     f"{len(shown)} of {len(rows)} settings; every row is in `bench-out/{record['subject']}.json`.")
+    if shown:
+        lines += ["", *_table(shown, columns, _units(rows)), ""]
+    return lines
+
+
+def accuracy_block(record: dict, figures: list[str]) -> list[str]:
+    """The generated lines for docs/accuracy.md: per series, the error's spread and its best setting."""
+    rows = [r for r in record["rows"] if isinstance(r.get("error"), (int, float))]
+    unit = _units(rows)
+    lines = [f"_Generated by `scripts/bench_docs.py` from `bench-out/{record['subject']}.json`; do not edit "
+             f"between the markers. Reproduce: {_command(record)}._", "", machine_line(record), ""]
+    for fig in figures[1:] or figures[:1]:
+        lines += [f"![{record['subject']}]({fig})", ""]
+    lines += [f"| series | settings | best error ({unit}) | best at | median | worst | worst at |",
+              "|---|--:|--:|---|--:|--:|---|"]
+    for series, rs in group_by_series(rows).items():
+        best = min(rs, key=lambda r: r["error"])
+        worst = max(rs, key=lambda r: r["error"])
+        med = statistics.median(r["error"] for r in rs)
+        lines.append(f"| {_cell(series)} | {len(rs)} | {_cell(best['error'])} | {_cell(best.get('setting'))} | "
+                     f"{_cell(med)} | {_cell(worst['error'])} | {_cell(worst.get('setting'))} |")
+    lines.append("")
+    return lines
+
+
+def replace_block(text: str, subject: str, body: list[str], heading: str | None) -> str:
+    """Put ``body`` between the subject's markers in ``text``; add the markers if absent.
+
+    Markers present: only what lies between them changes. Absent: the block is
+    appended to the section starting with ``heading`` (before the next ``## ``
+    heading), or to the end of the text.
+    """
+    begin, end = begin_marker(subject), end_marker(subject)
+    block = "\n".join([begin, *body]).rstrip("\n") + "\n" + end
+    pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
+    if pattern.search(text):
+        return pattern.sub(lambda _m: block, text, count=1)
+    lines = text.split("\n")
+    start = next((i for i, ln in enumerate(lines) if heading and ln.startswith(heading)), None)
+    if start is None:
+        return text.rstrip("\n") + "\n\n" + block + "\n"
+    nxt = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    stop = nxt
+    while stop > start + 1 and not lines[stop - 1].strip():
+        stop -= 1
+    new = lines[:stop] + ["", block] + ([""] if nxt < len(lines) else []) + lines[nxt:]
+    return "\n".join(new).rstrip("\n") + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("bench_dir", nargs="?", default="bench-out", help="folder of <subject>.json (default: bench-out)")
+    parser.add_argument("--docs", default=str(ROOT / "docs"), help="docs folder (default: the repository's docs/)")
+    args = parser.parse_args(argv)
+    bench_dir, docs = Path(args.bench_dir), Path(args.docs)
+    records = {}
+    for subject in SUBJECTS:
+        path = bench_dir / f"{subject}.json"
+        if path.exists():
+            records[subject] = read_record(path)
+    if not records:
+        print(f"bench_docs: no <subject>.json in {bench_dir}; run `bumptool bench -o {bench_dir}` first", file=sys.stderr)
+        return 1
+    fig_dir = docs / "bench"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, list[str]] = {}
+    for subject, record in records.items():
+        figures[subject] = []
+        for out in record.get("outputs", []):
+            src = bench_dir / Path(out).name
+            if src.suffix == ".png" and src.exists():
+                shutil.copyfile(src, fig_dir / src.name)
+                figures[subject].append(f"bench/{src.name}")
+    for doc, places in PLACES.items():
+        path = docs / doc
+        text = path.read_text(encoding="utf-8") if path.exists() else f"# {doc[:-3].title()}\n"
+        for subject, heading in places.items():
+            if subject not in records:
+                continue
+            make = benchmarks_block if doc == "benchmarks.md" else accuracy_block
+            text = replace_block(text, subject, make(records[subject], figures[subject]), heading)
+        path.write_text(text, encoding="utf-8")
+        print(f"bench_docs: wrote {path} ({', '.join(s for s in places if s in records)})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
