@@ -1,0 +1,108 @@
+"""Compiled stencil for height -> normal: separable derivative, normalise, encode, in one pass.
+
+Private: takes only contiguous arrays and scalars; :mod:`bumptool.heightfield`
+builds the tap tables and allocates the output. Imported lazily (numba).
+
+Design notes. The derivative kernels are all separable, ``d/dx = smooth_y (x)
+diff_x``. Each output row first accumulates the K input rows it needs into two
+row buffers (``s`` = rows smoothed, ``d`` = rows differenced), padded by R
+texels on each side using the column edge table; the horizontal taps then run
+over those buffers, taps outermost so the inner loops vectorise; a last loop
+normalises and encodes. Measured on the 2-core dev machine, 4096^2 to uint16,
+one thread: about 150 Mpix/s with the taps innermost and np.floor rounding,
+about 200 with this layout and truncation of (x + 0.5) (x >= 0, so it rounds). Memory: four row-sized float32 buffers per chunk of rows, no
+padded copy of the image. Every texel is computed independently, so the result
+does not depend on the number of threads (no reductions). Tried and rejected:
+an index-table gather per tap (2-3x slower: the indirect loads do not
+vectorise), and a padded float32 copy (one more image-sized buffer, no faster).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_ROWS_PER_CHUNK = 16
+
+
+@numba.njit(cache=True, nogil=True)
+def _rows(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_sign, i0, i1):
+    """Compute output rows [i0, i1). See :func:`normal_stencil` for the arguments."""
+    width = h.shape[1]
+    k = diff.shape[0]
+    r = k // 2
+    s = np.zeros(width + 2 * r, dtype=np.float32)
+    d = np.zeros(width + 2 * r, dtype=np.float32)
+    gx = np.zeros(width, dtype=np.float32)
+    gy = np.zeros(width, dtype=np.float32)
+    half = np.float32(0.5) * maxv
+    bias = half + np.float32(0.5)  # code = trunc(n * half + half + 0.5): rounding, as the value is >= 0
+    for i in range(i0, i1):
+        s[:] = 0.0
+        d[:] = 0.0
+        for a in range(k):  # vertical taps: s = rows smoothed, d = rows differenced
+            row = row_taps[i, a]
+            cs = smooth[a]
+            cd = diff[a]
+            for j in range(width):
+                v = h[row, j]
+                s[r + j] += cs * v
+                d[r + j] += cd * v
+        for p in range(r):  # left and right pads from the column edge table
+            s[p] = s[r + col_pad[p]]
+            d[p] = d[r + col_pad[p]]
+            s[r + width + p] = s[r + col_pad[r + p]]
+            d[r + width + p] = d[r + col_pad[r + p]]
+        gx[:] = 0.0
+        gy[:] = 0.0
+        for b in range(k):  # horizontal taps: gx along +column (+u), gy along +row (down)
+            cb = diff[b]
+            sb = smooth[b]
+            for j in range(width):
+                gx[j] += cb * s[j + b]
+                gy[j] += sb * d[j + b]
+        for j in range(width):
+            nx = -sx * gx[j]
+            ny = sy * gy[j]  # +y is up the image: d/dy = -d/drow
+            inv = np.float32(1.0) / np.sqrt(nx * nx + ny * ny + np.float32(1.0))
+            nx *= inv
+            ny *= green_sign * inv
+            if maxv > 0:
+                out[i, j, 0] = np.int32(nx * half + bias)
+                out[i, j, 1] = np.int32(ny * half + bias)
+                out[i, j, 2] = np.int32(inv * half + bias)
+            else:
+                out[i, j, 0] = nx
+                out[i, j, 1] = ny
+                out[i, j, 2] = inv
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _all_rows_parallel(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_sign):
+    height = h.shape[0]
+    nchunks = (height + _ROWS_PER_CHUNK - 1) // _ROWS_PER_CHUNK
+    for c in numba.prange(nchunks):
+        i0 = c * _ROWS_PER_CHUNK
+        i1 = min(height, i0 + _ROWS_PER_CHUNK)
+        _rows(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_sign, i0, i1)
+
+
+def normal_stencil(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_sign, *, parallel):
+    """Fill ``out`` (H, W, 3) with encoded or float normals of the height ``h``.
+
+    h : (H, W) float32 C-contiguous.
+    out : (H, W, 3) float32 (maxv = 0: unit normals), uint8 / uint16 (maxv = 255 / 65535:
+        codes round(n * maxv/2 + maxv/2)).
+    row_taps : (H, K) int64, the input row read by tap a of output row i (edge mode applied).
+    col_pad : (2R,) int64, the column each left pad (first R) and right pad (last R) copies.
+    diff, smooth : (K,) float32 taps, normalised so a unit-per-texel ramp gives 1.
+    sx, sy : float32 scale from per-texel slope to -dn: S * W (0 along a 1-texel axis).
+    green_sign : +1 OpenGL, -1 DirectX.
+    parallel : use numba's threads over chunks of rows (same result as serial).
+    """
+    args = (h, out, row_taps, col_pad, diff, smooth, np.float32(sx), np.float32(sy),
+            np.float32(maxv), np.float32(green_sign))
+    if parallel and h.shape[0] > _ROWS_PER_CHUNK:
+        _all_rows_parallel(*args)
+    else:
+        _rows(*args, 0, h.shape[0])

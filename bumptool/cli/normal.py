@@ -1,0 +1,81 @@
+"""``bumptool normal HEIGHT -o NORMAL``: height map -> tangent-space normal map (seed eq. 8)."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli.common import add_batch_options, finite_float, run_files
+from bumptool.conventions import DEFAULT_DEPTH, NORMAL_CONVENTIONS
+from bumptool.errors import UsageError
+from bumptool.heightfield import DEFAULT_KERNEL, EDGE_MODES, KERNELS
+
+HELP = "make a tangent-space normal map from a height map"
+EXAMPLE = """\
+bumptool normal samples/textures/bricks_height.png -o bricks_normal.png --depth 0.05
+bumptool normal 'samples/textures/*_height.png' -o 'out/{stem}_normal.png' -j 2 --json"""
+
+
+def add_relief_options(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``normal`` and ``pack``: how the height becomes a normal."""
+    parser.add_argument("--depth", type=finite_float, default=None, metavar="S",
+                        help=f"relief depth as a fraction of the texture width (UV units), default {DEFAULT_DEPTH}")
+    parser.add_argument("--depth-world", type=finite_float, default=None, metavar="D",
+                        help="physical relief depth (any unit); with --width-world gives S = D / W")
+    parser.add_argument("--width-world", type=finite_float, default=None, metavar="W",
+                        help="physical width the texture covers (same unit as --depth-world)")
+    parser.add_argument("--kernel", choices=KERNELS, default=DEFAULT_KERNEL,
+                        help=f"derivative kernel (default {DEFAULT_KERNEL}; all give the same slope on a ramp)")
+    parser.add_argument("--edges", choices=EDGE_MODES, default="wrap",
+                        help="texels beyond the border: wrap (tileable, default), clamp or mirror")
+    parser.add_argument("--invert", action="store_true", help="the input is depth (white = deep), not height")
+    parser.add_argument("--convention", choices=NORMAL_CONVENTIONS, default="opengl",
+                        help="normal map green: opengl = up the image (default), directx = down")
+    parser.add_argument("--channel", choices=("auto", "r", "g", "b", "a", "luma"), default="auto",
+                        help="channel holding the height (default: the only one, or luma of RGB)")
+
+
+def resolve_depth(args: argparse.Namespace) -> float:
+    """S from --depth, or from --depth-world / --width-world; UsageError if contradictory."""
+    world = (args.depth_world, args.width_world)
+    if any(v is not None for v in world):
+        if None in world:
+            raise UsageError("--depth-world and --width-world go together")
+        if args.depth is not None:
+            raise UsageError("give either --depth or --depth-world/--width-world, not both")
+        if args.width_world <= 0:
+            raise UsageError(f"--width-world must be > 0, got {args.width_world}")
+        return args.depth_world / args.width_world
+    return DEFAULT_DEPTH if args.depth is None else args.depth
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
+    parser.add_argument("-o", "--output", metavar="NORMAL",
+                        help="output file, or a template with {stem} {name} {ext} {dir} in batch mode "
+                             "(default: {dir}/{stem}_normal.png)")
+    parser.add_argument("--bits", type=int, choices=(8, 16, 32), default=None,
+                        help="bits per channel (default: the format's, PNG 16, EXR 32 float)")
+    add_relief_options(parser)
+    add_batch_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from bumptool.textures import make_normal_map
+
+    depth = resolve_depth(args)
+
+    def work(inp: str, out: str, report) -> None:
+        res = make_normal_map(inp, out, depth=depth, kernel=args.kernel, edges=args.edges, invert=args.invert,
+                              convention=args.convention, bits=args.bits, channel=args.channel)
+        report.options["depth"] = depth
+        report.outputs = res.pop("outputs")
+        report.seconds.update(res.pop("seconds"))
+        for w in res.pop("warnings"):
+            report.warn(w)
+        res.pop("inputs")
+        report.results.update(res)
+
+    return run_files(args, "normal", args.inputs, args.output, work,
+                     default_output=lambda p: str(Path(p).with_name(Path(p).stem + "_normal.png")))

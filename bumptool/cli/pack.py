@@ -1,0 +1,57 @@
+"""``bumptool pack HEIGHT [--normal NORMAL] -o PACKED.png``: RGB = normal, A = depth (or height)."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli.common import add_batch_options, run_files
+from bumptool.cli.normal import add_relief_options, resolve_depth
+from bumptool.conventions import ALPHA_MODES
+
+HELP = "pack a normal map and depth (or height) into one RGBA texture"
+EXAMPLE = """\
+bumptool pack samples/textures/bricks_height.png -o bricks_packed.png --depth 0.05
+bumptool pack bricks_height.png --normal bricks_normal.png --alpha height -o bricks_packed.png"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
+    parser.add_argument("-o", "--output", metavar="PACKED",
+                        help="output file, or a template with {stem} in batch mode (default: {dir}/{stem}_packed.png)")
+    parser.add_argument("--normal", metavar="NORMAL", default=None,
+                        help="use this normal map for RGB instead of computing it from HEIGHT (one input only)")
+    parser.add_argument("--alpha", choices=ALPHA_MODES, default="depth",
+                        help="alpha holds depth = 1 - height (default, as the seed's parallax shaders read) or height")
+    parser.add_argument("--bits", type=int, choices=(8, 16, 32), default=16,
+                        help="bits per channel (default 16; 32 = float for EXR/TIFF)")
+    parser.add_argument("--resize", action="store_true",
+                        help="resample the height to the normal map's size when they differ (else an error)")
+    add_relief_options(parser)
+    add_batch_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from bumptool.cli.common import is_batch
+    from bumptool.errors import UsageError
+    from bumptool.textures import make_packed
+
+    depth = resolve_depth(args)
+    if args.normal is not None and is_batch(args.inputs, args.output):
+        raise UsageError("--normal takes one HEIGHT, not a batch")
+
+    def work(inp: str, out: str, report) -> None:
+        res = make_packed(inp, out, normal_path=args.normal, depth=depth, alpha=args.alpha, kernel=args.kernel,
+                          edges=args.edges, invert=args.invert, convention=args.convention, bits=args.bits,
+                          channel=args.channel, resize=args.resize)
+        report.options["depth"] = depth
+        report.inputs = res.pop("inputs")
+        report.outputs = res.pop("outputs")
+        report.seconds.update(res.pop("seconds"))
+        for w in res.pop("warnings"):
+            report.warn(w)
+        report.results.update(res)
+
+    return run_files(args, "pack", args.inputs, args.output, work,
+                     default_output=lambda p: str(Path(p).with_name(Path(p).stem + "_packed.png")))

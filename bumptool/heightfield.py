@@ -1,0 +1,178 @@
+"""Height -> tangent-space normal: Blinn's perturbed normal (seed eq. 8) on a flat patch.
+
+On a flat tangent-space patch (N = +Z, P_u = +X, P_v = +Y) displaced by
+``S * h(u, v)``, eq. 8 gives N' = N + D with D = -S h_x X - S h_y Y, i.e.
+
+    n = normalize(-S * dh/dx, -S * dh/dy, 1),   x = u,  y = v * H / W,
+
+with v growing up the image (row 0 at the top), square texels, and S the relief
+depth as a fraction of the texture width (docs/conventions.md). Derivatives are
+finite differences in UV units: one texel is 1/W in x and in y, so a per-texel
+difference g becomes a slope ``S * W * g``.
+
+Every kernel is separable (difference along one axis times smoothing along the
+other) and normalised so a ramp of one unit per texel gives exactly slope 1:
+the same ``depth`` gives the same relief whatever the kernel. Edges wrap,
+clamp or mirror (GL_MIRRORED_REPEAT: the edge texel is repeated). Along an
+axis that is one texel long the derivative is defined as 0.
+
+The compute core is a numba stencil fused with normalisation and encoding
+(``bumptool._heightfield_kernel``); the tests hold a slow numpy reference it
+must agree with.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bumptool.conventions import DEFAULT_DEPTH, check_convention
+
+# name -> (difference taps, smoothing taps); normalised below so sum(diff * offset) = 1, sum(smooth) = 1
+_TAPS = {
+    "central": ((-1.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    "sobel": ((-1.0, 0.0, 1.0), (1.0, 2.0, 1.0)),
+    "scharr": ((-1.0, 0.0, 1.0), (3.0, 10.0, 3.0)),
+    "prewitt": ((-1.0, 0.0, 1.0), (1.0, 1.0, 1.0)),
+    "central4": ((1.0, -8.0, 0.0, 8.0, -1.0), (0.0, 0.0, 1.0, 0.0, 0.0)),
+    "sobel5": ((-1.0, -2.0, 0.0, 2.0, 1.0), (1.0, 4.0, 6.0, 4.0, 1.0)),
+}
+KERNELS = tuple(_TAPS)
+"""Derivative kernels: 3x3 central, sobel, scharr, prewitt; 5-tap central4 (4th order); 5x5 sobel5."""
+
+DEFAULT_KERNEL = "central"
+"""Chosen from the accuracy table in docs/accuracy.md (smallest error on smooth 16-bit fields)."""
+
+EDGE_MODES = ("wrap", "clamp", "mirror")
+"""wrap = tile (default); clamp = repeat the edge texel; mirror = GL_MIRRORED_REPEAT."""
+
+BANDING_WARN_DEGREES = 2.0
+"""An integer height whose one-code-per-texel ramp tilts the normal more than this bands visibly."""
+
+
+def kernel_taps(kernel: str) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised taps of ``kernel``: (diff (K,), smooth (K,)) float64, K = 3 or 5.
+
+    ``sum(diff[k] * (k - K//2)) == 1`` (a ramp of one unit per texel has slope 1)
+    and ``sum(smooth) == 1``. Raises ValueError for an unknown name.
+    """
+    if kernel not in _TAPS:
+        raise ValueError(f"unknown kernel {kernel!r}; expected one of {', '.join(KERNELS)}")
+    diff, smooth = (np.asarray(t, dtype=np.float64) for t in _TAPS[kernel])
+    offsets = np.arange(diff.size) - diff.size // 2
+    return diff / float(np.dot(diff, offsets)), smooth / smooth.sum()
+
+
+def edge_index(n: int, offsets, edges: str) -> np.ndarray:
+    """Source index of ``i + offset`` for every i in [0, n) and each offset, under ``edges``.
+
+    Returns (n, len(offsets)) int64 in [0, n). Works for any offset, even when
+    it exceeds n (tiny images): wrap is modulo n, clamp clips, mirror reflects
+    with period 2n repeating the edge texel (-1 -> 0, n -> n - 1).
+    """
+    idx = np.arange(n, dtype=np.int64)[:, None] + np.asarray(offsets, dtype=np.int64)[None, :]
+    return map_index(idx, n, edges)
+
+
+def map_index(idx: np.ndarray, n: int, edges: str) -> np.ndarray:
+    """Map integer texel positions (any shape, any value) into [0, n) under ``edges``."""
+    if edges not in EDGE_MODES:
+        raise ValueError(f"unknown edge mode {edges!r}; expected one of {', '.join(EDGE_MODES)}")
+    idx = np.asarray(idx, dtype=np.int64)
+    if edges == "wrap":
+        return np.mod(idx, n)
+    if edges == "clamp":
+        return np.clip(idx, 0, n - 1)
+    m = np.mod(idx, 2 * n)
+    return np.where(m >= n, 2 * n - 1 - m, m)
+
+
+def slope_scale(depth: float, width: int) -> float:
+    """Factor from a per-texel height difference to the slope dh/dx in UV units: S * W."""
+    return float(depth) * float(width)
+
+
+def banding_step_degrees(*, depth: float, width: int, bits: int) -> float:
+    """Tilt in degrees of the normal of a one-code-per-texel ramp in a ``bits``-bit height.
+
+    atan(S * W / (2**bits - 1)): the smallest slope an integer height can hold
+    steadily, the same for every kernel (they are ramp-normalised). Above
+    :data:`BANDING_WARN_DEGREES` the quantisation terraces show as banding.
+    """
+    return math.degrees(math.atan(abs(depth) * width / ((1 << bits) - 1)))
+
+
+def _check(height: np.ndarray, depth: float, kernel: str, edges: str) -> np.ndarray:
+    h = np.asarray(height)
+    if h.ndim != 2 or h.shape[0] < 1 or h.shape[1] < 1:
+        raise ValueError(f"height must be a non-empty (H, W) array, got shape {h.shape}")
+    if not math.isfinite(depth):
+        raise ValueError(f"depth must be finite, got {depth}")
+    kernel_taps(kernel)
+    if edges not in EDGE_MODES:
+        raise ValueError(f"unknown edge mode {edges!r}; expected one of {', '.join(EDGE_MODES)}")
+    return np.ascontiguousarray(h, dtype=np.float32)
+
+
+def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, parallel):
+    from bumptool._heightfield_kernel import normal_stencil  # lazy: numba
+
+    h = _check(height, depth, kernel, edges)
+    rows, cols = h.shape
+    diff, smooth = kernel_taps(kernel)
+    r = diff.size // 2
+    offsets = np.arange(-r, r + 1)
+    row_taps = np.ascontiguousarray(edge_index(rows, offsets, edges))
+    pads = np.concatenate([np.arange(-r, 0), np.arange(cols, cols + r)])
+    col_pad = np.ascontiguousarray(map_index(pads, cols, edges))
+    sign = -1.0 if invert else 1.0
+    sx = sign * slope_scale(depth, cols) if cols > 1 else 0.0
+    sy = sign * slope_scale(depth, cols) if rows > 1 else 0.0  # y = v * H / W: a row is 1/W too
+    green = -1.0 if check_convention(convention) == "directx" else 1.0
+    normal_stencil(h, out, row_taps, col_pad, diff.astype(np.float32), smooth.astype(np.float32),
+                   sx, sy, maxv, green, parallel=parallel)
+    return out
+
+
+def height_to_normal(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel: str = DEFAULT_KERNEL,
+                     edges: str = "wrap", invert: bool = False, parallel: bool = True) -> np.ndarray:
+    """Unit tangent-space normals (OpenGL, +Y up the image) of a heightfield.
+
+    Parameters
+    ----------
+    height : (H, W) array, any real dtype; h in [0, 1] by convention, white = high.
+    depth : S, relief depth as a fraction of the texture width (UV units). Negative flips the relief.
+    kernel : one of :data:`KERNELS`.
+    edges : one of :data:`EDGE_MODES`; ``wrap`` keeps a tileable height tileable.
+    invert : read ``height`` as depth (white = deep): the same as using 1 - height.
+    parallel : let numba use its threads; the result is identical either way.
+
+    Returns
+    -------
+    (H, W, 3) float32, unit length, z > 0: n = normalize(-S h_x, -S h_y, 1) (seed eq. 8).
+    Never NaN for finite input.
+    """
+    h = _check(height, depth, kernel, edges)
+    out = np.empty(h.shape + (3,), dtype=np.float32)
+    return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
+                    convention="opengl", maxv=0.0, parallel=parallel)
+
+
+def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFAULT_DEPTH,
+                           kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
+                           convention: str = "opengl", parallel: bool = True) -> np.ndarray:
+    """Like :func:`height_to_normal`, encoded in the same pass as integer RGB codes.
+
+    bits : 8 -> uint8, 16 -> uint16. Codes are round(n * m/2 + m/2), m = 2**bits - 1
+    (rounding, never truncation); ``convention='directx'`` negates green before encoding.
+
+    Returns (H, W, 3) uint8 or uint16, equal to ``quantize(encode_normals(n))`` up to
+    ties (one code at most, where n * m/2 + m/2 is within float32 rounding of .5).
+    """
+    if bits not in (8, 16):
+        raise ValueError(f"bits must be 8 or 16 for integer codes, got {bits}")
+    h = _check(height, depth, kernel, edges)
+    out = np.empty(h.shape + (3,), dtype=np.uint8 if bits == 8 else np.uint16)
+    return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
+                    convention=convention, maxv=float((1 << bits) - 1), parallel=parallel)

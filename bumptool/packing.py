@@ -1,0 +1,83 @@
+"""Packed relief textures: RGB = tangent-space normal, A = depth (or height).
+
+The seed notes' parallax shaders read one RGBA texture whose RGB is the normal
+map and whose A is the depth (0 = top, 1 = deepest), section 4.1. Pure array
+functions; file handling lives in :mod:`bumptool.textures`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bumptool.conventions import check_alpha_mode
+
+
+def quantize_codes(values: np.ndarray, bits: int) -> np.ndarray:
+    """Round [0, 1] floats to ``bits``-bit codes (uint8 / uint16), clipping, round-half-even.
+
+    A code c/(2**b - 1) read from a b-bit file comes back as exactly c, and an
+    8-bit code c becomes 257 * c at 16 bits: re-encoding between bit depths is exact
+    where it can be.
+    """
+    if bits not in (8, 16):
+        raise ValueError(f"bits must be 8 or 16, got {bits}")
+    maxv = (1 << bits) - 1
+    x = np.clip(np.asarray(values, dtype=np.float64), 0.0, 1.0) * maxv
+    return np.rint(x).astype(np.uint8 if bits == 8 else np.uint16)
+
+
+def alpha_from_height(height: np.ndarray, *, alpha: str = "depth") -> np.ndarray:
+    """The packed alpha of a height h in [0, 1]: depth D = 1 - h (default) or h itself.
+
+    Returns float64 (H, W), values clipped to [0, 1].
+    """
+    h = np.clip(np.asarray(height, dtype=np.float64), 0.0, 1.0)
+    return 1.0 - h if check_alpha_mode(alpha) == "depth" else h
+
+
+def pack_rgba(rgb_codes: np.ndarray, alpha_codes: np.ndarray) -> np.ndarray:
+    """Stack (H, W, 3) normal codes and (H, W) alpha codes of the same dtype into (H, W, 4).
+
+    Raises ValueError if the shapes or dtypes differ. The RGB codes are copied
+    unchanged: the packed RGB equals the normal map bit for bit at every alpha.
+    """
+    rgb = np.asarray(rgb_codes)
+    a = np.asarray(alpha_codes)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be (H, W, 3), got {rgb.shape}")
+    if a.shape != rgb.shape[:2]:
+        raise ValueError(f"alpha {a.shape} does not match rgb {rgb.shape[:2]}")
+    if a.dtype != rgb.dtype:
+        raise ValueError(f"alpha dtype {a.dtype} differs from rgb dtype {rgb.dtype}")
+    out = np.empty(rgb.shape[:2] + (4,), dtype=rgb.dtype)
+    out[..., :3] = rgb
+    out[..., 3] = a
+    return out
+
+
+def resize_bilinear(image: np.ndarray, shape: tuple[int, int], *, edges: str = "wrap") -> np.ndarray:
+    """Resample (H, W) or (H, W, C) to ``shape`` = (H', W') bilinearly between texel centres.
+
+    Texel centres map to texel centres in UV ((j + 0.5) / W); samples outside the
+    first/last centre use ``edges`` (wrap, clamp, mirror). Returns float64.
+    """
+    from bumptool.heightfield import map_index
+
+    img = np.asarray(image, dtype=np.float64)
+    h0, w0 = img.shape[:2]
+    h1, w1 = shape
+
+    def axis(n0: int, n1: int):
+        pos = (np.arange(n1) + 0.5) * (n0 / n1) - 0.5
+        lo = np.floor(pos).astype(np.int64)
+        t = pos - lo
+        return map_index(lo, n0, edges), map_index(lo + 1, n0, edges), t
+
+    r0, r1, tr = axis(h0, h1)
+    c0, c1, tc = axis(w0, w1)
+    extra = (None,) * (img.ndim - 2)
+    tr = tr[(slice(None), None) + extra]
+    tc = tc[(None, slice(None)) + extra]
+    top = img[r0][:, c0] * (1 - tc) + img[r0][:, c1] * tc
+    bottom = img[r1][:, c0] * (1 - tc) + img[r1][:, c1] * tc
+    return top * (1 - tr) + bottom * tr

@@ -1,0 +1,262 @@
+"""File-level texture operations: height -> normal map, normal + depth packing, relief metadata.
+
+These are what ``bumptool normal``, ``bumptool pack`` and ``bumptool build``
+call. Each returns a JSON-safe dict with ``outputs``, ``warnings`` and
+``seconds`` (per stage) plus what it measured. Errors are BumptoolError naming
+the file (missing, unreadable, 0x0, NaN, mismatched sizes, unwritable folder).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from bumptool import __version__
+from bumptool.conventions import (DEFAULT_DEPTH, META_ALPHA, META_CONVENTION, META_DEPTH, check_alpha_mode,
+                                  check_convention, encode_normals)
+from bumptool.errors import BumptoolError, UsageError
+from bumptool.heightfield import (BANDING_WARN_DEGREES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, banding_step_degrees,
+                                  height_to_normal, height_to_normal_codes)
+
+_KEY = {k: k.split(":", 1)[1] for k in (META_DEPTH, META_ALPHA, META_CONVENTION)}
+
+
+class _Stages:
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = round(self.seconds.get(name, 0.0) + time.perf_counter() - t0, 6)
+
+
+def _check_options(path, *, depth, kernel, edges, convention, bits):
+    if not math.isfinite(depth):
+        raise UsageError(f"--depth must be finite, got {depth}", path)
+    if kernel not in KERNELS:
+        raise UsageError(f"unknown kernel {kernel!r}; expected one of {', '.join(KERNELS)}", path)
+    if edges not in EDGE_MODES:
+        raise UsageError(f"unknown edge mode {edges!r}; expected one of {', '.join(EDGE_MODES)}", path)
+    try:
+        check_convention(convention)
+    except ValueError as e:
+        raise UsageError(str(e), path) from None
+    if bits not in (None, 8, 16, 32):
+        raise UsageError(f"--bits must be 8, 16 or 32, got {bits}", path)
+
+
+def _read_height_checked(height_path, channel):
+    from bumptool.images import read_height
+
+    h, image = read_height(height_path, channel=channel)
+    return h, image
+
+
+def banding_warning(image, *, depth: float, path: str) -> str | None:
+    """The 8-bit banding warning for an integer height read from ``path``, or None."""
+    if image.is_float:
+        return None
+    step = banding_step_degrees(depth=depth, width=image.width, bits=image.bits)
+    if step <= BANDING_WARN_DEGREES:
+        return None
+    return (f"{path}: {image.bits}-bit height at depth {depth:g} on a {image.width}-texel width: one code "
+            f"step tilts the normal by {step:.2f} degrees (over {BANDING_WARN_DEGREES:g}), expect banding; "
+            f"use a 16-bit or float height")
+
+
+def _normal_metadata(kind, *, depth, convention, kernel, edges, invert, source):
+    return {"kind": kind, "depth": repr(float(depth)), "convention": convention, "kernel": kernel,
+            "edges": edges, "invert": str(bool(invert)).lower(), "source": Path(source).name,
+            "version": __version__}
+
+
+def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike, *, depth: float = DEFAULT_DEPTH,
+                    kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
+                    convention: str = "opengl", bits: int | None = None, channel: str = "auto") -> dict[str, Any]:
+    """Write the tangent-space normal map of the heightfield in ``height_path`` to ``out_path``.
+
+    n = normalize(-S dh/dx, -S dh/dy, 1) (seed eq. 8; :func:`bumptool.heightfield.height_to_normal`),
+    S = ``depth`` (fraction of the texture width), encoded RGB = n * 0.5 + 0.5 with rounding,
+    green up (OpenGL) unless ``convention='directx'``. ``bits``: 8 / 16 / 32 (float),
+    default per format (PNG 16). Metadata records depth, convention, kernel, edges.
+
+    Returns {"inputs", "outputs", "warnings", "seconds", "size": [W, H], "bits_in", "bits_out",
+    "depth", "kernel", "edges", "convention", "banding_step_deg"}.
+    """
+    from bumptool.images import output_bits, write_image
+
+    height_path, out_path = os.fspath(height_path), os.fspath(out_path)
+    _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
+    convention = check_convention(convention)
+    bits_out = output_bits(out_path, bits)
+    stage = _Stages()
+    warnings: list[str] = []
+    with stage("read"):
+        h, image = _read_height_checked(height_path, channel)
+    w = banding_warning(image, depth=depth, path=height_path)
+    if w:
+        warnings.append(w)
+    with stage("normal"):
+        if bits_out in (8, 16):
+            pixels = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
+                                            invert=invert, convention=convention)
+        else:
+            pixels = encode_normals(height_to_normal(h, depth=depth, kernel=kernel, edges=edges, invert=invert),
+                                    convention=convention)
+    del h
+    meta = _normal_metadata("normal", depth=depth, convention=convention, kernel=kernel, edges=edges,
+                            invert=invert, source=height_path)
+    with stage("write"):
+        write_image(out_path, pixels, bits=bits_out, metadata=meta)
+    return {
+        "inputs": [height_path], "outputs": [out_path], "warnings": warnings, "seconds": stage.seconds,
+        "size": [image.width, image.height], "bits_in": image.bits, "float_in": image.is_float,
+        "bits_out": bits_out, "depth": float(depth), "kernel": kernel, "edges": edges,
+        "convention": convention, "invert": bool(invert),
+        "banding_step_deg": None if image.is_float else round(
+            banding_step_degrees(depth=depth, width=image.width, bits=image.bits), 4),
+    }
+
+
+def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
+                normal_path: str | os.PathLike | None = None, depth: float = DEFAULT_DEPTH, alpha: str = "depth",
+                kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
+                convention: str = "opengl", bits: int | None = 16, channel: str = "auto",
+                resize: bool = False) -> dict[str, Any]:
+    """Write an RGBA relief texture: RGB = normal map, A = depth 1 - h (or h with ``alpha='height'``).
+
+    RGB is computed from the height with the same options as :func:`make_normal_map`
+    (so it equals ``normal``'s output at the same bits exactly), or taken from
+    ``normal_path`` and re-encoded to the pack's bits (8-bit code c -> 257 c at 16 bits).
+    Sizes must match unless ``resize``, which resamples the height (bilinear, ``edges``)
+    to the normal map's size and says so in the warnings. Metadata records
+    ``bumptool:depth``, ``bumptool:alpha`` and ``bumptool:convention``.
+
+    Returns {"inputs", "outputs", "warnings", "seconds", "size", "bits_out", "alpha", "depth",
+    "convention", "normal_from": "height" | path, "resized": bool}.
+    """
+    from bumptool.images import output_bits, read_image, write_image
+    from bumptool.packing import alpha_from_height, pack_rgba, quantize_codes, resize_bilinear
+
+    height_path, out_path = os.fspath(height_path), os.fspath(out_path)
+    _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
+    convention = check_convention(convention)
+    try:
+        alpha = check_alpha_mode(alpha)
+    except ValueError as e:
+        raise UsageError(str(e), height_path) from None
+    bits_out = output_bits(out_path, 16 if bits is None else bits)
+    stage = _Stages()
+    warnings: list[str] = []
+    inputs = [height_path]
+    resized = False
+    with stage("read"):
+        h, himage = _read_height_checked(height_path, channel)
+        nimage = None
+        if normal_path is not None:
+            normal_path = os.fspath(normal_path)
+            inputs.append(normal_path)
+            nimage = read_image(normal_path)
+            if nimage.nchannels < 3:
+                raise BumptoolError(f"a normal map needs 3 channels, found {nimage.nchannels}", normal_path)
+    if invert:
+        h = 1.0 - h
+    if nimage is not None:
+        if nimage.pixels.shape[:2] != h.shape:
+            sizes = f"height {himage.width}x{himage.height} ({height_path}), normal {nimage.width}x{nimage.height}"
+            if not resize:
+                raise BumptoolError(f"sizes differ: {sizes}; pass --resize to resample the height", normal_path)
+            h = resize_bilinear(h, nimage.pixels.shape[:2], edges=edges)
+            resized = True
+            warnings.append(f"resized the height to the normal map: {sizes}")
+        given = nimage.metadata.get(_KEY[META_DEPTH])
+        if given is not None:
+            try:
+                if not math.isclose(float(given), depth, rel_tol=1e-6):
+                    warnings.append(f"{normal_path}: normal map was made at depth {float(given):g}, "
+                                    f"the pack records depth {depth:g}")
+            except ValueError:
+                pass
+        given_conv = nimage.metadata.get(_KEY[META_CONVENTION])
+        if given_conv and given_conv != convention:
+            warnings.append(f"{normal_path}: normal map says convention {given_conv}, the pack records {convention}")
+    else:
+        w = banding_warning(himage, depth=depth, path=height_path)
+        if w:
+            warnings.append(w)
+    with stage("normal"):
+        if nimage is not None:
+            rgb = nimage.pixels[..., :3]
+            rgb = quantize_codes(rgb, bits_out) if bits_out in (8, 16) else rgb.astype(np.float32)
+        elif bits_out in (8, 16):
+            rgb = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
+                                         convention=convention)
+        else:
+            rgb = encode_normals(height_to_normal(h, depth=depth, kernel=kernel, edges=edges), convention=convention)
+        a = alpha_from_height(h, alpha=alpha)
+        a = quantize_codes(a, bits_out) if bits_out in (8, 16) else a.astype(np.float32)
+        pixels = pack_rgba(rgb, a)
+    meta = _normal_metadata("packed", depth=depth, convention=convention, kernel=kernel, edges=edges,
+                            invert=invert, source=height_path)
+    meta["alpha"] = alpha
+    if nimage is not None:
+        meta["normal_source"] = Path(normal_path).name
+    with stage("write"):
+        write_image(out_path, pixels, bits=bits_out, metadata=meta)
+    return {
+        "inputs": inputs, "outputs": [out_path], "warnings": warnings, "seconds": stage.seconds,
+        "size": [int(pixels.shape[1]), int(pixels.shape[0])], "bits_out": bits_out, "alpha": alpha,
+        "depth": float(depth), "convention": convention, "kernel": kernel, "edges": edges,
+        "normal_from": "height" if nimage is None else normal_path, "resized": resized,
+    }
+
+
+def read_relief_metadata(path: str | os.PathLike) -> dict[str, Any]:
+    """The relief settings a packed or normal texture records, without decoding its pixels.
+
+    Returns {"depth": float | None, "alpha": "depth" | "height" | None, "convention": str | None,
+    "kind": str | None}. Missing or unparsable values are None. BumptoolError if the file
+    is missing or not an image.
+    """
+    import OpenImageIO as oiio
+
+    from bumptool.images import _read_metadata
+
+    path = os.fspath(path)
+    if not Path(path).is_file():
+        raise BumptoolError("file not found", path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    inp = oiio.ImageInput.open(path, config)
+    if inp is None:
+        raise BumptoolError(f"not a readable image ({(oiio.geterror() or 'unknown error').strip().splitlines()[0]})",
+                            path)
+    try:
+        meta = _read_metadata(inp.spec())
+    finally:
+        inp.close()
+    depth = meta.get("depth")
+    try:
+        depth = float(depth) if depth is not None else None
+        if depth is not None and not math.isfinite(depth):
+            depth = None
+    except ValueError:
+        depth = None
+    alpha = meta.get("alpha")
+    conv = meta.get("convention")
+    return {
+        "depth": depth,
+        "alpha": alpha if alpha in ("depth", "height") else None,
+        "convention": conv if conv in ("opengl", "directx") else None,
+        "kind": meta.get("kind"),
+    }
