@@ -1,0 +1,93 @@
+"""``bumptool preview``: render every technique on the CPU and measure it against the exact reference."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli.common import finite_float
+
+HELP = "render each bump/normal/parallax technique on the CPU and measure it against the exact reference"
+EXAMPLE = """
+bumptool pack samples/textures/bricks_height.png -o bricks_pack.png
+bumptool preview bricks_pack.png --diffuse samples/textures/bricks_color.png -o out/preview
+bumptool preview --height samples/textures/bricks_height.png -o out/grazing --tilt 80 --layers auto --technique steep,pom,reference
+"""
+
+
+def _light(text: str) -> tuple[float, float, float]:
+    try:
+        parts = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}") from None
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}")
+    return parts
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from bumptool.preview.scene import DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_SIZE, DEFAULT_TILT
+    from bumptool.preview.techniques import DEFAULT_TARGET_TEXELS, TECHNIQUES
+
+    p.add_argument("packed", nargs="?", metavar="PACKED", help="RGBA pack from `bumptool pack` (normal RGB + depth alpha)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--height", metavar="H", help="heightmap (white = high) instead of PACKED")
+    p.add_argument("--normal", metavar="N", help="normal map to go with --height (default: computed from the height)")
+    p.add_argument("--diffuse", metavar="D", help="diffuse colour texture (default: neutral grey with a faint grid)")
+    p.add_argument("--technique", default="all", metavar="LIST",
+                   help="comma-separated techniques or 'all': " + ", ".join(TECHNIQUES))
+    p.add_argument("--depth", type=finite_float, default=None, metavar="S",
+                   help="relief depth in UV units (default: the pack's metadata, else 0.05)")
+    p.add_argument("--alpha", choices=("depth", "height"), default=None,
+                   help="how PACKED's alpha is read (default: its metadata, else depth)")
+    p.add_argument("--convention", choices=("opengl", "directx"), default=None,
+                   help="normal map green convention (default: the file's metadata, else opengl)")
+    p.add_argument("--layers", default="seed", metavar="seed|auto|MIN,MAX",
+                   help="layer count rule of steep/relief/pom/pom-zink (default: seed)")
+    p.add_argument("--target-texels", type=finite_float, default=DEFAULT_TARGET_TEXELS, metavar="T",
+                   help=f"target error per layer step for --layers auto (default {DEFAULT_TARGET_TEXELS})")
+    p.add_argument("--shading", choices=("seed", "blinn-phong"), default="seed",
+                   help="lighting model (default: the notes' fragment shader)")
+    p.add_argument("--size", default=str(DEFAULT_SIZE), metavar="W[xH]", help=f"image size in pixels (default {DEFAULT_SIZE})")
+    p.add_argument("--tilt", type=finite_float, default=DEFAULT_TILT, metavar="DEG",
+                   help=f"square tilt away from the camera, degrees (default {DEFAULT_TILT:g})")
+    p.add_argument("--fov", type=finite_float, default=DEFAULT_FOV, metavar="DEG",
+                   help=f"vertical field of view, degrees (default {DEFAULT_FOV:g})")
+    p.add_argument("--distance", type=finite_float, default=DEFAULT_DISTANCE,
+                   help=f"camera distance to the square (default {DEFAULT_DISTANCE:g})")
+    p.add_argument("--light", type=_light, default=None, metavar="X,Y,Z",
+                   help="point light position in world space (default 0.5,2,-1)")
+    p.add_argument("--mesh", metavar="M", help="render this mesh (with UVs) instead of the square")
+
+
+def run(args: argparse.Namespace) -> int:
+    from bumptool.cli.common import Report, emit_json, print_warnings, options_of
+    from bumptool.preview import render_preview
+    from bumptool.preview.scene import DEFAULT_LIGHT
+
+    report = Report(command="preview", inputs=[x for x in (args.packed, args.height, args.normal, args.diffuse,
+                                                         args.mesh) if x], options=options_of(args))
+    with report.stage("preview"):
+        result = render_preview(
+            args.output, packed=args.packed, height=args.height, normal=args.normal, diffuse=args.diffuse,
+            techniques=args.technique, depth=args.depth, alpha=args.alpha, layers=args.layers,
+            size=args.size, tilt=args.tilt, shading=args.shading, mesh=args.mesh, fov=args.fov,
+            distance=args.distance, light=args.light or DEFAULT_LIGHT, target_texels=args.target_texels,
+            convention=args.convention)
+    report.outputs = result["outputs"]
+    for w in result["warnings"]:
+        report.warn(w)
+    report.results = {k: result[k] for k in ("textures", "scene", "techniques")}
+    for name, entry in result["techniques"].items():
+        report.seconds[name] = entry["seconds"]
+    print_warnings(report)
+    if args.json:
+        emit_json(report.to_dict())
+    else:
+        import sys
+
+        for name, entry in result["techniques"].items():
+            e = entry["error_texels"]
+            err = "exact" if e is None else (f"mean {e['mean']:.3f} p99 {e['p99']:.3f} tx" if e["mean"] is not None else "-")
+            print(f"{name:15s} {err:28s} {entry['fetches_per_pixel']['mean']:8.1f} fetch/px "
+                  f"{entry['ms_per_mpix']:9.1f} ms/Mpix", file=sys.stderr)
+    return 0

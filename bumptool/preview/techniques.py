@@ -1,0 +1,198 @@
+"""The texture-coordinate part of every parallax technique of the seed notes (section 4).
+
+Each function takes the fragment's UV ``t`` (v up), the unit tangent-space
+vector ``v`` from the fragment to the eye (T = +u, B = +v, N = out), the depth
+field D (H, W) in [0, 1], and the depth scale S (UV units, a fraction of the
+texture width), and returns ``(u, v, fetches)``: the UV to shade with and the
+number of depth lookups it made. They all read D through the one sampler in
+:mod:`bumptool.preview.sampler` (bilinear, wrap, level 0).
+
+Where this differs from the seed's shader code, and why (docs/preview.md):
+
+* Offsets along v are multiplied by W/H: S is a fraction of the texture
+  *width*, so a non-square texture keeps square texels (docs/conventions.md).
+* ``parallax`` is eq. 19, ``t - v.xy/v.z * D(t) * S``: what the seed's
+  ``pallaxWithOffsetLimit`` actually computes. ``offset-limited`` is Welsh's
+  true offset limiting, ``t - v.xy * D(t) * S`` (no division by v.z).
+* Layer positions are computed as ``t - i*dtex`` and depths as ``i/n`` rather
+  than accumulated (equal in exact arithmetic, no drift at hundreds of layers),
+  and every layer loop is capped at ``ceil(n) + 1`` iterations.
+* ``pom``: the weight's 0/0 (both deltas zero) is guarded (weight 0).
+* ``pom-zink`` (occlusionPallaxMapping2) reads height = 1 - D, marches *away*
+  from the eye (the port adds the offset and so marches toward it), starts at
+  its argument ``t`` (the port reads the global TexVertUV), and uses a zero
+  direction when v.xy = 0 (normalize(0) is NaN).
+* v.z is clamped to at least :data:`MIN_VZ` so a ray at the horizon stays finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from bumptool.preview.sampler import sample
+
+TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited",
+              "steep", "relief", "pom", "pom-zink", "reference")
+"""Technique names, in the order of the contact sheet."""
+TECHNIQUE_ID = {name: i for i, name in enumerate(TECHNIQUES)}
+PARALLAX_TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
+LAYERED_TECHNIQUES = ("steep", "relief", "pom", "pom-zink")
+SEED_LAYERS = {"steep": (5, 15), "relief": (10, 15), "pom": (10, 15), "pom-zink": (10, 15)}
+"""(min, max) layer counts of the seed's shaders, used by ``layers='seed'``."""
+RELIEF_SEARCHES = 5
+"""Binary-search steps of the seed's reliefParallaxMapping."""
+LAYER_MODES = ("seed", "auto", "range")
+MAX_LAYERS = 4096
+"""Upper bound on any layer count (the iteration cap of every layer loop)."""
+MIN_VZ = 1e-3
+DEFAULT_TARGET_TEXELS = 0.5
+
+T_FLAT, T_BUMP, T_EMBOSS, T_NORMAL, T_PARALLAX, T_OFFSET_LIMITED = 0, 1, 2, 3, 4, 5
+T_STEEP, T_RELIEF, T_POM, T_ZINK, T_REFERENCE = 6, 7, 8, 9, 10
+M_SEED, M_AUTO, M_RANGE = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def layer_count(mode, lo, hi, vx, vy, vz, scale, width, target):
+    """Layer count n (float) for one ray.
+
+    mode 0 (seed) and 2 (range): ``mix(hi, lo, |v.z|)`` as in the seed.
+    mode 1 (auto): ``ceil(L / target)`` where ``L = S*W*|v.xy|/v.z`` is the
+    length in texels of the ray's path through the relief, so one layer step
+    is at most ``target`` texels. Always in [1, MAX_LAYERS].
+    """
+    if mode == 1:
+        length = scale * width * math.sqrt(vx * vx + vy * vy) / vz
+        n = math.ceil(length / target)
+    else:
+        n = hi + (lo - hi) * abs(vz)
+    return min(max(n, 1.0), float(MAX_LAYERS))
+
+
+@njit(cache=True, inline="always")
+def offset_per_depth(vx, vy, vz, scale, aspect):
+    """UV shift per unit depth along the view ray: S * (vx/vz, vy/vz * W/H)."""
+    return scale * vx / vz, scale * vy / vz * aspect
+
+
+@njit(cache=True)
+def parallax_uv(depth, tu, tv, ou, ov):
+    """Eq. 19: ``t - v.xy/v.z * D(t) * S`` (ou, ov from :func:`offset_per_depth`)."""
+    d = sample(depth, tu, tv)
+    return tu - ou * d, tv - ov * d, 1
+
+
+@njit(cache=True)
+def steep_search(depth, tu, tv, ou, ov, n):
+    """The seed's layer search: first layer i with D(t - i*dtex) <= i/n.
+
+    Returns (u, v, i, D at the returned point, fetches).
+    """
+    layer_h = 1.0 / n
+    du = ou / n
+    dv = ov / n
+    cap = int(math.ceil(n)) + 1
+    i = 0
+    cu, cv = tu, tv
+    d = sample(depth, cu, cv)
+    fetches = 1
+    while d > i * layer_h and i < cap:
+        i += 1
+        cu = tu - i * du
+        cv = tv - i * dv
+        d = sample(depth, cu, cv)
+        fetches += 1
+    return cu, cv, i, d, fetches
+
+
+@njit(cache=True)
+def relief_uv(depth, tu, tv, ou, ov, n, searches):
+    """Steep search, then ``searches`` binary-search steps (the seed's reliefParallaxMapping)."""
+    layer_h = 1.0 / n
+    cu, cv, i, d, fetches = steep_search(depth, tu, tv, ou, ov, n)
+    layer = i * layer_h
+    ddu = ou / n * 0.5
+    ddv = ov / n * 0.5
+    dh = layer_h * 0.5
+    cu += ddu
+    cv += ddv
+    layer -= dh
+    for _ in range(searches):
+        ddu *= 0.5
+        ddv *= 0.5
+        dh *= 0.5
+        d = sample(depth, cu, cv)
+        fetches += 1
+        if d > layer:  # the ray is above the surface: go deeper
+            cu -= ddu
+            cv -= ddv
+            layer += dh
+        else:
+            cu += ddu
+            cv += ddv
+            layer -= dh
+    return cu, cv, fetches
+
+
+@njit(cache=True)
+def pom_uv(depth, tu, tv, ou, ov, n):
+    """The seed's occlusionPallaxMapping1: steep search, then linear interpolation of the last two layers."""
+    layer_h = 1.0 / n
+    cu, cv, i, d, fetches = steep_search(depth, tu, tv, ou, ov, n)
+    layer = i * layer_h
+    pu = cu + ou / n
+    pv = cv + ov / n
+    next_h = d - layer
+    prev_h = sample(depth, pu, pv) - layer + layer_h
+    fetches += 1
+    denom = next_h - prev_h
+    weight = next_h / denom if denom != 0.0 else 0.0  # 0/0 guard
+    return pu * weight + cu * (1.0 - weight), pv * weight + cv * (1.0 - weight), fetches
+
+
+@njit(cache=True)
+def zink_uv(depth, tu, tv, vx, vy, vz, scale, aspect, n_float):
+    """Zink's POM (the seed's occlusionPallaxMapping2) with the port's faults fixed.
+
+    Marches the ray height from 1 down in ``int(n)`` steps, reading height
+    h = 1 - D, away from the eye, from ``t``; interpolates the last two samples.
+    """
+    n = max(int(n_float), 1)
+    step = 1.0 / n
+    lxy = math.sqrt(vx * vx + vy * vy)
+    limit = lxy / vz * scale
+    if lxy > 0.0:
+        max_u = -vx / lxy * limit
+        max_v = -vy / lxy * limit * aspect
+    else:
+        max_u = 0.0
+        max_v = 0.0
+    ray_h = 1.0
+    cur_u = 0.0
+    cur_v = 0.0
+    last_u = 0.0
+    last_v = 0.0
+    last_h = 1.0
+    fetches = 0
+    i = 0
+    while i < n:
+        h = 1.0 - sample(depth, tu + cur_u, tv + cur_v)
+        fetches += 1
+        if h > ray_h:
+            delta1 = h - ray_h
+            delta2 = (ray_h + step) - last_h
+            total = delta1 + delta2
+            ratio = delta1 / total if total != 0.0 else 0.0
+            cur_u = ratio * last_u + (1.0 - ratio) * cur_u
+            cur_v = ratio * last_v + (1.0 - ratio) * cur_v
+            break
+        i += 1
+        ray_h = 1.0 - i * step
+        last_u = cur_u
+        last_v = cur_v
+        cur_u = i * step * max_u
+        cur_v = i * step * max_v
+        last_h = h
+    return tu + cur_u, tv + cur_v, fetches
