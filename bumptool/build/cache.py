@@ -1,0 +1,224 @@
+"""Step keys, the build state beside the outputs, and a shareable content-addressed cache.
+
+* A step's key is the SHA-256 of: its kind and per-step algorithm version, the
+  bumptool version, the options this step uses (and only those), the content
+  hash of each source input, the keys of the steps that feed it, and its
+  output paths. Upstream *keys* (not upstream output bytes) enter the key, so
+  ``--dry-run`` knows every key before anything runs.
+* Content hashes are remembered with each file's size and mtime (ns): an
+  unchanged (size, mtime) reuses the hash, a changed one re-hashes the file
+  (so ``touch`` alone rebuilds nothing, new content rebuilds its dependents).
+* :class:`State` (``DIR/.bumptool-state.json``) records, per step, the key it
+  was built with and the (size, mtime, hash) of each output: a step whose key
+  is unchanged and whose outputs are intact is up to date.
+* :class:`Cache` (``--cache DIR``, default ``DIR/.bumptool-cache``) stores
+  outputs by content (``objects/ab/abcd...``) and one manifest per key
+  (``steps/ab/<key>.json``). It can be shared between builds and users and may
+  be read-only (then nothing is stored). A corrupt or incomplete entry is a miss.
+
+All writes are atomic (temp + rename), so a killed build never leaves a
+half-written state, manifest or object.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+from bumptool import __version__
+from bumptool.fileio import atomic_output, write_bytes_atomic
+
+STATE_NAME = ".bumptool-state.json"
+DEFAULT_CACHE_NAME = ".bumptool-cache"
+STATE_FORMAT = 1
+_CHUNK = 1 << 20
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while chunk := f.read(_CHUNK):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def step_key(kind: str, algorithm: int, options: dict[str, Any], inputs: dict[str, str],
+             deps: dict[str, str], outputs: list[str]) -> str:
+    """The cache key of one step (hex SHA-256); ``inputs`` and ``deps`` map role -> content hash / step key."""
+    doc = {"bumptool": __version__, "kind": kind, "algorithm": algorithm, "options": options,
+           "inputs": inputs, "deps": deps, "outputs": outputs}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+class Fingerprints:
+    """Content hashes with the (size, mtime_ns) fast path; ``rehashed`` lists files hashed this run."""
+
+    def __init__(self, table: dict[str, list] | None = None):
+        self.table: dict[str, list] = dict(table or {})
+        self.rehashed: list[str] = []
+
+    def digest(self, path: str | os.PathLike) -> str:
+        """Content hash of ``path``; raises OSError if it cannot be read."""
+        path = os.fspath(path)
+        st = os.stat(path)
+        entry = self.table.get(path)
+        if entry and entry[0] == st.st_size and entry[1] == st.st_mtime_ns:
+            return entry[2]
+        sha = file_sha256(path)
+        self.table[path] = [st.st_size, st.st_mtime_ns, sha]
+        self.rehashed.append(path)
+        return sha
+
+    def record(self, path: str | os.PathLike, sha: str | None = None) -> list:
+        """Remember ``path`` as it is now (hash it unless ``sha`` is given); return [size, mtime_ns, sha]."""
+        path = os.fspath(path)
+        st = os.stat(path)
+        entry = [st.st_size, st.st_mtime_ns, sha or file_sha256(path)]
+        self.table[path] = entry
+        return entry
+
+
+class State:
+    """What the last builds into one output folder produced (``DIR/.bumptool-state.json``)."""
+
+    def __init__(self, out_dir: Path):
+        self.path = Path(out_dir) / STATE_NAME
+        self.steps: dict[str, dict] = {}
+        self.probes: dict[str, dict] = {}
+        self.fingerprints = Fingerprints()
+        self.corrupt = False
+        try:
+            doc = json.loads(self.path.read_text())
+            if doc.get("format") != STATE_FORMAT:
+                raise ValueError("other format")
+            self.steps = dict(doc["steps"])
+            self.probes = dict(doc.get("probes", {}))
+            self.fingerprints = Fingerprints(doc.get("fingerprints", {}))
+        except FileNotFoundError:
+            pass
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            self.corrupt = True  # a damaged state is a full miss, never an error
+
+    def is_current(self, step_id: str, key: str, out_dir: Path) -> bool:
+        """True if ``step_id`` was built with ``key`` and every output it wrote is intact."""
+        rec = self.steps.get(step_id)
+        if not rec or rec.get("key") != key:
+            return False
+        for rel, (size, mtime, sha) in rec.get("files", {}).items():
+            p = out_dir / rel
+            try:
+                st = os.stat(p)
+            except OSError:
+                return False
+            if st.st_size != size:
+                return False
+            if st.st_mtime_ns != mtime:
+                if file_sha256(p) != sha:
+                    return False
+                rec["files"][rel] = [size, st.st_mtime_ns, sha]
+        return True
+
+    def set_step(self, step_id: str, key: str, files: dict[str, list], results: dict) -> None:
+        self.steps[step_id] = {"key": key, "files": files, "results": results}
+
+    def forget(self, step_id: str) -> None:
+        self.steps.pop(step_id, None)
+
+    def save(self) -> None:
+        doc = {"format": STATE_FORMAT, "bumptool": __version__, "steps": self.steps, "probes": self.probes,
+               "fingerprints": self.fingerprints.table}
+        write_bytes_atomic(self.path, json.dumps(doc, sort_keys=True).encode())
+
+
+class Cache:
+    """A content-addressed store of step outputs; safe to share, may be read-only."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.problems: list[str] = []
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self.writable = os.access(self.folder, os.W_OK | os.X_OK)
+        except OSError:
+            self.writable = False
+        self.readable = self.folder.is_dir()
+
+    def _manifest_path(self, key: str) -> Path:
+        return self.folder / "steps" / key[:2] / f"{key}.json"
+
+    def _object_path(self, sha: str) -> Path:
+        return self.folder / "objects" / sha[:2] / sha
+
+    def lookup(self, key: str) -> dict | None:
+        """The manifest stored for ``key`` if it and all its objects are present, else None (a miss)."""
+        if not self.readable:
+            return None
+        try:
+            doc = json.loads(self._manifest_path(key).read_text())
+            if doc.get("key") != key or not isinstance(doc.get("files"), dict):
+                return None
+            for sha in doc["files"].values():
+                if not self._object_path(sha).is_file():
+                    return None
+            return doc
+        except (OSError, ValueError, AttributeError):
+            return None
+
+    def restore(self, manifest: dict, out_dir: Path) -> dict[str, list]:
+        """Copy a manifest's outputs into ``out_dir`` atomically, checking each object's hash.
+
+        Returns rel path -> [size, mtime_ns, sha]. Raises ValueError if an
+        object is corrupt (the caller then runs the step instead).
+        """
+        files: dict[str, list] = {}
+        for rel, sha in sorted(manifest["files"].items()):
+            data = self._object_path(sha).read_bytes()
+            if hashlib.sha256(data).hexdigest() != sha:
+                raise ValueError(f"cache object {sha[:12]} is corrupt")
+            target = out_dir / rel
+            write_bytes_atomic(target, data, make_dirs=True)
+            st = os.stat(target)
+            files[rel] = [st.st_size, st.st_mtime_ns, sha]
+        return files
+
+    def store(self, key: str, files: dict[str, list], out_dir: Path, results: dict) -> bool:
+        """Store a step's outputs under ``key``; False (and a note in ``problems``) if the cache is read-only."""
+        if not self.writable:
+            return False
+        try:
+            for rel, (_size, _mtime, sha) in files.items():
+                obj = self._object_path(sha)
+                if not obj.is_file():
+                    obj.parent.mkdir(parents=True, exist_ok=True)
+                    with atomic_output(obj) as tmp:
+                        shutil.copyfile(out_dir / rel, tmp)
+            doc = {"key": key, "files": {rel: e[2] for rel, e in files.items()}, "results": results}
+            write_bytes_atomic(self._manifest_path(key), json.dumps(doc, sort_keys=True).encode(), make_dirs=True)
+            return True
+        except OSError as e:
+            self.writable = False
+            self.problems.append(f"cache {self.folder} is not writable ({e.strerror or e}); results are not stored")
+            return False
+
+
+def clean_stale(out_dir: Path) -> int:
+    """Remove temp files and temp folders that a killed build left under ``out_dir``; return how many."""
+    from bumptool.fileio import TEMP_MARK
+
+    n = 0
+    if not out_dir.is_dir():
+        return 0
+    for p in sorted(out_dir.rglob(f".*{TEMP_MARK}*"), key=lambda q: -len(q.parts)):
+        with contextlib.suppress(OSError):
+            if p.is_dir():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
+            n += 1
+    return n

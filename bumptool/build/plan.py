@@ -1,0 +1,259 @@
+"""The build plan: a DAG of steps holding only what the scene needs, each with its ``why``.
+
+Rules (docs/scene.md):
+
+* a normal map (``textures/<m>_normal.png``) only for techniques that shade with
+  one (normal and the parallax family), and only when the material does not
+  bring its own (``normal = "..."`` is used as it is);
+* a packed normal + depth texture (``textures/<m>_packed.png``) only for the
+  parallax techniques;
+* previews (``previews/<m>/<technique>.png``) only for the technique in use,
+  every technique the material's inputs allow with ``previews = "all"``, none
+  with ``"none"``;
+* a glTF (``meshes/<mesh>.glb``) per mesh; inside it an unwrap only when a
+  textured material sits on a mesh without UVs, and tangents only when the
+  material has a normal map and the mesh lacks tangents;
+* nothing for a file that no material uses (the plan only reads what the scene names).
+
+Steps are listed in dependency order (a step's dependencies come before it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from bumptool.build.scene import (
+    NORMAL_MAP_TECHNIQUES, PARALLAX_TECHNIQUES, TECHNIQUES, Material, Scene, check_outputs,
+)
+
+STEP_KINDS = ("normal", "pack", "preview", "gltf")
+
+
+@dataclass
+class Step:
+    """One unit of work.
+
+    id : "<kind>:<name>", unique in the plan.
+    inputs : role -> absolute path of a source file named by the scene.
+    deps : role -> id of the step whose first output feeds this role.
+    outputs : paths relative to the output folder that the step must write
+        (a preview step may write more files inside ``folder``).
+    folder : for steps that own a whole folder (previews), its relative path.
+    options : exactly the options this step's operation uses (they enter the cache key).
+    why : one line saying why the scene needs this step.
+    notes : decisions taken inside the step (unwrap, tangents), each with its reason.
+    """
+
+    id: str
+    kind: str
+    owner: str
+    inputs: dict[str, str] = field(default_factory=dict)
+    deps: dict[str, str] = field(default_factory=dict)
+    outputs: list[str] = field(default_factory=list)
+    folder: str | None = None
+    options: dict[str, Any] = field(default_factory=dict)
+    why: str = ""
+    notes: dict[str, str] = field(default_factory=dict)
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        if d["error"] is None:
+            del d["error"]
+        if d["folder"] is None:
+            del d["folder"]
+        return d
+
+
+@dataclass
+class Plan:
+    """The steps in dependency order, and what the scene does not need (with why)."""
+
+    scene: Scene
+    out_dir: Path
+    steps: list[Step] = field(default_factory=list)
+    not_needed: list[dict[str, str]] = field(default_factory=list)
+    previews: str = "used"
+
+    def by_id(self) -> dict[str, Step]:
+        return {s.id: s for s in self.steps}
+
+    def skip(self, what: str, why: str) -> None:
+        self.not_needed.append({"what": what, "why": why})
+
+
+def preview_techniques(material: Material, mode: str) -> tuple[str, ...]:
+    """Techniques previewed for ``material``: its own ('used') or all its inputs allow ('all')."""
+    if mode == "none" or material.previews is False:
+        return ()
+    if mode == "used":
+        return (material.technique,)
+    if material.height is not None:
+        return TECHNIQUES
+    return ("flat", "normal") if material.normal is not None else ("flat",)
+
+
+def make_plan(scene: Scene, out_dir: Path, *, previews: str | None = None,
+              probe: Callable[[Path], dict] | None = None) -> Plan:
+    """Plan the build of ``scene`` into ``out_dir``.
+
+    previews : 'used' | 'all' | 'none'; None takes the scene's ``[defaults] previews``.
+    probe : path -> {"uvs": bool, "tangents": bool} for a mesh file (see
+        :mod:`bumptool.build.probe`); a probe failure fails only that mesh's step.
+    Raises SceneError for duplicate outputs or cycles (an input that the build writes).
+    """
+    mode = previews or scene.defaults.previews
+    plan = Plan(scene=scene, out_dir=Path(out_dir), previews=mode)
+    owners: dict[str, str] = {}
+    d = scene.defaults
+    for m in scene.materials.values():
+        _plan_material(plan, m, mode, d, owners)
+    used = {mesh.material for mesh in scene.meshes.values()}
+    for m in scene.materials.values():
+        if m.name not in used:
+            plan.skip(f"mesh output for material {m.name!r}", "no mesh uses this material (its textures and previews are still built)")
+    for mesh in scene.meshes.values():
+        _plan_mesh(plan, mesh, scene.materials[mesh.material], probe, owners)
+    check_outputs(scene, owners, plan.out_dir)
+    _check_order(plan)
+    return plan
+
+
+def _source(m: Material) -> str:
+    return str(m.height)
+
+
+def _plan_material(plan: Plan, m: Material, mode: str, d, owners: dict[str, str]) -> None:
+    owner = f"materials.{m.name}"
+    t = m.technique
+    relief = {"depth": m.depth, "kernel": m.kernel, "edges": m.edges,
+              "invert": bool(m.invert) != bool(m.height_is_depth), "channel": m.channel}
+    if t in NORMAL_MAP_TECHNIQUES and m.normal is None:
+        rel = f"textures/{m.name}_normal.png"
+        plan.steps.append(Step(
+            id=f"normal:{m.name}", kind="normal", owner=owner, inputs={"height": _source(m)}, outputs=[rel],
+            options={**relief, "convention": m.convention, "bits": m.bits},
+            why=f"technique {t!r} shades with a normal map; built from {Path(_source(m)).name}"))
+        owners[rel] = owner
+    elif t in NORMAL_MAP_TECHNIQUES:
+        plan.skip(f"normal map for material {m.name!r}", f"the material brings its own ({m.normal.name}), used as it is")
+    else:
+        plan.skip(f"normal map for material {m.name!r}", f"technique {t!r} uses no normal map")
+    if t in PARALLAX_TECHNIQUES:
+        rel = f"textures/{m.name}_packed.png"
+        inputs = {"height": _source(m)}
+        if m.normal is not None:
+            inputs["normal"] = str(m.normal)
+        plan.steps.append(Step(
+            id=f"pack:{m.name}", kind="pack", owner=owner, inputs=inputs, outputs=[rel],
+            options={**relief, "alpha": m.alpha, "convention": m.convention, "bits": m.bits or 16},
+            why=f"parallax technique {t!r} reads normal + depth from one texture"))
+        owners[rel] = owner
+    else:
+        plan.skip(f"packed texture for material {m.name!r}", f"technique {t!r} is not a parallax technique")
+    techniques = preview_techniques(m, mode)
+    if not techniques:
+        reason = "previews = none" if mode == "none" else "the material sets previews = false"
+        plan.skip(f"previews of material {m.name!r}", reason)
+        return
+    folder = f"previews/{m.name}"
+    inputs: dict[str, str] = {}
+    deps: dict[str, str] = {}
+    if m.base_color is not None:
+        inputs["diffuse"] = str(m.base_color)
+    if f"pack:{m.name}" in plan.by_id():
+        deps["packed"] = f"pack:{m.name}"  # the pack holds the normal map and the depth
+    else:
+        if m.height is not None:
+            inputs["height"] = _source(m)
+        if m.normal is not None:
+            inputs["normal"] = str(m.normal)
+        elif f"normal:{m.name}" in plan.by_id():
+            deps["normal"] = f"normal:{m.name}"
+    outputs = [f"{folder}/{x}.png" for x in techniques]
+    plan.steps.append(Step(
+        id=f"preview:{m.name}", kind="preview", owner=owner, inputs=inputs, deps=deps, outputs=outputs, folder=folder,
+        options={"techniques": list(techniques), "depth": m.depth, "alpha": m.alpha, "convention": m.convention,
+                 "height_is_depth": m.height_is_depth, "invert": m.invert,
+                 "size": plan.scene.defaults.preview_size, "tilt": plan.scene.defaults.preview_tilt},
+        why=("preview of the technique in use" if mode == "used" else "--previews all: every technique its inputs allow")))
+    for rel in outputs:
+        owners[rel] = owner
+
+
+def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: dict[str, str]) -> None:
+    owner = f"meshes.{mesh.name}"
+    steps = plan.by_id()
+    inputs = {"mesh": str(mesh.source)}
+    deps: dict[str, str] = {}
+    if m.base_color is not None:
+        inputs["base_color"] = str(m.base_color)
+    if m.technique in NORMAL_MAP_TECHNIQUES:
+        if m.normal is not None:
+            inputs["normal_map"] = str(m.normal)
+        else:
+            deps["normal_map"] = f"normal:{m.name}"
+    if f"pack:{m.name}" in steps:
+        deps["packed"] = f"pack:{m.name}"
+    textured = bool(inputs.keys() - {"mesh"}) or bool(deps)
+    step = Step(id=f"gltf:{mesh.name}", kind="gltf", owner=owner, inputs=inputs, deps=deps, outputs=[mesh.output],
+                why=f"mesh {mesh.name!r} with material {m.name!r}")
+    owners[mesh.output] = owner
+    info = {"uvs": None, "tangents": None}
+    if probe is not None:
+        try:
+            info = probe(mesh.source)
+        except Exception as e:  # noqa: BLE001 - one bad mesh fails only its own step
+            step.error = str(e) if str(e).startswith(str(mesh.source)) else f"{mesh.source}: {e}"
+    src = mesh.source.name
+    if mesh.unwrap == "force":
+        unwrap, step.notes["unwrap"] = "force", "forced by the scene (unwrap = \"force\")"
+    elif not textured:
+        unwrap, step.notes["unwrap"] = "never", f"not needed: material {m.name!r} has no textures"
+    elif info.get("uvs") is False:
+        if mesh.unwrap == "never":
+            step.error = step.error or f"{mesh.source}: mesh has no UVs, material {m.name!r} is textured and the scene says unwrap = \"never\""
+        unwrap, step.notes["unwrap"] = "auto", f"material {m.name!r} is textured and {src} has no UVs"
+    elif info.get("uvs") is None:
+        unwrap, step.notes["unwrap"] = "auto", f"if {src} has no UVs (not probed)"
+    else:
+        unwrap, step.notes["unwrap"] = "never", f"not needed: {src} has UVs"
+    if unwrap == "never":
+        plan.skip(f"unwrap of mesh {mesh.name!r}", step.notes["unwrap"].removeprefix("not needed: "))
+    options: dict[str, Any] = {"technique": m.technique, "unwrap": unwrap}
+    if m.technique in NORMAL_MAP_TECHNIQUES:
+        if info.get("tangents") and unwrap == "never":
+            step.notes["tangents"] = f"kept: {src} has tangents"
+        else:
+            step.notes["tangents"] = f"computed: material {m.name!r} has a normal map and {src} has no tangents"
+        options["weighting"] = mesh.weighting
+    else:
+        step.notes["tangents"] = f"none: material {m.name!r} has no normal map"
+        plan.skip(f"tangents of mesh {mesh.name!r}", f"material {m.name!r} has no normal map")
+    if m.technique in PARALLAX_TECHNIQUES:
+        options.update(depth=m.depth, alpha=m.alpha)
+    step.options = options
+    plan.steps.append(step)
+
+
+def _check_order(plan: Plan) -> None:
+    """Every dependency must come earlier in the list (so the list is a topological order)."""
+    seen: set[str] = set()
+    for s in plan.steps:
+        for dep in s.deps.values():
+            if dep not in seen:
+                raise RuntimeError(f"plan bug: {s.id} depends on {dep}, which is not planned before it")
+        seen.add(s.id)
+
+
+def dependents(plan: Plan, step_id: str) -> list[str]:
+    """Ids of every step that depends, directly or not, on ``step_id``."""
+    out: list[str] = []
+    frontier = {step_id}
+    for s in plan.steps:
+        if frontier & set(s.deps.values()):
+            out.append(s.id)
+            frontier.add(s.id)
+    return out

@@ -1,0 +1,157 @@
+"""The step kinds of a build, each a thin call into a file-level operation.
+
+A step function takes one ``spec`` dict (made by the runner: ``inputs`` role ->
+absolute path, ``outputs`` absolute paths, ``folder``, ``options``) and
+returns the operation's JSON-safe result dict with ``outputs`` and
+``warnings``. It runs in a worker (process pool or Dask), so it imports the
+operations it calls inside the function and must be picklable by name.
+
+* normal  -> :func:`bumptool.textures.make_normal_map`
+* pack    -> :func:`bumptool.textures.make_packed`
+* preview -> :func:`bumptool.preview.render_preview`, rendered into a temp
+  folder that then replaces ``previews/<material>/`` whole (a killed build
+  never leaves a half-updated folder). The preview's own ``report.json`` holds
+  timings, so it is not kept: its content is in ``build-report.json``.
+* gltf    -> :func:`bumptool.gltf.export_gltf` (unwrap and tangents inside, as planned)
+
+:data:`ALGORITHMS` holds a version per kind; bump one when a step's output
+changes for the same inputs and options, and every cached result of that kind
+is rebuilt.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+from pathlib import Path
+
+from bumptool.fileio import TEMP_MARK
+
+ALGORITHMS = {"normal": 1, "pack": 1, "preview": 1, "gltf": 1}
+"""Per-kind algorithm versions; part of every step key."""
+
+PREVIEW_DROPPED = ("report.json",)
+"""Files render_preview writes that the build does not keep (they hold timings)."""
+
+
+def _relief_kwargs(o: dict) -> dict:
+    kw = {"depth": o["depth"], "edges": o["edges"], "invert": o["invert"], "channel": o["channel"]}
+    if o.get("kernel"):
+        kw["kernel"] = o["kernel"]
+    return kw
+
+
+def normal_step(spec: dict) -> dict:
+    """Write ``textures/<material>_normal.png`` from the material's height (or depth) map."""
+    from bumptool.textures import make_normal_map
+
+    o = spec["options"]
+    Path(spec["outputs"][0]).parent.mkdir(parents=True, exist_ok=True)
+    return make_normal_map(spec["inputs"]["height"], spec["outputs"][0], convention=o["convention"],
+                           bits=o["bits"], **_relief_kwargs(o))
+
+
+def pack_step(spec: dict) -> dict:
+    """Write ``textures/<material>_packed.png``: normal RGB + depth (or height) alpha."""
+    from bumptool.textures import make_packed
+
+    o = spec["options"]
+    Path(spec["outputs"][0]).parent.mkdir(parents=True, exist_ok=True)
+    return make_packed(spec["inputs"]["height"], spec["outputs"][0], normal_path=spec["inputs"].get("normal"),
+                       alpha=o["alpha"], convention=o["convention"], bits=o["bits"], **_relief_kwargs(o))
+
+
+def _flat_height(path: Path, like: str | None) -> None:
+    """A constant heightmap (for previews of materials that bring only a normal map or a colour)."""
+    import numpy as np
+
+    from bumptool.images import read_image, write_image
+
+    w = h = 64
+    if like is not None:
+        img = read_image(like)
+        h, w = img.height, img.width
+    write_image(path, np.ones((h, w), dtype=np.float32), bits=8)
+
+
+def _inverted_height(src: str, path: Path, channel: str) -> None:
+    """Height = 1 - depth, for a material given as a depth map (white = deep)."""
+    from bumptool.images import read_height, write_image
+
+    h, img = read_height(src, channel=channel)
+    write_image(path, 1.0 - h, bits=16 if img.bits > 8 else 8)
+
+
+def preview_step(spec: dict) -> dict:
+    """Render ``previews/<material>/<technique>.png`` (+ error maps and a sheet) for the planned techniques."""
+    import secrets
+
+    from bumptool.preview import render_preview
+
+    o = spec["options"]
+    inp = spec["inputs"]
+    final = Path(spec["folder"])
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.parent / f".{final.name}{TEMP_MARK}{secrets.token_hex(4)}"
+    scratch = final.parent / f".{final.name}{TEMP_MARK}{secrets.token_hex(4)}-in"
+    try:
+        scratch.mkdir()
+        kw: dict = {"diffuse": inp.get("diffuse"), "techniques": tuple(o["techniques"]), "size": o["size"],
+                    "tilt": o["tilt"], "convention": o["convention"]}
+        if "packed" in inp:
+            kw["packed"] = inp["packed"]
+        else:
+            kw.update(depth=o["depth"], normal=inp.get("normal"))
+            if "height" in inp and (o["height_is_depth"] != o["invert"]):
+                kw["height"] = str(scratch / "height.png")
+                _inverted_height(inp["height"], Path(kw["height"]), "auto")
+            elif "height" in inp:
+                kw["height"] = inp["height"]
+            else:
+                kw["height"] = str(scratch / "flat.png")
+                _flat_height(Path(kw["height"]), inp.get("normal"))
+        result = render_preview(tmp, **kw)
+        for name in PREVIEW_DROPPED:
+            (tmp / name).unlink(missing_ok=True)
+        _replace_folder(tmp, final)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+    result = dict(result)
+    result["outputs"] = sorted(str(p) for p in final.iterdir() if p.is_file())
+    result.pop("textures", None)  # names temp files
+    return result
+
+
+def _replace_folder(new: Path, final: Path) -> None:
+    """Put folder ``new`` in place of ``final``: old one aside, new one in, old one removed."""
+    old = None
+    if final.exists():
+        old = final.parent / f".{final.name}{TEMP_MARK}old-{os.getpid()}"
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(final, old)
+    os.replace(new, final)
+    if old is not None:
+        with contextlib.suppress(OSError):
+            shutil.rmtree(old)
+
+
+def gltf_step(spec: dict) -> dict:
+    """Write ``meshes/<mesh>.glb`` with the material's textures; unwrap/tangents as the plan says."""
+    from bumptool.gltf import export_gltf
+
+    o = spec["options"]
+    inp = spec["inputs"]
+    Path(spec["outputs"][0]).parent.mkdir(parents=True, exist_ok=True)
+    kw = {"normal_map": inp.get("normal_map"), "packed": inp.get("packed"), "base_color": inp.get("base_color"),
+          "technique": o["technique"], "unwrap": o["unwrap"]}
+    if "weighting" in o:
+        kw["weighting"] = o["weighting"]
+    if "depth" in o:
+        kw.update(depth=o["depth"], alpha=o["alpha"])
+    return export_gltf(inp["mesh"], spec["outputs"][0], **kw)
+
+
+STEP_FUNCTIONS = {"normal": normal_step, "pack": pack_step, "preview": preview_step, "gltf": gltf_step}
+"""kind -> step function; the runner's default."""
