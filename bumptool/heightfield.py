@@ -41,8 +41,10 @@ _TAPS = {
 KERNELS = tuple(_TAPS)
 """Derivative kernels: 3x3 central, sobel, scharr, prewitt; 5-tap central4 (4th order); 5x5 sobel5."""
 
-DEFAULT_KERNEL = "central"
-"""Chosen from the accuracy table in docs/accuracy.md (smallest error on smooth 16-bit fields)."""
+DEFAULT_KERNEL = "sobel"
+"""Chosen from the accuracy table in docs/accuracy.md: within 10% of the best 3-tap kernel on
+16-bit and float heights (all far below 8-bit output quantisation, 0.17 deg) and 40% less
+error than central differences on 8-bit heights."""
 
 EDGE_MODES = ("wrap", "clamp", "mirror")
 """wrap = tile (default); clamp = repeat the edge texel; mirror = GL_MIRRORED_REPEAT."""
@@ -168,7 +170,8 @@ def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFA
     (rounding, never truncation); ``convention='directx'`` negates green before encoding.
 
     Returns (H, W, 3) uint8 or uint16, equal to ``quantize(encode_normals(n))`` up to
-    ties (one code at most, where n * m/2 + m/2 is within float32 rounding of .5).
+    ties (one code at most, where n * m/2 + m/2 is within float32 rounding of .5;
+    measured 0.3% of codes at 16 bits).
     """
     if bits not in (8, 16):
         raise ValueError(f"bits must be 8 or 16 for integer codes, got {bits}")
