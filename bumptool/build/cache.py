@@ -142,12 +142,23 @@ class Cache:
     def __init__(self, folder: Path):
         self.folder = Path(folder)
         self.problems: list[str] = []
+        self._writable: bool | None = None
+
+    @property
+    def writable(self) -> bool:
+        """True if results can be stored (checked, and the folder created, on first use)."""
+        if self._writable is None:
+            self._writable = self._ensure_writable()
+            if not self._writable:
+                self.problems.append(f"cache {self.folder} is read-only: results of this build are not stored in it")
+        return self._writable
+
+    def _ensure_writable(self) -> bool:
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
-            self.writable = os.access(self.folder, os.W_OK | os.X_OK)
         except OSError:
-            self.writable = False
-        self.readable = self.folder.is_dir()
+            return False
+        return os.access(self.folder, os.W_OK | os.X_OK)
 
     def _manifest_path(self, key: str) -> Path:
         return self.folder / "steps" / key[:2] / f"{key}.json"
@@ -157,8 +168,6 @@ class Cache:
 
     def lookup(self, key: str) -> dict | None:
         """The manifest stored for ``key`` if it and all its objects are present, else None (a miss)."""
-        if not self.readable:
-            return None
         try:
             doc = json.loads(self._manifest_path(key).read_text())
             if doc.get("key") != key or not isinstance(doc.get("files"), dict):
@@ -202,7 +211,7 @@ class Cache:
             write_bytes_atomic(self._manifest_path(key), json.dumps(doc, sort_keys=True).encode(), make_dirs=True)
             return True
         except OSError as e:
-            self.writable = False
+            self._writable = False
             self.problems.append(f"cache {self.folder} is not writable ({e.strerror or e}); results are not stored")
             return False
 

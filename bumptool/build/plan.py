@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from bumptool.build.scene import (
-    NORMAL_MAP_TECHNIQUES, PARALLAX_TECHNIQUES, TECHNIQUES, Material, Scene, check_outputs,
+    HEIGHT_TECHNIQUES, NORMAL_MAP_TECHNIQUES, PARALLAX_TECHNIQUES, TECHNIQUES, Material, Scene, check_outputs,
 )
 
 STEP_KINDS = ("normal", "pack", "preview", "gltf")
@@ -106,7 +106,7 @@ def make_plan(scene: Scene, out_dir: Path, *, previews: str | None = None,
     """
     mode = previews or scene.defaults.previews
     plan = Plan(scene=scene, out_dir=Path(out_dir), previews=mode)
-    owners: dict[str, str] = {}
+    owners: list[tuple[str, str]] = []
     d = scene.defaults
     for m in scene.materials.values():
         _plan_material(plan, m, mode, d, owners)
@@ -125,7 +125,7 @@ def _source(m: Material) -> str:
     return str(m.height)
 
 
-def _plan_material(plan: Plan, m: Material, mode: str, d, owners: dict[str, str]) -> None:
+def _plan_material(plan: Plan, m: Material, mode: str, d, owners: list[tuple[str, str]]) -> None:
     owner = f"materials.{m.name}"
     t = m.technique
     relief = {"depth": m.depth, "kernel": m.kernel, "edges": m.edges,
@@ -136,7 +136,7 @@ def _plan_material(plan: Plan, m: Material, mode: str, d, owners: dict[str, str]
             id=f"normal:{m.name}", kind="normal", owner=owner, inputs={"height": _source(m)}, outputs=[rel],
             options={**relief, "convention": m.convention, "bits": m.bits},
             why=f"technique {t!r} shades with a normal map; built from {Path(_source(m)).name}"))
-        owners[rel] = owner
+        owners.append((rel, owner))
     elif t in NORMAL_MAP_TECHNIQUES:
         plan.skip(f"normal map for material {m.name!r}", f"the material brings its own ({m.normal.name}), used as it is")
     else:
@@ -150,7 +150,7 @@ def _plan_material(plan: Plan, m: Material, mode: str, d, owners: dict[str, str]
             id=f"pack:{m.name}", kind="pack", owner=owner, inputs=inputs, outputs=[rel],
             options={**relief, "alpha": m.alpha, "convention": m.convention, "bits": m.bits or 16},
             why=f"parallax technique {t!r} reads normal + depth from one texture"))
-        owners[rel] = owner
+        owners.append((rel, owner))
     else:
         plan.skip(f"packed texture for material {m.name!r}", f"technique {t!r} is not a parallax technique")
     techniques = preview_techniques(m, mode)
@@ -175,15 +175,25 @@ def _plan_material(plan: Plan, m: Material, mode: str, d, owners: dict[str, str]
     outputs = [f"{folder}/{x}.png" for x in techniques]
     plan.steps.append(Step(
         id=f"preview:{m.name}", kind="preview", owner=owner, inputs=inputs, deps=deps, outputs=outputs, folder=folder,
-        options={"techniques": list(techniques), "depth": m.depth, "alpha": m.alpha, "convention": m.convention,
-                 "height_is_depth": m.height_is_depth, "invert": m.invert,
-                 "size": plan.scene.defaults.preview_size, "tilt": plan.scene.defaults.preview_tilt},
+        options=_preview_options(plan, m, techniques, packed="packed" in deps),
         why=("preview of the technique in use" if mode == "used" else "--previews all: every technique its inputs allow")))
     for rel in outputs:
-        owners[rel] = owner
+        owners.append((rel, owner))
 
 
-def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: dict[str, str]) -> None:
+def _preview_options(plan: Plan, m: Material, techniques, *, packed: bool) -> dict[str, Any]:
+    """Only what the preview reads: a pack brings its own depth and alpha (its key covers them)."""
+    d = plan.scene.defaults
+    options: dict[str, Any] = {"techniques": list(techniques), "size": d.preview_size, "tilt": d.preview_tilt,
+                               "convention": m.convention}
+    if not packed and m.height is not None:
+        options["flip_height"] = bool(m.height_is_depth) != bool(m.invert)
+        if any(t in HEIGHT_TECHNIQUES for t in techniques):
+            options["depth"] = m.depth
+    return options
+
+
+def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str]]) -> None:
     owner = f"meshes.{mesh.name}"
     steps = plan.by_id()
     inputs = {"mesh": str(mesh.source)}
@@ -200,7 +210,7 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: dict[str, str]) -> 
     textured = bool(inputs.keys() - {"mesh"}) or bool(deps)
     step = Step(id=f"gltf:{mesh.name}", kind="gltf", owner=owner, inputs=inputs, deps=deps, outputs=[mesh.output],
                 why=f"mesh {mesh.name!r} with material {m.name!r}")
-    owners[mesh.output] = owner
+    owners.append((mesh.output, owner))
     info = {"uvs": None, "tangents": None}
     if probe is not None:
         try:

@@ -111,13 +111,13 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
                 s.error = s.error or f"{path}: cannot read input ({e.strerror or e})"
         keys[s.id] = step_key(s.kind, algorithms.get(s.kind, 0), s.options, shas,
                               {r: keys[d] for r, d in s.deps.items()}, s.outputs + ([s.folder] if s.folder else []))
-    cache = Cache(Path(cache_dir) if cache_dir else out / DEFAULT_CACHE_NAME) if not dry_run or cache_dir else None
+    cache = Cache(Path(cache_dir) if cache_dir else out / DEFAULT_CACHE_NAME)
     status: dict[str, str] = {}
     in_cache: dict[str, dict] = {}
     for s in plan.steps:
         if state.is_current(s.id, keys[s.id], out):
             status[s.id] = "up-to-date"
-        elif cache is not None and (manifest := cache.lookup(keys[s.id])) is not None:
+        elif (manifest := cache.lookup(keys[s.id])) is not None:
             in_cache[s.id] = manifest
     t_plan = time.perf_counter() - t_start
     records: dict[str, dict] = {s.id: {"id": s.id, "kind": s.kind, "why": s.why, "notes": s.notes,
@@ -199,8 +199,7 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         state.probes = used_probes or state.probes
         if not state.corrupt or status:
             state.save()
-    if cache is not None:
-        warnings += cache.problems
+    warnings += cache.problems
     report = _report(plan, records, warnings, cache, ex, t_plan, t_start, dry_run=False, rehashed=fps.rehashed)
     write_bytes_atomic(out / REPORT_NAME, (_json(report) + "\n").encode())
     emit({"event": "done", **{k: report[k] for k in ("ok", "summary", "seconds")}})
@@ -299,7 +298,7 @@ def _report(plan: Plan, records: dict[str, dict], warnings: list[str], cache, ex
         "command": "build", "ok": not failed, "dry_run": dry_run, "summary": summary,
         "scene": str(plan.scene.path), "out_dir": str(plan.out_dir), "previews": plan.previews,
         "cache": str(cache.folder) if cache is not None else None,
-        "cache_writable": bool(cache and cache.writable),
+        "cache_writable": None if dry_run else cache.writable,
         "executor": getattr(ex, "name", None), "counts": counts, "ran": ran, "skipped": skipped,
         "failed": failed, "not_needed": plan.not_needed, "rehashed": list(rehashed), "steps": steps,
         "warnings": all_warnings,

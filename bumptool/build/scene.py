@@ -399,21 +399,21 @@ def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
     return "/".join(p for p in parts if p != ".")
 
 
-def check_outputs(scene: Scene, outputs: dict[str, str], out_dir: Path) -> None:
+def check_outputs(scene: Scene, outputs: list[tuple[str, str]], out_dir: Path) -> None:
     """Refuse duplicate outputs (also by case) and inputs that are outputs of the build (cycles).
 
-    outputs : relative output path -> the scene key (e.g. 'meshes.wall') that makes it.
+    outputs : (relative output path, the scene key that makes it, e.g. 'meshes.wall').
     """
     text = scene.path.read_text(encoding="utf-8", errors="replace") if scene.path.is_file() else ""
     ck = _Checker(scene.path, text)
     seen: dict[str, tuple[str, str]] = {}
-    for rel, owner in outputs.items():
+    for rel, owner in outputs:
         folded = rel.lower()
         if folded in seen and seen[folded][1] != owner:
             ck.error(tuple(owner.split(".")), f"duplicate output {rel!r}: also written by {seen[folded][1]}")
         seen.setdefault(folded, (rel, owner))
     out_resolved = out_dir.resolve()
-    produced = {(out_resolved / rel).resolve(): owner for rel, owner in outputs.items()}
+    produced = {(out_resolved / rel).resolve(): owner for rel, owner in outputs}
     for m in scene.materials.values():
         for k in ("height", "normal", "base_color"):
             p = getattr(m, k)

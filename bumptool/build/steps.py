@@ -102,8 +102,8 @@ def preview_step(spec: dict) -> dict:
         if "packed" in inp:
             kw["packed"] = inp["packed"]
         else:
-            kw.update(depth=o["depth"], normal=inp.get("normal"))
-            if "height" in inp and (o["height_is_depth"] != o["invert"]):
+            kw.update(depth=o.get("depth"), normal=inp.get("normal"))
+            if "height" in inp and o.get("flip_height"):
                 kw["height"] = str(scratch / "height.png")
                 _inverted_height(inp["height"], Path(kw["height"]), "auto")
             elif "height" in inp:
