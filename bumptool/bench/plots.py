@@ -91,7 +91,7 @@ def plot_record(record: dict[str, Any], out_dir: str | os.PathLike) -> list[str]
     out.append(str(main))
     for spec in specs_for(record):
         x, y = spec["x"], spec.get("y", "error")
-        srows = [r for r in record["rows"] if _num(r.get(x)) and _num(r.get(y))]
+        srows = [r for r in record["rows"] if (_num(r.get(x)) or isinstance(r.get(x), str)) and _num(r.get(y))]
         if not srows:
             continue
         unit = str(srows[0].get("error_unit", "")) if y == "error" else ""
@@ -126,6 +126,13 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
     for k, p in enumerate(panels):
         ax = fig.add_subplot(len(panels), 1, k + 1)
         x, y = p["x"], p["y"]
+        categories: list[str] = []
+        if any(isinstance(r[x], str) for r in p["rows"]):  # a categorical x: positions in first-seen order
+            for r in p["rows"]:
+                if str(r[x]) not in categories:
+                    categories.append(str(r[x]))
+            pos = {c: float(i) for i, c in enumerate(categories)}
+            p = dict(p, rows=[dict(r, **{x: pos[str(r[x])]}) for r in p["rows"]], pareto=False, logx=False)
         for s in series:
             rows = [r for r in p["rows"] if str(r.get("series", "?")) == s]
             if not rows:
@@ -135,8 +142,9 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
                 ax.plot([a for a, _ in pts], [b for _, b in pts], marker=markers[s], color=colours[s],
                         label=s, linewidth=1.5, markersize=4)
                 continue
-            ax.scatter([r[x] for r in rows], [r[y] for r in rows], s=12, color=colours[s], alpha=0.3,
-                       marker=markers[s], linewidths=0)
+            faint = p.get("pareto", True)
+            ax.scatter([r[x] for r in rows], [r[y] for r in rows], s=12 if faint else 24, color=colours[s],
+                       alpha=0.3 if faint else 0.85, marker=markers[s], linewidths=0)
             if p.get("pareto", True):
                 front = _front(rows, x, y)
                 ax.plot([r[x] for r in front], [r[y] for r in front], marker=markers[s], color=colours[s],
@@ -149,6 +157,9 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
             ax.set_xscale("log")
         if _want_log(ys, p.get("logy")):
             ax.set_yscale("log")
+        if categories:
+            ax.set_xticks(range(len(categories)))
+            ax.set_xticklabels(categories, rotation=30, ha="right", fontsize=7)
         ax.set_xlabel(p["xlabel"] + (" (log)" if ax.get_xscale() == "log" else ""))
         ax.set_ylabel(p["ylabel"] + (" (log)" if ax.get_yscale() == "log" else ""))
         ax.grid(True, which="both", alpha=0.25)
