@@ -1,0 +1,271 @@
+"""glTF 2.0 writer (GLB, or .gltf + .bin), written by hand for full control of the bytes.
+
+:func:`write_gltf` lays out one mesh, one node, one scene, at most one
+material: POSITION (with min/max), NORMAL, TEXCOORD_0 (converted to glTF's
+v-down), TANGENT (VEC4, w = +-1) only when the material has a normal
+texture, and ``_BITANGENT`` on request. Every bufferView starts on a 4-byte
+boundary and has its target set (vertex/index data); GLB chunks are padded
+(JSON with spaces, BIN with zeros). Identical images are stored once.
+Textures use one sampler (linear, mipmapped, repeat).
+
+Parallax height has no ratified extension: the height/depth texture is a
+texture of its own, referenced from ``material.extras.bumptool`` (see
+docs/gltf.md), together with the depth scale, whether it holds depth or
+height, and the technique. The normal texture stays RGB, as the spec asks.
+
+Design notes
+------------
+* pygltflib was rejected for the writer: byte layout, padding and
+  deduplication are simpler to guarantee (and keep deterministic) by hand.
+* JSON is written with a fixed key order and no timestamps: same inputs,
+  same bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bumptool import __version__
+from bumptool.conventions import uv_to_gltf
+from bumptool.errors import BumptoolError
+from bumptool.fileio import atomic_output
+
+GLTF_EXTENSIONS = (".glb", ".gltf")
+ARRAY_BUFFER = 34962
+ELEMENT_ARRAY_BUFFER = 34963
+FLOAT = 5126
+UNSIGNED_SHORT = 5123
+UNSIGNED_INT = 5125
+LINEAR = 9729
+LINEAR_MIPMAP_LINEAR = 9987
+REPEAT = 10497
+EXTRAS_KEY = "bumptool"
+
+
+@dataclass
+class Texture:
+    """An image to embed: PNG (or JPEG) bytes and its MIME type. ``label`` names it in reports."""
+
+    data: bytes
+    mime: str = "image/png"
+    label: str = ""
+
+
+@dataclass
+class MaterialSpec:
+    """What the material references. Textures are :class:`Texture` or None.
+
+    relief : the parallax record for ``extras`` (depth scale, convention,
+        technique) or None; ``relief_texture`` / ``packed_texture`` are the
+        textures it references.
+    """
+
+    name: str = "bumptool"
+    base_color_factor: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    base_color: Texture | None = None
+    normal: Texture | None = None
+    normal_scale: float = 1.0
+    relief_texture: Texture | None = None
+    packed_texture: Texture | None = None
+    relief: dict[str, Any] = field(default_factory=dict)
+    metallic: float = 0.0
+    roughness: float = 1.0
+
+    @property
+    def has_textures(self) -> bool:
+        return any(t is not None for t in (self.base_color, self.normal, self.relief_texture, self.packed_texture))
+
+
+class _Builder:
+    def __init__(self):
+        self.blob = bytearray()
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+        self.images: list[dict] = []
+        self.textures: list[dict] = []
+        self._image_by_hash: dict[str, int] = {}
+
+    def view(self, data: bytes, target: int | None) -> int:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        v = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if target is not None:
+            v["target"] = target
+        self.blob.extend(data)
+        self.views.append(v)
+        return len(self.views) - 1
+
+    def accessor(self, array: np.ndarray, kind: str, *, target: int, minmax: bool = False) -> int:
+        array = np.ascontiguousarray(array)
+        comp = {np.dtype(np.float32): FLOAT, np.dtype(np.uint16): UNSIGNED_SHORT,
+                np.dtype(np.uint32): UNSIGNED_INT}[array.dtype]
+        acc = {"bufferView": self.view(array.tobytes(), target), "componentType": comp,
+               "count": int(array.shape[0] if kind != "SCALAR" else array.size), "type": kind}
+        if minmax:
+            acc["min"] = [float(x) for x in array.min(axis=0)]
+            acc["max"] = [float(x) for x in array.max(axis=0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+    def texture(self, tex: Texture) -> int:
+        digest = hashlib.sha256(tex.data).hexdigest()
+        if digest not in self._image_by_hash:
+            self.images.append({"bufferView": self.view(tex.data, None), "mimeType": tex.mime})
+            self.textures.append({"sampler": 0, "source": len(self.images) - 1})
+            self._image_by_hash[digest] = len(self.textures) - 1
+        return self._image_by_hash[digest]
+
+
+def _check_arrays(positions, faces, normals, uvs, tangents):
+    n = len(positions)
+    if len(faces) == 0:
+        raise ValueError("mesh has no faces")
+    for name, arr, width in (("normals", normals, 3), ("uvs", uvs, 2), ("tangents", tangents, 4)):
+        if arr is not None and (arr.shape != (n, width) or not np.isfinite(arr).all()):
+            raise ValueError(f"{name} must be finite ({n}, {width}), got {arr.shape}")
+
+
+def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitangents=None,
+               material: MaterialSpec | None = None, keep_uvs: bool = False,
+               name: str = "mesh") -> tuple[dict, bytes]:
+    """Lay out a glTF document: returns ``(json_dict, binary_blob)`` (the blob unpadded).
+
+    positions : (N, 3) float, model units (stored float32 with min/max).
+    faces : (F, 3) int, counter-clockwise front faces.
+    normals : (N, 3) unit, or None. uvs : (N, 2) bumptool v-up (stored v-down), or None.
+    tangents : (N, 4) xyz + w, bitangent = cross(N, T) * w along +v (up the image), or None.
+        Written only when the material has a normal texture.
+    bitangents : (N, 3) or None, written as ``_BITANGENT``.
+    material : textures and factors; None writes no material.
+    keep_uvs : write TEXCOORD_0 even when no texture uses it (unwrap output).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    _check_arrays(positions, faces, normals, uvs, tangents)
+    b = _Builder()
+    attrs: dict[str, int] = {}
+    attrs["POSITION"] = b.accessor(positions.astype(np.float32), "VEC3", target=ARRAY_BUFFER, minmax=True)
+    if normals is not None:
+        nrm = np.asarray(normals, dtype=np.float64)
+        nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+        attrs["NORMAL"] = b.accessor(nrm.astype(np.float32), "VEC3", target=ARRAY_BUFFER)
+    use_uv = uvs is not None and material is not None and material.has_textures
+    if uvs is not None and (use_uv or keep_uvs):
+        attrs["TEXCOORD_0"] = b.accessor(uv_to_gltf(uvs).astype(np.float32), "VEC2", target=ARRAY_BUFFER)
+    wants_tangents = material is not None and material.normal is not None
+    if tangents is not None and wants_tangents and normals is not None:
+        attrs["TANGENT"] = b.accessor(np.asarray(tangents, dtype=np.float32), "VEC4", target=ARRAY_BUFFER)
+    if bitangents is not None:
+        attrs["_BITANGENT"] = b.accessor(np.asarray(bitangents, dtype=np.float32), "VEC3", target=ARRAY_BUFFER)
+    index_type = np.uint16 if len(positions) < 65535 else np.uint32
+    indices = b.accessor(faces.reshape(-1).astype(index_type), "SCALAR", target=ELEMENT_ARRAY_BUFFER)
+    prim: dict[str, Any] = {"attributes": attrs, "indices": indices, "mode": 4}
+    doc: dict[str, Any] = {"asset": {"version": "2.0", "generator": f"bumptool {__version__}"},
+                           "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "name": name}],
+                           "meshes": [{"name": name, "primitives": [prim]}]}
+    if material is not None:
+        prim["material"] = 0
+        pbr: dict[str, Any] = {"baseColorFactor": [float(x) for x in material.base_color_factor],
+                               "metallicFactor": float(material.metallic),
+                               "roughnessFactor": float(material.roughness)}
+        mat: dict[str, Any] = {"name": material.name, "pbrMetallicRoughness": pbr}
+        if material.base_color is not None and use_uv:
+            pbr["baseColorTexture"] = {"index": b.texture(material.base_color)}
+        if material.normal is not None and use_uv:
+            mat["normalTexture"] = {"index": b.texture(material.normal), "scale": float(material.normal_scale)}
+        if material.relief and use_uv:
+            # the relief textures are also bound where core glTF counts them as used but
+            # where they change nothing (occlusion strength 0, clearcoat factor 0), so that
+            # validators and pruning tools keep them; see docs/gltf.md
+            relief = dict(material.relief)
+            if material.relief_texture is not None:
+                k = b.texture(material.relief_texture)
+                relief["texture"] = {"index": k, "texCoord": 0}
+                mat["occlusionTexture"] = {"index": k, "strength": 0.0}
+            if material.packed_texture is not None:
+                k = b.texture(material.packed_texture)
+                relief["packedTexture"] = {"index": k, "texCoord": 0}
+                mat.setdefault("extensions", {})["KHR_materials_clearcoat"] = {
+                    "clearcoatFactor": 0.0, "clearcoatTexture": {"index": k}}
+                doc["extensionsUsed"] = ["KHR_materials_clearcoat"]
+            mat["extras"] = {EXTRAS_KEY: {"parallax": relief}}
+        doc["materials"] = [mat]
+    if b.textures:
+        doc["samplers"] = [{"magFilter": LINEAR, "minFilter": LINEAR_MIPMAP_LINEAR, "wrapS": REPEAT, "wrapT": REPEAT}]
+        doc["images"] = b.images
+        doc["textures"] = b.textures
+    doc["accessors"] = b.accessors
+    doc["bufferViews"] = b.views
+    doc["buffers"] = [{"byteLength": len(b.blob)}]
+    return doc, bytes(b.blob)
+
+
+def _pad(data: bytes, fill: bytes) -> bytes:
+    return data + fill * ((4 - len(data) % 4) % 4)
+
+
+def glb_bytes(doc: dict, blob: bytes) -> bytes:
+    """Pack a document and its binary buffer into GLB 2.0 bytes (chunks padded to 4)."""
+    bin_chunk = _pad(blob, b"\x00")
+    doc = dict(doc, buffers=[{"byteLength": len(blob)}])
+    js = _pad(json.dumps(doc, separators=(",", ":")).encode("utf-8"), b" ")
+    total = 12 + 8 + len(js) + 8 + len(bin_chunk)
+    return b"".join([struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(js), b"JSON"), js,
+                     struct.pack("<I4s", len(bin_chunk), b"BIN\x00"), bin_chunk])
+
+
+def save_gltf(out_path: str | os.PathLike, doc: dict, blob: bytes) -> list[str]:
+    """Write ``doc`` + ``blob`` atomically as .glb, or .gltf with ``<stem>.bin`` beside it.
+
+    Returns the paths written. An existing output is replaced.
+    """
+    out = Path(out_path)
+    ext = out.suffix.lower()
+    if ext not in GLTF_EXTENSIONS:
+        raise BumptoolError(f"output must end in .glb or .gltf, got {ext or '(none)'!r}", out)
+    if ext == ".glb":
+        with atomic_output(out) as tmp:
+            tmp.write_bytes(glb_bytes(doc, blob))
+        return [os.fspath(out)]
+    bin_path = out.with_suffix(".bin")
+    doc = dict(doc, buffers=[{"byteLength": len(blob), "uri": bin_path.name}])
+    with atomic_output(bin_path) as tmp:
+        tmp.write_bytes(blob)
+    with atomic_output(out) as tmp:
+        tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    return [os.fspath(out), os.fspath(bin_path)]
+
+
+def write_gltf(mesh, out_path: str | os.PathLike, *, material: MaterialSpec | None = None,
+               bitangents: bool = False, keep_uvs: bool = False) -> list[str]:
+    """Write a :class:`~bumptool.meshes.Mesh` to ``out_path`` (.glb or .gltf); return paths written.
+
+    Tangents (``mesh.tangents``) are written only when the material has a
+    normal texture. ``bitangents`` adds ``_BITANGENT`` = cross(N, T) * w
+    (needs tangents). UVs are written when a texture uses them, or always
+    with ``keep_uvs`` (an unwrap result).
+    """
+    from bumptool.tangents import bitangents as make_bitangents
+
+    bit = None
+    if bitangents and mesh.tangents is not None and mesh.normals is not None:
+        bit = make_bitangents(mesh.normals, mesh.tangents[:, :3], mesh.tangents[:, 3])
+    doc, blob = build_gltf(mesh.positions, mesh.faces, normals=mesh.normals, uvs=mesh.uvs,
+                           tangents=mesh.tangents, bitangents=bit, material=material, keep_uvs=keep_uvs,
+                           name=Path(mesh.source).stem or "mesh")
+    return save_gltf(out_path, doc, blob)
+
+
+def export_gltf(mesh_path, out_path, **options) -> dict:
+    """Mesh file + textures -> glTF; see :func:`bumptool.gltf_export.export_gltf` for the options."""
+    from bumptool.gltf_export import export_gltf as _export
+
+    return _export(mesh_path, out_path, **options)

@@ -1,0 +1,238 @@
+"""File-level glTF export: mesh file + texture files -> .glb/.gltf (the ``gltf`` command).
+
+Only what the scene needs goes in: UVs only when a texture uses them (and
+unwrapped only when they are needed and missing), TANGENT only with a normal
+texture, identical images once. A glTF/GLB input keeps its own base-colour
+and normal textures unless others are given ("fix my asset": tangents are
+recomputed, everything else carried over).
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bumptool.conventions import DEFAULT_DEPTH, check_alpha_mode
+from bumptool.errors import BumptoolError, UsageError
+from bumptool.gltf import MaterialSpec, Texture, write_gltf
+
+UNWRAP_MODES = ("auto", "force", "never")
+DEFAULT_TECHNIQUE = "pom"
+
+
+def encode_png(pixels: np.ndarray, *, bits: int = 8) -> bytes:
+    """Encode (H, W) or (H, W, C) floats in [0, 1] (C = 1, 3 or 4) as PNG bytes (deterministic).
+
+    Rounds to the nearest code; ``bits`` is 8 or 16. zlib level 6, no
+    ancillary chunks: same pixels, same bytes.
+    """
+    px = np.asarray(pixels, dtype=np.float64)
+    if px.ndim == 2:
+        px = px[:, :, None]
+    h, w, c = px.shape
+    colour_type = {1: 0, 2: 4, 3: 2, 4: 6}[c]
+    maxv = (1 << bits) - 1
+    codes = np.rint(np.clip(px, 0.0, 1.0) * maxv).astype(">u2" if bits == 16 else np.uint8)
+    rows = codes.reshape(h, w * c)
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows.view(np.uint8).reshape(h, -1)], axis=1).tobytes()
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, bits, colour_type, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+
+
+def _file_texture(path, image, pixels, label, *, keep_bytes_if) -> Texture:
+    data = Path(path).read_bytes()
+    if keep_bytes_if and data[:8] == b"\x89PNG\r\n\x1a\n":
+        return Texture(data, "image/png", label)
+    if keep_bytes_if and data[:3] == b"\xff\xd8\xff":
+        return Texture(data, "image/jpeg", label)
+    return Texture(encode_png(pixels, bits=8 if image.bits <= 8 else 16), "image/png", label)
+
+
+def _normal_texture(path, warnings) -> Texture:
+    from bumptool.images import read_image
+    from bumptool.textures import read_relief_metadata
+
+    img = read_image(path)
+    if img.pixels.shape[2] < 3:
+        raise BumptoolError(f"a normal map needs RGB, the file has {img.pixels.shape[2]} channel(s)", path)
+    conv = read_relief_metadata(path).get("convention") or "opengl"
+    rgb = img.pixels[:, :, :3].copy()
+    if conv == "directx":
+        rgb[:, :, 1] = 1.0 - rgb[:, :, 1]
+        warnings.append(f"{path}: DirectX normal map converted to OpenGL (+Y up) for glTF")
+    return _file_texture(path, img, rgb, "normal", keep_bytes_if=(img.pixels.shape[2] == 3 and conv == "opengl"))
+
+
+def _textures_from_gltf(path) -> dict[str, Texture]:
+    """Base-colour and normal textures of the first material of a glTF/GLB (bytes as stored)."""
+    import pygltflib
+
+    try:
+        g = pygltflib.GLTF2().load(os.fspath(path))
+    except Exception:  # noqa: BLE001 - trimesh already read it; textures are a bonus
+        return {}
+    if not g.materials:
+        return {}
+    mat = g.materials[0]
+    blob = g.binary_blob() if hasattr(g, "binary_blob") else None
+    out = {}
+    slots = {"base_color": getattr(mat.pbrMetallicRoughness, "baseColorTexture", None), "normal": mat.normalTexture}
+    for key, info in slots.items():
+        if info is None or info.index is None or info.index >= len(g.textures or []):
+            continue
+        src = g.textures[info.index].source
+        if src is None:
+            continue
+        image = g.images[src]
+        data = None
+        if image.bufferView is not None:
+            view = g.bufferViews[image.bufferView]
+            buf = g.buffers[view.buffer]
+            raw = blob if buf.uri is None else (Path(path).parent / buf.uri).read_bytes()
+            if raw is not None:
+                data = raw[view.byteOffset or 0:(view.byteOffset or 0) + view.byteLength]
+        elif image.uri and not image.uri.startswith("data:"):
+            p = Path(path).parent / image.uri
+            data = p.read_bytes() if p.exists() else None
+        if data:
+            out[key] = Texture(bytes(data), image.mimeType or "image/png", key)
+    return out
+
+
+def build_material(*, normal_map=None, height=None, packed=None, base_color=None, depth=None,
+                   alpha="depth", technique=None, base_color_factor=(1.0, 1.0, 1.0, 1.0),
+                   inherited: dict | None = None) -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
+    """Read the texture files into a :class:`MaterialSpec` (None if there are no textures).
+
+    The normal texture comes from ``normal_map``, else the RGB of ``packed``,
+    else is derived from ``height`` (``heightfield.height_to_normal``). The
+    relief texture (single channel, depth 0 = top unless ``alpha='height'``)
+    comes from ``height``, else from the alpha of ``packed``. ``depth`` None
+    takes the packed/normal file's ``bumptool:depth``, else the default.
+    Returns (material, relief record, warnings).
+    """
+    from bumptool.images import read_height, read_image
+    from bumptool.textures import read_relief_metadata
+
+    warnings: list[str] = []
+    alpha = check_alpha_mode(alpha)
+    inherited = dict(inherited or {})
+    mat = MaterialSpec(base_color_factor=tuple(base_color_factor))
+    meta: dict[str, Any] = {}
+    for p in (packed, normal_map):
+        if p is not None:
+            meta = {k: v for k, v in read_relief_metadata(p).items() if v is not None} | meta
+    scale = float(depth if depth is not None else meta.get("depth", DEFAULT_DEPTH))
+    if normal_map is not None:
+        mat.normal = _normal_texture(normal_map, warnings)
+    if packed is not None:
+        img = read_image(packed)
+        if img.pixels.shape[2] != 4:
+            raise BumptoolError(f"a packed texture needs RGBA, the file has {img.pixels.shape[2]} channel(s)", packed)
+        mat.packed_texture = _file_texture(packed, img, img.pixels, "packed", keep_bytes_if=True)
+        bits = 8 if img.bits <= 8 else 16
+        if mat.normal is None:
+            rgb = img.pixels[:, :, :3].copy()
+            if meta.get("convention") == "directx":
+                rgb[:, :, 1] = 1.0 - rgb[:, :, 1]
+            mat.normal = Texture(encode_png(rgb, bits=bits), "image/png", "normal")
+        if height is None:
+            a = img.pixels[:, :, 3]
+            stored = meta.get("alpha", "depth")
+            value = a if stored == alpha else 1.0 - a
+            mat.relief_texture = Texture(encode_png(value, bits=bits), "image/png", alpha)
+    if height is not None:
+        from bumptool.heightfield import height_to_normal
+
+        h, img = read_height(height)
+        bits = 8 if img.bits <= 8 else 16
+        mat.relief_texture = Texture(encode_png(1.0 - h if alpha == "depth" else h, bits=bits), "image/png", alpha)
+        if mat.normal is None:
+            n = height_to_normal(h, depth=scale)
+            mat.normal = Texture(encode_png(np.asarray(n) * 0.5 + 0.5, bits=bits), "image/png", "normal")
+    if base_color is not None:
+        img = read_image(base_color)
+        mat.base_color = _file_texture(base_color, img, img.pixels[:, :, : min(4, img.pixels.shape[2])],
+                                       "base_color", keep_bytes_if=True)
+    for key in ("base_color", "normal"):
+        if getattr(mat, key) is None and key in inherited:
+            setattr(mat, key, inherited[key])
+    relief: dict[str, Any] = {}
+    if mat.relief_texture is not None:
+        relief = {"scale": scale, "scaleUnits": "uv", "convention": alpha, "channel": "r",
+                  "technique": technique or DEFAULT_TECHNIQUE, "normalConvention": "opengl"}
+        if mat.packed_texture is not None:
+            relief["packedAlpha"] = meta.get("alpha", "depth")
+        mat.relief = relief
+    elif technique is not None:
+        warnings.append("--technique has no effect without a height, depth or packed texture")
+    return (mat if mat.has_textures else None), relief, warnings
+
+
+def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=None, base_color=None,
+                depth=None, alpha="depth", technique=None, unwrap="auto", weighting="angle",
+                bitangents=False, clean=False, crease_angle=None, unwrap_options: dict | None = None) -> dict:
+    """Write ``mesh_path`` (any mesh format, or a :class:`~bumptool.meshes.Mesh`) as glTF 2.0.
+
+    unwrap : "auto" = only when a texture needs UVs and the mesh has none;
+        "force"; "never" (a texture without UVs is then an error).
+    weighting : tangent weighting, see :func:`bumptool.tangents.compute_tangents`.
+    depth : relief scale in UV units; None = the packed/normal file's
+        ``bumptool:depth``, else 0.05.
+
+    Returns a JSON-safe dict: outputs, warnings, unwrapped (bool), tangents
+    ("computed" | "kept" | "none"), uvs_written, vertices_in, vertices_out,
+    faces, images, relief (the extras record), tangent_stats, unwrap (report).
+    """
+    from bumptool.meshes import Mesh, load_mesh
+    from bumptool.tangents import mesh_with_tangents
+
+    if unwrap not in UNWRAP_MODES:
+        raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {UNWRAP_MODES}")
+    mesh = mesh_path if isinstance(mesh_path, Mesh) else load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
+    src = mesh.source or "mesh"
+    inherited = _textures_from_gltf(mesh.source) if Path(mesh.source).suffix.lower() in (".glb", ".gltf") else {}
+    material, relief, warnings = build_material(
+        normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
+        technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
+        inherited=inherited)
+    results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none"}
+    if inherited and material is not None:
+        kept = sorted(k for k in inherited if getattr(material, k) is inherited[k])
+        if kept:
+            results["textures_kept"] = kept
+    needs_uv = material is not None
+    if unwrap == "force" or (unwrap == "auto" and needs_uv and mesh.uvs is None):
+        from bumptool.unwrap import unwrap_mesh
+
+        mesh, report = unwrap_mesh(mesh, **(unwrap_options or {}))
+        results["unwrapped"] = True
+        results["unwrap"] = report
+    elif needs_uv and mesh.uvs is None:
+        raise BumptoolError("mesh has no UVs and textures need them (use --unwrap auto, or run `bumptool unwrap`)", src)
+    if mesh.uvs is not None and not needs_uv:
+        warnings.append("no texture uses the UVs, so they are left out")
+    if material is not None and material.normal is not None or bitangents:
+        if mesh.tangents is not None:
+            results["tangents"] = "kept"
+        elif mesh.uvs is not None:
+            mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
+            results["tangents"] = "computed"
+            results["tangent_stats"] = stats
+        else:
+            warnings.append("--bitangents needs UVs; none written")
+    outputs = write_gltf(mesh, out_path, material=material, bitangents=bitangents)
+    results.update(outputs=outputs, warnings=warnings, vertices_out=mesh.vertex_count, faces=mesh.face_count,
+                   uvs_written=bool(needs_uv), relief=relief,
+                   images=sorted({t.label for t in (material.base_color, material.normal, material.relief_texture,
+                                                    material.packed_texture) if t is not None}) if material else [])
+    return results
