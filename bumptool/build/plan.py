@@ -200,13 +200,13 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
     deps: dict[str, str] = {}
     if m.base_color is not None:
         inputs["base_color"] = str(m.base_color)
-    if m.technique in NORMAL_MAP_TECHNIQUES:
+    if f"pack:{m.name}" in steps:
+        deps["packed"] = f"pack:{m.name}"  # the glTF's normal and relief textures both come from the pack
+    elif m.technique in NORMAL_MAP_TECHNIQUES:
         if m.normal is not None:
             inputs["normal_map"] = str(m.normal)
         else:
             deps["normal_map"] = f"normal:{m.name}"
-    if f"pack:{m.name}" in steps:
-        deps["packed"] = f"pack:{m.name}"
     textured = bool(inputs.keys() - {"mesh"}) or bool(deps)
     step = Step(id=f"gltf:{mesh.name}", kind="gltf", owner=owner, inputs=inputs, deps=deps, outputs=[mesh.output],
                 why=f"mesh {mesh.name!r} with material {m.name!r}")
@@ -232,7 +232,7 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
         unwrap, step.notes["unwrap"] = "never", f"not needed: {src} has UVs"
     if unwrap == "never":
         plan.skip(f"unwrap of mesh {mesh.name!r}", step.notes["unwrap"].removeprefix("not needed: "))
-    options: dict[str, Any] = {"technique": m.technique, "unwrap": unwrap}
+    options: dict[str, Any] = {"unwrap": unwrap}
     if m.technique in NORMAL_MAP_TECHNIQUES:
         if info.get("tangents") and unwrap == "never":
             step.notes["tangents"] = f"kept: {src} has tangents"
@@ -243,7 +243,7 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
         step.notes["tangents"] = f"none: material {m.name!r} has no normal map"
         plan.skip(f"tangents of mesh {mesh.name!r}", f"material {m.name!r} has no normal map")
     if m.technique in PARALLAX_TECHNIQUES:
-        options.update(depth=m.depth, alpha=m.alpha)
+        options.update(technique=m.technique, depth=m.depth, alpha=m.alpha)
     step.options = options
     plan.steps.append(step)
 

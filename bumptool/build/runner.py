@@ -114,15 +114,19 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     cache = Cache(Path(cache_dir) if cache_dir else out / DEFAULT_CACHE_NAME)
     status: dict[str, str] = {}
     in_cache: dict[str, dict] = {}
+    previous: dict[str, dict] = {}
     for s in plan.steps:
         if state.is_current(s.id, keys[s.id], out):
             status[s.id] = "up-to-date"
+            previous[s.id] = state.steps[s.id].get("results", {})
         elif (manifest := cache.lookup(keys[s.id])) is not None:
             in_cache[s.id] = manifest
     t_plan = time.perf_counter() - t_start
     records: dict[str, dict] = {s.id: {"id": s.id, "kind": s.kind, "why": s.why, "notes": s.notes,
                                        "key": keys[s.id][:16], "outputs": s.outputs, "seconds": 0.0,
                                        "warnings": []} for s in plan.steps}
+    for sid, results in previous.items():
+        records[sid]["results"] = results  # from the build that made the outputs
     if dry_run:
         for s in plan.steps:
             st = status.get(s.id) or ("in-cache" if s.id in in_cache else "will-run")
@@ -251,9 +255,6 @@ def _record_outputs(s: Step, results: dict, key: str, state: State, cache: Cache
     clean = {k: v for k, v in results.items() if k != "outputs"}
     records[s.id]["results"] = clean
     records[s.id]["warnings"] = list(results.get("warnings", []))
-    for key_note, expected in (("unwrapped", "unwrap"), ("tangents", "tangents")):
-        if key_note in results and expected in s.notes:
-            records[s.id].setdefault("done", {})[expected] = results[key_note]
     state.set_step(s.id, key, files, _jsonable(clean))
     if cache is not None:
         cache.store(key, files, out, _jsonable(clean))

@@ -145,11 +145,11 @@ def gltf_step(spec: dict) -> dict:
     inp = spec["inputs"]
     Path(spec["outputs"][0]).parent.mkdir(parents=True, exist_ok=True)
     kw = {"normal_map": inp.get("normal_map"), "packed": inp.get("packed"), "base_color": inp.get("base_color"),
-          "technique": o["technique"], "unwrap": o["unwrap"]}
+          "unwrap": o["unwrap"]}
     if "weighting" in o:
         kw["weighting"] = o["weighting"]
-    if "depth" in o:
-        kw.update(depth=o["depth"], alpha=o["alpha"])
+    if "technique" in o:  # parallax: the relief record in the glTF extras
+        kw.update(technique=o["technique"], depth=o["depth"], alpha=o["alpha"])
     return export_gltf(inp["mesh"], spec["outputs"][0], **kw)
 
 
