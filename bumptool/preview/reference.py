@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from bumptool.preview.sampler import from_texel, to_texel, wrap_index
@@ -105,10 +106,10 @@ def reference_hit(depth, tu, tv, dc, dr):
         r0 = wrap_index(iy, h)
         c1 = c0 + 1 if c0 + 1 < w else 0
         r1 = r0 + 1 if r0 + 1 < h else 0
-        a = float(depth[r0, c0])
-        b = float(depth[r0, c1])
-        cc = float(depth[r1, c0])
-        d = float(depth[r1, c1])
+        a = np.float64(depth[r0, c0])
+        b = np.float64(depth[r0, c1])
+        cc = np.float64(depth[r1, c0])
+        d = np.float64(depth[r1, c1])
         fx0 = min(max(ct + k_in * dc - ix, 0.0), 1.0)
         fy0 = min(max(rt + k_in * dr - iy, 0.0), 1.0)
         e = a - b - cc + d

@@ -200,3 +200,29 @@ def warm_up() -> float:
     t = Textures(np.zeros((2, 2), np.float32), np.zeros((2, 2, 3), np.float32), np.zeros((2, 2, 3), np.float32), 0.05)
     render_technique("flat", g, t)
     return time.perf_counter() - t0
+
+
+def trace_rays(technique: str, depth: np.ndarray, uv: np.ndarray, view: np.ndarray, *, scale: float,
+               light: np.ndarray | None = None, layers="seed", target_texels: float = tq.DEFAULT_TARGET_TEXELS,
+               normals: np.ndarray | None = None, diffuse: np.ndarray | None = None,
+               shading: str = "seed") -> Rendered:
+    """Run ``technique`` on N arbitrary rays (no scene): for tests and the bench.
+
+    uv : (N, 2) entry UVs; view : (N, 3) unit tangent-space vectors to the eye;
+    light : (N, 3) unit vectors to the light (default +Z). normals default to
+    +Z everywhere and diffuse to white. Returns a :class:`Rendered` of shape (1, N).
+    """
+    uv = np.ascontiguousarray(np.asarray(uv, np.float64).reshape(1, -1, 2))
+    view = np.ascontiguousarray(np.asarray(view, np.float64).reshape(1, -1, 3))
+    if light is None:
+        light = np.zeros_like(view)
+        light[..., 2] = 1.0
+    light = np.ascontiguousarray(np.asarray(light, np.float64).reshape(1, -1, 3))
+    if normals is None:
+        normals = np.zeros((1, 1, 3), np.float32)
+        normals[..., 2] = 1.0
+    if diffuse is None:
+        diffuse = np.ones((1, 1, 3), np.float32)
+    gbuf = GBuffer(uv, view, light, np.ones(uv.shape[:2], bool))
+    return render_technique(technique, gbuf, Textures(depth, normals, diffuse, scale), layers=layers,
+                            target_texels=target_texels, shading=shading)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -51,10 +52,10 @@ def texel_bilinear(tex, c, r):
     r0 = wrap_index(int(r0f), h)
     c1 = c0 + 1 if c0 + 1 < w else 0
     r1 = r0 + 1 if r0 + 1 < h else 0
-    a = tex[r0, c0]
-    b = tex[r0, c1]
-    cc = tex[r1, c0]
-    d = tex[r1, c1]
+    a = np.float64(tex[r0, c0])  # float64 arithmetic whatever the texture dtype
+    b = np.float64(tex[r0, c1])
+    cc = np.float64(tex[r1, c0])
+    d = np.float64(tex[r1, c1])
     top = a + (b - a) * fx
     bottom = cc + (d - cc) * fx
     return top + (bottom - top) * fy
@@ -85,7 +86,11 @@ def sample3(tex, u, v):
     w10 = fx * (1.0 - fy)
     w01 = (1.0 - fx) * fy
     w11 = fx * fy
-    x = w00 * tex[r0, c0, 0] + w10 * tex[r0, c1, 0] + w01 * tex[r1, c0, 0] + w11 * tex[r1, c1, 0]
-    y = w00 * tex[r0, c0, 1] + w10 * tex[r0, c1, 1] + w01 * tex[r1, c0, 1] + w11 * tex[r1, c1, 1]
-    z = w00 * tex[r0, c0, 2] + w10 * tex[r0, c1, 2] + w01 * tex[r1, c0, 2] + w11 * tex[r1, c1, 2]
+    t00 = tex[r0, c0]
+    t10 = tex[r0, c1]
+    t01 = tex[r1, c0]
+    t11 = tex[r1, c1]
+    x = w00 * np.float64(t00[0]) + w10 * np.float64(t10[0]) + w01 * np.float64(t01[0]) + w11 * np.float64(t11[0])
+    y = w00 * np.float64(t00[1]) + w10 * np.float64(t10[1]) + w01 * np.float64(t01[1]) + w11 * np.float64(t11[1])
+    z = w00 * np.float64(t00[2]) + w10 * np.float64(t10[2]) + w01 * np.float64(t01[2]) + w11 * np.float64(t11[2])
     return x, y, z
