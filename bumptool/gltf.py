@@ -135,7 +135,7 @@ def _check_arrays(positions, faces, normals, uvs, tangents):
 
 def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitangents=None,
                material: MaterialSpec | None = None, keep_uvs: bool = False,
-               name: str = "mesh") -> tuple[dict, bytes]:
+               force_tangents: bool = False, name: str = "mesh") -> tuple[dict, bytes]:
     """Lay out a glTF document: returns ``(json_dict, binary_blob)`` (the blob unpadded).
 
     positions : (N, 3) float, model units (stored float32 with min/max).
@@ -146,6 +146,7 @@ def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitan
     bitangents : (N, 3) or None, written as ``_BITANGENT``.
     material : textures and factors; None writes no material.
     keep_uvs : write TEXCOORD_0 even when no texture uses it (unwrap output).
+    force_tangents : write TANGENT even without a normal texture (``bumptool tangents``).
     """
     positions = np.asarray(positions, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -160,7 +161,7 @@ def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitan
     use_uv = uvs is not None and material is not None and material.has_textures
     if uvs is not None and (use_uv or keep_uvs):
         attrs["TEXCOORD_0"] = b.accessor(uv_to_gltf(uvs).astype(np.float32), "VEC2", target=ARRAY_BUFFER)
-    wants_tangents = material is not None and material.normal is not None
+    wants_tangents = force_tangents or (material is not None and material.normal is not None)
     if tangents is not None and wants_tangents and normals is not None:
         attrs["TANGENT"] = b.accessor(np.asarray(tangents, dtype=np.float32), "VEC4", target=ARRAY_BUFFER)
     if bitangents is not None:
@@ -245,13 +246,14 @@ def save_gltf(out_path: str | os.PathLike, doc: dict, blob: bytes) -> list[str]:
 
 
 def write_gltf(mesh, out_path: str | os.PathLike, *, material: MaterialSpec | None = None,
-               bitangents: bool = False, keep_uvs: bool = False) -> list[str]:
+               bitangents: bool = False, keep_uvs: bool = False, force_tangents: bool = False) -> list[str]:
     """Write a :class:`~bumptool.meshes.Mesh` to ``out_path`` (.glb or .gltf); return paths written.
 
     Tangents (``mesh.tangents``) are written only when the material has a
     normal texture. ``bitangents`` adds ``_BITANGENT`` = cross(N, T) * w
     (needs tangents). UVs are written when a texture uses them, or always
-    with ``keep_uvs`` (an unwrap result).
+    with ``keep_uvs`` (an unwrap result). ``force_tangents`` writes TANGENT
+    without a normal texture.
     """
     from bumptool.tangents import bitangents as make_bitangents
 
@@ -260,6 +262,7 @@ def write_gltf(mesh, out_path: str | os.PathLike, *, material: MaterialSpec | No
         bit = make_bitangents(mesh.normals, mesh.tangents[:, :3], mesh.tangents[:, 3])
     doc, blob = build_gltf(mesh.positions, mesh.faces, normals=mesh.normals, uvs=mesh.uvs,
                            tangents=mesh.tangents, bitangents=bit, material=material, keep_uvs=keep_uvs,
+                           force_tangents=force_tangents,
                            name=Path(mesh.source).stem or "mesh")
     return save_gltf(out_path, doc, blob)
 

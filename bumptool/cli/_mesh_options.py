@@ -1,0 +1,50 @@
+"""Options shared by the mesh commands (unwrap, tangents, gltf)."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli.common import finite_float, positive_int
+from bumptool.unwrap import DEFAULT_MAX_COST, DEFAULT_PADDING, DEFAULT_RESOLUTION
+
+
+def add_load_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--clean", action="store_true",
+                        help="merge close vertices, drop duplicate/zero-area faces and unreferenced vertices "
+                             "(pymeshlab); the report says what was removed")
+    parser.add_argument("--crease-angle", type=finite_float, default=None, metavar="DEG",
+                        help="when the file has no normals: split them at edges sharper than DEG "
+                             "(default: smooth everywhere)")
+
+
+def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--resolution", type=positive_int, default=DEFAULT_RESOLUTION, metavar="PX",
+                        help=f"atlas size in texels (default {DEFAULT_RESOLUTION})")
+    parser.add_argument("--padding", type=int, default=DEFAULT_PADDING, metavar="PX",
+                        help=f"texels between charts (default {DEFAULT_PADDING})")
+    parser.add_argument("--texels-per-unit", type=finite_float, default=0.0, metavar="T",
+                        help="texel density per model unit (default 0: derived from --resolution)")
+    parser.add_argument("--max-chart-area", type=finite_float, default=None, metavar="A",
+                        help="largest chart in model units^2 (default: 1/24 of the mesh area; 0 = unlimited)")
+    parser.add_argument("--max-cost", type=finite_float, default=DEFAULT_MAX_COST, metavar="C",
+                        help=f"xatlas chart-growing cost limit (default {DEFAULT_MAX_COST})")
+
+
+def unwrap_options(args: argparse.Namespace) -> dict:
+    """The keyword options of :func:`bumptool.unwrap.unwrap_mesh` from parsed args."""
+    from bumptool.errors import UsageError
+
+    if args.padding < 0:
+        raise UsageError(f"--padding must be >= 0, got {args.padding}")
+    if args.texels_per_unit < 0 or (args.max_chart_area is not None and args.max_chart_area < 0) or args.max_cost <= 0:
+        raise UsageError("--texels-per-unit and --max-chart-area must be >= 0 and --max-cost > 0")
+    return {"resolution": args.resolution, "padding": args.padding, "texels_per_unit": args.texels_per_unit,
+            "max_chart_area": args.max_chart_area, "max_cost": args.max_cost}
+
+
+def fill_report(report, res: dict) -> None:
+    """Move a library result dict into a cli Report."""
+    report.outputs = res.pop("outputs")
+    for w in res.pop("warnings"):
+        report.warn(w)
+    report.results.update(res)

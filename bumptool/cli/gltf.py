@@ -1,0 +1,63 @@
+"""``bumptool gltf MESH -o OUT.glb``: mesh + textures -> glTF 2.0 (tangents, relief extras)."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, unwrap_options
+from bumptool.cli.common import add_batch_options, finite_float, run_files
+from bumptool.conventions import ALPHA_MODES, DEFAULT_DEPTH
+from bumptool.gltf_export import UNWRAP_MODES
+from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
+
+HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
+EXAMPLE = """\
+bumptool gltf samples/meshes/wall.obj -o wall.glb --height bricks_height.png --base-color bricks_color.png
+bumptool gltf asset.glb -o fixed.glb          # recompute tangents, keep the textures"""
+
+TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="MESH", help="OBJ, PLY, STL, OFF, glTF or GLB; globs allowed")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help=".glb or .gltf (+ .bin of the same stem); default {dir}/{stem}.glb, a template in batch mode")
+    tex = parser.add_mutually_exclusive_group()
+    tex.add_argument("--normal-map", metavar="PNG", help="tangent-space normal map (OpenGL, or marked DirectX)")
+    parser.add_argument("--height", metavar="PNG",
+                        help="height map: stored as the parallax texture (and the normal map if none is given)")
+    parser.add_argument("--packed", metavar="PNG", help="RGBA normal + depth pack (bumptool pack): embedded as well")
+    parser.add_argument("--base-color", metavar="IMG", help="base colour texture (sRGB)")
+    parser.add_argument("--depth", type=finite_float, default=None, metavar="S",
+                        help=f"relief depth scale in UV units (default: the pack's metadata, else {DEFAULT_DEPTH})")
+    parser.add_argument("--alpha", choices=ALPHA_MODES, default="depth",
+                        help="what the parallax texture stores: depth (0 = top, default) or height")
+    parser.add_argument("--technique", choices=TECHNIQUES, default=None,
+                        help="parallax technique recorded in material.extras (default pom)")
+    parser.add_argument("--unwrap", choices=UNWRAP_MODES, default="auto",
+                        help="auto: only when a texture needs UVs and there are none (default); force; never")
+    parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING, help="tangent weighting")
+    parser.add_argument("--bitangents", action="store_true", help="also write _BITANGENT = cross(N, T) * w")
+    add_unwrap_options(parser)
+    add_load_options(parser)
+    add_batch_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from bumptool.gltf_export import export_gltf
+
+    options = unwrap_options(args)
+
+    def work(inp: str, out: str, report) -> None:
+        with report.stage("gltf"):
+            res = export_gltf(inp, out, normal_map=args.normal_map, height=args.height, packed=args.packed,
+                              base_color=args.base_color, depth=args.depth, alpha=args.alpha,
+                              technique=args.technique, unwrap=args.unwrap, weighting=args.weighting,
+                              bitangents=args.bitangents, clean=args.clean, crease_angle=args.crease_angle,
+                              unwrap_options=options)
+        fill_report(report, res)
+
+    return run_files(args, "gltf", args.inputs, args.output, work,
+                     default_output=lambda i: str(Path(i).with_suffix(".glb")))

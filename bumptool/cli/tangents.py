@@ -1,0 +1,47 @@
+"""``bumptool tangents MESH -o OUT.glb``: per-vertex tangents by the seed notes' eqs. 12-17."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, unwrap_options
+from bumptool.cli.common import add_batch_options, run_files
+from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
+
+HELP = "compute tangents (w = +-1, mirrored UVs split) and write glTF, PLY or OBJ"
+EXAMPLE = """\
+bumptool tangents samples/meshes/wall.obj -o wall.glb --normal-map bricks_normal.png
+bumptool tangents samples/meshes/rock.ply -o rock.glb --unwrap --bitangents --json"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="MESH", help="a mesh with UVs; globs allowed")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help=".glb, .gltf or .ply (default: {dir}/{stem}_tangents.glb); a template in batch mode")
+    parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING,
+                        help="how corners are averaged: angle (default, as MikkTSpace) or area (Lengyel-style)")
+    parser.add_argument("--bitangents", action="store_true",
+                        help="also write B = cross(N, T) * w (glTF attribute _BITANGENT, PLY bx by bz)")
+    parser.add_argument("--unwrap", action="store_true", help="unwrap with xatlas first if the mesh has no UVs")
+    parser.add_argument("--normal-map", metavar="PNG", help="normal texture to reference (glTF output)")
+    add_unwrap_options(parser)
+    add_load_options(parser)
+    add_batch_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from bumptool.mesh_files import tangents_file
+
+    options = unwrap_options(args)
+
+    def work(inp: str, out: str, report) -> None:
+        with report.stage("tangents"):
+            res = tangents_file(inp, out, weighting=args.weighting, bitangents=args.bitangents, unwrap=args.unwrap,
+                                normal_map=args.normal_map, clean=args.clean, crease_angle=args.crease_angle,
+                                unwrap_options=options)
+        fill_report(report, res)
+
+    return run_files(args, "tangents", args.inputs, args.output, work,
+                     default_output=lambda i: str(Path(i).with_name(Path(i).stem + "_tangents.glb")))

@@ -1,0 +1,46 @@
+"""``bumptool unwrap MESH -o OUT``: UV-unwrap a mesh with xatlas."""
+
+from __future__ import annotations
+
+import argparse
+
+from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, unwrap_options
+from bumptool.cli.common import add_batch_options, run_files
+
+HELP = "UV-unwrap a mesh with xatlas (charts, utilisation, stretch, flips reported)"
+EXAMPLE = """\
+bumptool unwrap samples/meshes/pillar.obj -o pillar_uv.glb --json
+bumptool unwrap 'scans/*.ply' -o 'out/{stem}_uv.obj' --padding 4 -j 2"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="MESH", help="OBJ, PLY, STL, OFF, glTF or GLB; globs allowed")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help=".glb, .gltf, .obj or .ply (default: {dir}/{stem}_uv.glb); a template in batch mode")
+    parser.add_argument("--force", action="store_true", help="unwrap even if the mesh already has UVs")
+    add_unwrap_options(parser)
+    add_load_options(parser)
+    add_batch_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+    from pathlib import Path
+
+    from bumptool.mesh_files import unwrap_file
+
+    options = unwrap_options(args)
+
+    def work(inp: str, out: str, report) -> None:
+        with report.stage("unwrap"):
+            res = unwrap_file(inp, out, force=args.force, clean=args.clean, crease_angle=args.crease_angle, **options)
+        fill_report(report, res)
+        r = res["unwrap"]
+        if r is not None and not args.json:
+            print(f"{inp}: {r['charts']} charts, {r['atlases']} atlas, utilisation {r['utilisation']:.1%}, "
+                  f"stretch L2 {r['stretch_l2']:.4f} Linf {r['stretch_linf']:.3f}, flipped {r['flipped']}, "
+                  f"zero-area {r['zero_area']}, vertices {r['vertices_in']} -> {r['vertices_out']}, "
+                  f"{r['seconds']:.2f} s", file=sys.stderr)
+
+    return run_files(args, "unwrap", args.inputs, args.output, work,
+                     default_output=lambda i: str(Path(i).with_name(Path(i).stem + "_uv.glb")))

@@ -1,0 +1,188 @@
+"""File-level mesh operations: ``unwrap`` and ``tangents`` on files, and mesh writers.
+
+Writers: glTF/GLB (:mod:`bumptool.gltf`), OBJ (positions, UVs v up, normals)
+and PLY (binary little-endian; adds tangent ``tx ty tz tw`` and, with
+bitangents, ``bx by bz`` vertex properties). Every write is atomic and
+deterministic.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bumptool.errors import BumptoolError
+from bumptool.fileio import atomic_output
+
+OUTPUT_EXTENSIONS = (".glb", ".gltf", ".obj", ".ply")
+CHECKER_TEXELS = 8
+
+
+def checker_texture():
+    """A small grey checker base-colour texture (8 x 8 squares, 64 px) for unwrap previews."""
+    from bumptool.gltf import Texture
+    from bumptool.gltf_export import encode_png
+
+    n = 64
+    i, j = np.indices((n, n)) // (n // CHECKER_TEXELS)
+    px = np.where((i + j) % 2 == 0, 0.85, 0.35)
+    return Texture(encode_png(np.repeat(px[:, :, None], 3, axis=2)), "image/png", "checker")
+
+
+def _fmt(x: np.ndarray) -> str:
+    return "\n".join(" ".join(repr(float(v)) for v in row) for row in x)
+
+
+def write_obj(mesh, path: str | os.PathLike) -> None:
+    """Write positions, UVs (v up, as OBJ expects), normals and faces as Wavefront OBJ."""
+    lines = ["# bumptool"]
+    lines.append("\n".join("v " + " ".join(repr(float(c)) for c in p) for p in mesh.positions))
+    if mesh.uvs is not None:
+        lines.append("\n".join("vt " + " ".join(repr(float(c)) for c in t) for t in mesh.uvs))
+    if mesh.normals is not None:
+        lines.append("\n".join("vn " + " ".join(repr(float(c)) for c in n) for n in mesh.normals))
+    f = mesh.faces + 1
+    if mesh.uvs is not None and mesh.normals is not None:
+        face = "\n".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in f)
+    elif mesh.uvs is not None:
+        face = "\n".join(f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in f)
+    elif mesh.normals is not None:
+        face = "\n".join(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f)
+    else:
+        face = "\n".join(f"f {a} {b} {c}" for a, b, c in f)
+    lines.append(face)
+    with atomic_output(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def write_ply(mesh, path: str | os.PathLike, *, bitangents: bool = False) -> None:
+    """Binary PLY with x y z, nx ny nz, s t (v up), tx ty tz tw and optionally bx by bz."""
+    cols: list[tuple[str, np.ndarray]] = [("x", mesh.positions[:, 0]), ("y", mesh.positions[:, 1]),
+                                          ("z", mesh.positions[:, 2])]
+    if mesh.normals is not None:
+        cols += [(k, mesh.normals[:, i]) for i, k in enumerate(("nx", "ny", "nz"))]
+    if mesh.uvs is not None:
+        cols += [("s", mesh.uvs[:, 0]), ("t", mesh.uvs[:, 1])]
+    if mesh.tangents is not None:
+        cols += [(k, mesh.tangents[:, i]) for i, k in enumerate(("tx", "ty", "tz", "tw"))]
+        if bitangents and mesh.normals is not None:
+            from bumptool.tangents import bitangents as make_b
+
+            b = make_b(mesh.normals, mesh.tangents[:, :3], mesh.tangents[:, 3])
+            cols += [(k, b[:, i]) for i, k in enumerate(("bx", "by", "bz"))]
+    vdtype = np.dtype([(k, "<f4") for k, _ in cols])
+    verts = np.empty(len(mesh.positions), dtype=vdtype)
+    for k, v in cols:
+        verts[k] = v
+    fdtype = np.dtype([("n", "u1"), ("i", "<i4", (3,))])
+    faces = np.empty(len(mesh.faces), dtype=fdtype)
+    faces["n"] = 3
+    faces["i"] = mesh.faces
+    header = ["ply", "format binary_little_endian 1.0", "comment bumptool", f"element vertex {len(verts)}"]
+    header += [f"property float {k}" for k, _ in cols]
+    header += [f"element face {len(faces)}", "property list uchar int vertex_indices", "end_header"]
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as fo:
+            fo.write(("\n".join(header) + "\n").encode("ascii"))
+            fo.write(verts.tobytes())
+            fo.write(faces.tobytes())
+
+
+def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool = False,
+               keep_uvs: bool = True, force_tangents: bool = False) -> list[str]:
+    """Write ``mesh`` by the output's extension (.glb, .gltf, .obj, .ply); return paths written."""
+    ext = Path(path).suffix.lower()
+    if ext not in OUTPUT_EXTENSIONS:
+        raise BumptoolError(f"output must end in one of {', '.join(OUTPUT_EXTENSIONS)}, got {ext or '(none)'!r}",
+                            path)
+    if ext in (".glb", ".gltf"):
+        from bumptool.gltf import write_gltf
+
+        return write_gltf(mesh, path, material=material, bitangents=bitangents, keep_uvs=keep_uvs,
+                          force_tangents=force_tangents)
+    if ext == ".obj":
+        write_obj(mesh, path)
+    else:
+        write_ply(mesh, path, bitangents=bitangents)
+    return [os.fspath(path)]
+
+
+def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False,
+                crease_angle: float | None = None, **unwrap_options) -> dict[str, Any]:
+    """``bumptool unwrap``: load, unwrap with xatlas (unless the mesh has UVs and not ``force``), write.
+
+    A .glb/.gltf output gets a small checker base-colour texture so the UVs
+    are used (and visible in a viewer). Returns a JSON-safe dict: outputs,
+    warnings, skipped (bool), unwrap (the report of
+    :func:`bumptool.unwrap.unwrap_mesh`, or None), vertices_in/out, faces.
+    """
+    from bumptool.gltf import MaterialSpec
+    from bumptool.meshes import load_mesh
+    from bumptool.unwrap import unwrap_mesh
+
+    mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
+    warnings: list[str] = []
+    vertices_in = mesh.vertex_count
+    report = None
+    if mesh.uvs is not None and not force:
+        warnings.append(f"{mesh_path}: the mesh already has UVs; unwrap skipped and the UVs kept (--force unwraps)")
+    else:
+        mesh, report = unwrap_mesh(mesh, **unwrap_options)
+        if report["flipped"]:
+            warnings.append(f"{report['flipped']} UV triangles are flipped (mirrored)")
+        if report["degenerate_faces"]:
+            warnings.append(f"{report['degenerate_faces']} faces could not be charted (degenerate) and got zero-area UVs")
+    material = None
+    if Path(out_path).suffix.lower() in (".glb", ".gltf"):
+        material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
+    outputs = write_mesh(mesh, out_path, material=material)
+    return {"outputs": outputs, "warnings": warnings, "skipped": report is None, "unwrap": report,
+            "vertices_in": vertices_in, "vertices_out": mesh.vertex_count, "faces": mesh.face_count,
+            "clean": mesh.notes.get("clean"), "normals": mesh.notes.get("normals")}
+
+
+def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: bool = False,
+                  unwrap: bool = False, normal_map=None, clean: bool = False,
+                  crease_angle: float | None = None, unwrap_options: dict | None = None) -> dict[str, Any]:
+    """``bumptool tangents``: load, (unwrap,) compute tangents, write .glb/.gltf/.ply/.obj.
+
+    A mesh without UVs is an error suggesting ``bumptool unwrap`` unless
+    ``unwrap``. glTF output always carries TANGENT; ``normal_map`` adds the
+    normal texture so viewers use it. Returns outputs, warnings, stats.
+    """
+    from bumptool.gltf_export import build_material
+    from bumptool.meshes import load_mesh
+    from bumptool.tangents import mesh_with_tangents
+
+    mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
+    warnings: list[str] = []
+    vertices_in = mesh.vertex_count
+    unwrap_report = None
+    if mesh.uvs is None:
+        if not unwrap:
+            raise BumptoolError("mesh has no UVs (run `bumptool unwrap` first, or add --unwrap)", mesh_path)
+        from bumptool.unwrap import unwrap_mesh
+
+        mesh, unwrap_report = unwrap_mesh(mesh, **(unwrap_options or {}))
+    mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
+    ext = Path(out_path).suffix.lower()
+    material = None
+    if ext in (".glb", ".gltf"):
+        material, _, w = build_material(normal_map=normal_map,
+                                        base_color_factor=mesh.material.get("base_color_factor", (1, 1, 1, 1)))
+        warnings += w
+        if normal_map is None:
+            warnings.append("no --normal-map: glTF viewers ignore TANGENT without a normal texture")
+    elif ext == ".obj":
+        warnings.append("OBJ cannot store tangents; only positions, UVs and normals were written (use .glb or .ply)")
+    if stats["degenerate_faces"]:
+        warnings.append(f"{stats['degenerate_faces']} triangles with degenerate UVs or zero area contributed nothing")
+    if stats["fallback_vertices"]:
+        warnings.append(f"{stats['fallback_vertices']} vertices had no usable UV direction and got a fallback tangent")
+    outputs = write_mesh(mesh, out_path, material=material, bitangents=bitangents, force_tangents=True)
+    return {"outputs": outputs, "warnings": warnings, "tangent_stats": stats, "unwrapped": unwrap_report is not None,
+            "unwrap": unwrap_report, "vertices_in": vertices_in, "vertices_out": mesh.vertex_count,
+            "faces": mesh.face_count, "weighting": weighting}
