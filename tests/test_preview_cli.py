@@ -1,0 +1,126 @@
+"""`bumptool preview` as a user runs it: the files it writes, its report, its options and its errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import png  # pypng: a decoder independent of OpenImageIO
+import pytest
+
+from bumptool.conventions import encode_normals
+from bumptool.heightfield import height_to_normal
+from bumptool.images import write_image
+from bumptool.preview.techniques import PARALLAX_TECHNIQUES, TECHNIQUES
+from preview_helpers import smooth_depth
+
+
+def _pack(path, *, depth=0.07, width=64, height=64, alpha="depth"):
+    d = smooth_depth(width, height)
+    n = height_to_normal(1.0 - d, depth=depth)
+    a = d if alpha == "depth" else 1.0 - d
+    rgba = np.concatenate([encode_normals(n), a[..., None]], axis=-1)
+    write_image(path, rgba, bits=16, metadata={"depth": depth, "alpha": alpha, "convention": "opengl"})
+    return path
+
+
+def _read_png(path):
+    w, h, rows, info = png.Reader(filename=str(path)).asDirect()
+    return np.vstack([np.asarray(r) for r in rows]).reshape(h, w, info["planes"])
+
+
+def test_preview_writes_every_file_with_a_sound_report(cli, tmp_path):
+    """All techniques: a PNG each, heat maps for the parallax ones, the sheet and report.json with every field."""
+    pack = _pack(tmp_path / "p.png")
+    out = tmp_path / "out"
+    res = cli("preview", pack, "-o", out, "--size", "48")
+    assert res.code == 0, res.err
+    for name in TECHNIQUES:
+        img = _read_png(out / f"{name}.png")
+        assert img.shape == (48, 48, 4)
+        assert img[0, 0, 3] == 0 and img[40, 24, 3] == 255  # transparent background, opaque square
+    for name in PARALLAX_TECHNIQUES:
+        assert (out / f"{name}_error.png").is_file()
+    assert not (out / "flat_error.png").exists()
+    assert _read_png(out / "sheet.png").shape[2] == 4
+    report = json.loads((out / "report.json").read_text())
+    assert report["textures"]["depth"] == 0.07  # from the pack's metadata
+    for name in TECHNIQUES:
+        entry = report["techniques"][name]
+        assert entry["nan"] == 0
+        assert entry["fetches_per_pixel"]["mean"] >= 1 and entry["ms_per_mpix"] > 0
+        if name != "reference":
+            for key in ("mean", "p50", "p95", "p99", "max", "over_1_texel"):
+                assert np.isfinite(entry["error_texels"][key])
+    assert report["techniques"]["relief"]["error_texels"]["mean"] < report["techniques"]["normal"]["error_texels"]["mean"]
+    assert list(tmp_path.glob("**/.*tmp-*")) == []
+
+
+def test_preview_is_deterministic(cli, tmp_path):
+    """The same inputs and options give byte-identical images."""
+    pack = _pack(tmp_path / "p.png")
+    for d in ("a", "b"):
+        assert cli("preview", pack, "-o", tmp_path / d, "--size", "32", "--technique", "pom,steep").code == 0
+    for name in ("pom.png", "steep.png", "pom_error.png", "sheet.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_alpha_height_is_read_as_height(cli, tmp_path):
+    """A pack storing height in alpha gives the same relief as the depth pack when read with --alpha height."""
+    a = _pack(tmp_path / "a.png", alpha="depth")
+    b = _pack(tmp_path / "b.png", alpha="height")
+    assert cli("preview", a, "-o", tmp_path / "oa", "--size", "32", "--technique", "reference").code == 0
+    assert cli("preview", b, "-o", tmp_path / "ob", "--size", "32", "--technique", "reference",
+               "--alpha", "height").code == 0
+    ia = _read_png(tmp_path / "oa" / "reference.png").astype(int)
+    ib = _read_png(tmp_path / "ob" / "reference.png").astype(int)
+    assert np.abs(ia - ib).max() <= 1
+
+
+def test_height_and_normal_inputs_and_json(cli, tmp_path):
+    """--height without --normal works (normals from the height); --json prints one object with the results."""
+    h = tmp_path / "h.png"
+    write_image(h, 1.0 - smooth_depth(40, 32), bits=16)
+    res = cli("preview", "--height", h, "-o", tmp_path / "o", "--size", "40x30", "--technique", "relief",
+              "--layers", "auto", "--json")
+    assert res.code == 0, res.err
+    obj = json.loads(res.out)
+    assert obj["command"] == "preview" and obj["results"]["techniques"]["relief"]["layers"] == "auto"
+    assert obj["results"]["textures"]["depth"] == 0.05
+    assert _read_png(tmp_path / "o" / "relief.png").shape == (30, 40, 4)
+
+
+def test_preview_through_pack(cli, tmp_path):
+    """A pack written by `bumptool pack` previews with its recorded depth."""
+    h = tmp_path / "h.png"
+    write_image(h, 1.0 - smooth_depth(32, 32), bits=16)
+    assert cli("pack", h, "-o", tmp_path / "p.png", "--depth", "0.03").code == 0
+    res = cli("preview", tmp_path / "p.png", "-o", tmp_path / "o", "--size", "24", "--technique", "pom", "--json")
+    assert res.code == 0, res.err
+    assert json.loads(res.out)["results"]["textures"]["depth"] == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize("argv, code, needle", [
+    (["missing.png", "-o", "OUT"], 1, "missing.png: file not found"),
+    (["P", "--height", "P", "-o", "OUT"], 2, "not both"),
+    (["P", "-o", "OUT", "--layers", "9,3"], 2, "--layers"),
+    (["P", "-o", "OUT", "--technique", "pomm"], 2, "unknown technique"),
+    (["RGB", "-o", "OUT"], 1, "needs RGBA"),
+])
+def test_user_errors_are_one_line(cli, tmp_path, argv, code, needle):
+    """Bad input or options: one line on stderr naming the problem, the right exit code, no output folder."""
+    _pack(tmp_path / "P.png")
+    write_image(tmp_path / "RGB.png", np.zeros((8, 8, 3), np.float32), bits=8)
+    sub = {"P": str(tmp_path / "P.png"), "RGB": str(tmp_path / "RGB.png"), "OUT": str(tmp_path / "out"),
+           "missing.png": str(tmp_path / "missing.png")}
+    res = cli("preview", *[sub.get(a, a) for a in argv])
+    assert res.code == code
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bumptool: error:") and needle in lines[0], res.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_help_shows_an_example(cli):
+    """--help documents the command with a runnable example."""
+    res = cli("preview", "--help")
+    assert res.code == 0 and "example:" in res.out and "bumptool preview" in res.out

@@ -1,0 +1,47 @@
+"""The default scene contract: camera, the square's UVs and tangent frame, the model matrix and the light."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bumptool.preview.scene import camera_rays, model_matrix, square_gbuffer
+
+
+def test_head_on_square_centre_and_orientation():
+    """At tilt 0 the image centre sees uv (0.5, 0.5) straight on; u grows right, v grows up; corners are empty."""
+    g = square_gbuffer(64, 64, tilt=0.0)
+    c = g.uv[31:33, 31:33].reshape(-1, 2).mean(axis=0)
+    assert np.allclose(c, (0.5, 0.5), atol=1e-9)
+    assert np.allclose(g.view[31:33, 31:33, 2], 1.0, atol=1e-3)
+    row = 32
+    cols = np.nonzero(g.mask[row])[0]
+    assert g.uv[row, cols[-1], 0] > g.uv[row, cols[0], 0]  # u grows to the right
+    col = 32
+    rows = np.nonzero(g.mask[:, col])[0]
+    assert g.uv[rows[0], col, 1] > g.uv[rows[-1], col, 1]  # the top row has the larger v
+    assert not g.mask[0, 0] and not g.mask[-1, -1]
+
+
+def test_tilted_square_recedes_like_a_floor():
+    """Tilting turns the top edge away: it looks narrower than the bottom, and the eye lies toward -v."""
+    g = square_gbuffer(96, 96, tilt=50.0)
+    rows = np.nonzero(g.mask.any(axis=1))[0]
+    top, bottom = g.mask[rows[0] + 1].sum(), g.mask[rows[-1] - 1].sum()
+    assert top < bottom
+    centre = g.view[47:49, 47:49].reshape(-1, 3).mean(axis=0)
+    s, c = np.sin(np.radians(50)), np.cos(np.radians(50))
+    assert np.allclose(centre, (0.0, -s, c), atol=0.02)
+
+
+def test_light_vector_matches_hand_computation():
+    """The tangent-space light vector at a pixel equals normalize(L - P) expressed in (T, B, N)."""
+    tilt, light = 30.0, np.array([0.5, 2.0, -1.0])
+    g = square_gbuffer(40, 40, tilt=tilt, light=light)
+    i, j = 20, 17
+    m = model_matrix(tilt=tilt)
+    u, v = g.uv[i, j]
+    p = m[:3, :3] @ np.array([2 * u - 1, 2 * v - 1, 0.0]) + m[:3, 3]
+    d = camera_rays(40, 40)[i, j]
+    assert np.allclose(np.cross(p / np.linalg.norm(p), d), 0.0, atol=1e-9)  # P lies on the pixel's ray
+    l_world = (light - p) / np.linalg.norm(light - p)
+    assert np.allclose(g.light[i, j], m[:3, :3].T @ l_world, atol=1e-9)
