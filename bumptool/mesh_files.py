@@ -32,8 +32,12 @@ def checker_texture():
     return Texture(encode_png(np.repeat(px[:, :, None], 3, axis=2)), "image/png", "checker")
 
 
-def _fmt(x: np.ndarray) -> str:
-    return "\n".join(" ".join(repr(float(v)) for v in row) for row in x)
+def flat_normal_texture():
+    """A 4 x 4 flat tangent-space normal map (0, 0, 1): shading unchanged, TANGENT in use."""
+    from bumptool.gltf import Texture
+    from bumptool.gltf_export import encode_png
+
+    return Texture(encode_png(np.full((4, 4, 3), (0.5, 0.5, 1.0))), "image/png", "flat_normal")
 
 
 def write_obj(mesh, path: str | os.PathLike) -> None:
@@ -175,7 +179,12 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
                                         base_color_factor=mesh.material.get("base_color_factor", (1, 1, 1, 1)))
         warnings += w
         if normal_map is None:
-            warnings.append("no --normal-map: glTF viewers ignore TANGENT without a normal texture")
+            from bumptool.gltf import MaterialSpec
+
+            material = material or MaterialSpec(base_color_factor=tuple(mesh.material.get("base_color_factor",
+                                                                                          (1, 1, 1, 1))))
+            material.normal = flat_normal_texture()
+            warnings.append("no --normal-map: a flat normal texture is referenced so that viewers use TANGENT")
     elif ext == ".obj":
         warnings.append("OBJ cannot store tangents; only positions, UVs and normals were written (use .glb or .ply)")
     if stats["degenerate_faces"]:
