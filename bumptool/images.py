@@ -134,6 +134,7 @@ def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Ima
         raise BumptoolError("is a folder, not an image", path)
     if p.stat().st_size == 0:
         raise BumptoolError("file is empty", path)
+    _check_png_structure(path)
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)
     inp = oiio.ImageInput.open(path, config)
@@ -176,6 +177,46 @@ def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Ima
         pixels = data.astype(np.float32) * scale
     return Image(pixels=pixels, bits=bits, is_float=is_float, channel_names=names,
                  format=fmt_name, path=path, metadata=metadata)
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _check_png_structure(path: str) -> None:
+    """Walk a PNG's chunks (lengths, CRCs, IHDR size, IEND); BumptoolError naming the file if damaged.
+
+    Done before OIIO sees the file because OIIO's libpng error handler returns
+    instead of jumping, so libpng then prints its own "libpng error: ..." line
+    on stderr, breaking the one-line error contract. Files that do not start
+    with the PNG signature are left to OIIO. Costs one read + CRC of the file.
+    """
+    import struct
+    import zlib
+
+    with open(path, "rb") as f:
+        if f.read(8) != _PNG_SIGNATURE:
+            return
+        first = True
+        while True:
+            head = f.read(8)
+            if len(head) < 8:
+                raise BumptoolError("truncated PNG (no IEND chunk)", path)
+            length, kind = struct.unpack(">I4s", head)
+            data = f.read(length)
+            crc = f.read(4)
+            if len(data) < length or len(crc) < 4:
+                raise BumptoolError(f"truncated PNG (in chunk {kind.decode('latin-1')})", path)
+            if zlib.crc32(data, zlib.crc32(kind)) != struct.unpack(">I", crc)[0]:
+                raise BumptoolError(f"corrupt PNG (CRC error in chunk {kind.decode('latin-1')})", path)
+            if first:
+                if kind != b"IHDR" or length < 8:
+                    raise BumptoolError("corrupt PNG (no IHDR header)", path)
+                width, height = struct.unpack(">II", data[:8])
+                if width == 0 or height == 0:
+                    raise BumptoolError(f"image has no pixels ({width}x{height})", path)
+                first = False
+            if kind == b"IEND":
+                return
 
 
 def select_channel(image: Image, channel: str = "auto") -> np.ndarray:

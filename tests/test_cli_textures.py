@@ -271,3 +271,21 @@ def test_verbose_shows_traceback(cli, tmp_path):
     """-v adds the traceback to a user error."""
     res = cli("normal", tmp_path / "missing.png", "-o", tmp_path / "n.png", "-v")
     assert res.code == 1 and "Traceback" in res.err
+
+
+@pytest.mark.parametrize("kind", ["truncated", "zero", "crc"])
+def test_damaged_png_one_line_at_fd_level(capfd, tmp_path, kind):
+    """Damaged PNGs give exactly one stderr line even counting C libraries' own output (libpng prints otherwise)."""
+    from bumptool.cli.main import main
+
+    if kind == "crc":
+        write_image(tmp_path / "full.png", np.random.default_rng(2).random((64, 64)), bits=16)
+        data = bytearray((tmp_path / "full.png").read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        bad = tmp_path / "crc.png"
+        bad.write_bytes(bytes(data))
+    else:
+        bad = make_bad(tmp_path, kind)
+    code = main(["normal", str(bad), "-o", str(tmp_path / "o.png")])
+    err = capfd.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1 and str(bad) in err, err
