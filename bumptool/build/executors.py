@@ -138,7 +138,9 @@ class DaskExecutor:
 
     def __init__(self, address: str, *, timeout: float = 10.0):
         distributed = import_distributed()
-        self._wait = distributed.wait
+        from distributed.client import _wait
+
+        self._wait = _wait  # distributed.wait() would need a global default client
         self.address = address
         try:
             self.client = distributed.Client(address, timeout=timeout, set_as_default=False)
@@ -174,7 +176,7 @@ class DaskExecutor:
         return self.client.submit(execute_step, function, spec, pure=False, key=f"bumptool-{spec['id']}-{os.urandom(4).hex()}")
 
     def wait_first(self, running: set) -> set:
-        done, _ = self._wait(list(running), return_when="FIRST_COMPLETED")
+        done, _ = self.client.sync(self._wait, list(running), return_when="FIRST_COMPLETED")
         return set(done)
 
     def result(self, fut) -> dict:

@@ -187,6 +187,7 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
                 s = running.pop(fut)
                 res = ex.result(fut)
                 records[s.id]["seconds"] = res.get("seconds", 0.0)
+                records[s.id]["pid"] = res.get("pid")
                 if res.get("ok"):
                     error = _record_outputs(s, res.get("results", {}), keys[s.id], state, cache, out, records)
                     if error is None:
