@@ -1,0 +1,185 @@
+"""Benchmark subject ``parallax``: every preview technique against the exact reference.
+
+Rows (all procedural, rendered through the default square scene):
+
+* accuracy: each technique under the seed's layer rule and the ``auto`` rule,
+  at tilts 30/50/70/85 degrees, on three depth fields: ``smooth`` (low
+  sines), ``bricks`` (running bond, bevelled, deep mortar) and ``spike``
+  (isolated one-texel spikes on a floor). ``error`` = mean texel error against
+  the reference; also p99, max, over_1_texel, nan, fetches_per_px (mean and
+  max), ms_per_mpix (of the image), layers.
+* layers: steep / relief / pom / pom-zink with a fixed count of 4..256 layers
+  (``--layers N,N``) at 70 degrees on the bricks field: how the error falls.
+* speed: every technique at 1024^2 (256^2 in quick mode) at the default tilt,
+  bricks field, seed layers; ``seconds`` is the kernel's wall time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SUBJECT = "parallax"
+PLOTS = [
+    {"name": "tilt", "x": "tilt", "y": "error", "xlabel": "tilt (deg)", "ylabel": "mean error vs reference (texels)",
+     "aggregate": "mean", "pareto": False, "logy": True},
+    {"name": "layers", "x": "layers_n", "y": "error", "xlabel": "layers", "ylabel": "mean error (texels)",
+     "aggregate": None, "pareto": False, "logx": True, "logy": True},
+]
+TILTS = (30.0, 50.0, 70.0, 85.0)
+DEPTH = 0.05
+
+
+def _grid(n: int):
+    c = (np.arange(n) + 0.5) / n
+    return np.meshgrid(c, 1.0 - c)
+
+
+def smooth_field(n: int) -> np.ndarray:
+    """Low-frequency periodic sines, depth in [0.1, 0.9]."""
+    u, v = _grid(n)
+    d = 0.5 + 0.25 * np.sin(2 * np.pi * u) * np.cos(2 * np.pi * v) + 0.15 * np.sin(2 * np.pi * (u + 2 * v))
+    return d.astype(np.float32)
+
+
+def bricks_field(n: int) -> np.ndarray:
+    """Running-bond bricks (8 rows of 4), bevelled tops at depth 0.1, mortar at depth 1."""
+    u, v = _grid(n)
+    rows = 8
+    y = v * rows
+    row = np.floor(y)
+    x = u * 4 + 0.5 * (row % 2)
+    fx = x - np.floor(x)
+    fy = y - row
+    edge = np.minimum(np.minimum(fx, 1 - fx) * 2.0, np.minimum(fy, 1 - fy))  # distance to the mortar, row units
+    bevel = np.clip((edge - 0.06) / 0.08, 0.0, 1.0)
+    return (1.0 - 0.9 * bevel).astype(np.float32)
+
+
+def spike_field(n: int, *, seed: int = 7) -> np.ndarray:
+    """A floor at depth 1 with isolated one-texel spikes reaching the top (depth 0)."""
+    rng = np.random.default_rng(seed)
+    d = np.ones((n, n), np.float32)
+    k = max(n * n // 400, 4)
+    d[rng.integers(0, n, k), rng.integers(0, n, k)] = 0.0
+    return d
+
+
+FIELDS = {"smooth": smooth_field, "bricks": bricks_field, "spike": spike_field}
+
+
+def _textures(depth: np.ndarray):
+    from bumptool.heightfield import height_to_normal
+    from bumptool.preview import default_diffuse
+    from bumptool.preview.render import Textures
+
+    n = height_to_normal(1.0 - depth, depth=DEPTH)
+    return Textures(depth, n, default_diffuse(depth.shape[1], depth.shape[0]), DEPTH)
+
+
+def _row(series, setting, rendered, ref, gbuf, tex, **extra):
+    from bumptool.preview import measure
+
+    entry, _ = measure(rendered, ref, gbuf.mask, tex.depth.shape[1], tex.depth.shape[0])
+    e = entry["error_texels"]
+    row = {
+        "series": series, "setting": setting, "seconds": rendered.seconds,
+        "error": float(e["mean"]), "error_unit": "texels",
+        "p99": float(e["p99"]), "max": float(e["max"]), "over_1_texel": float(e["over_1_texel"]),
+        "nan": entry["nan"], "fetches_per_px": entry["fetches_per_pixel"]["mean"],
+        "fetches_max": entry["fetches_per_pixel"]["max"], "ms_per_mpix": entry["ms_per_mpix"],
+        "covered_pixels": entry["covered_pixels"],
+    }
+    row.update(extra)
+    return row
+
+
+def sweep(*, quick: bool, progress=None) -> list[dict]:
+    """Accuracy (tilts x fields x techniques x layer rules), layer sweep and speed rows; see the module doc."""
+    from bumptool.preview.render import render_technique, warm_up
+    from bumptool.preview.scene import square_gbuffer
+    from bumptool.preview.techniques import LAYERED_TECHNIQUES, TECHNIQUES
+
+    warm_up()
+    tex_n = 128 if quick else 512
+    img = 96 if quick else 384
+    tilts = (30.0, 85.0) if quick else TILTS
+    fields = ("bricks", "spike") if quick else tuple(FIELDS)
+    rows: list[dict] = []
+
+    def done(row):
+        rows.append(row)
+        if progress:
+            progress()
+
+    textures = {name: _textures(FIELDS[name](tex_n)) for name in fields}
+    for field in fields:
+        tex = textures[field]
+        for tilt in tilts:
+            gbuf = square_gbuffer(img, img, tilt=tilt)
+            ref = render_technique("reference", gbuf, tex)
+            for name in TECHNIQUES:
+                if name == "reference":
+                    continue
+                rules = ("seed", "auto") if name in LAYERED_TECHNIQUES else ("seed",)
+                for rule in rules:
+                    r = render_technique(name, gbuf, tex, layers=rule)
+                    series = name if rule == "seed" else f"{name} (auto)"
+                    done(_row(series, f"{field}, {tilt:g} deg, {tex_n}^2 tex, {img}^2 px", r, ref, gbuf, tex,
+                              kind="accuracy", field=field, tilt=tilt, layers=rule, technique=name))
+            done({"series": "reference", "setting": f"{field}, {tilt:g} deg", "seconds": ref.seconds,
+                  "error": 0.0, "error_unit": "texels", "kind": "accuracy", "field": field, "tilt": tilt,
+                  "technique": "reference", "fetches_per_px": float(ref.fetches[gbuf.mask].mean()),
+                  "fetches_max": int(ref.fetches[gbuf.mask].max()),
+                  "ms_per_mpix": ref.seconds * 1e3 / (img * img / 1e6)})
+    # layer sweep on the bricks field at 70 degrees
+    tex = textures["bricks"]
+    gbuf = square_gbuffer(img, img, tilt=70.0)
+    ref = render_technique("reference", gbuf, tex)
+    counts = (4, 16, 64) if quick else (4, 8, 16, 32, 64, 128, 256)
+    for name in LAYERED_TECHNIQUES:
+        for n in counts:
+            r = render_technique(name, gbuf, tex, layers=(n, n))
+            done(_row(f"{name} layers", f"{n} layers, bricks, 70 deg", r, ref, gbuf, tex, kind="layers",
+                      layers_n=n, technique=name, tilt=70.0, field="bricks"))
+    # speed at 1024^2 (the issue's targets), default tilt
+    size = 256 if quick else 1024
+    gbuf = square_gbuffer(size, size, tilt=50.0)
+    ref = render_technique("reference", gbuf, tex)
+    total = ref.seconds
+    for name in TECHNIQUES:
+        r = ref if name == "reference" else render_technique(name, gbuf, tex)
+        total += 0.0 if name == "reference" else r.seconds
+        if name == "reference":
+            done({"series": "speed", "setting": f"reference, {size}^2", "seconds": r.seconds, "error": 0.0,
+                  "error_unit": "texels", "kind": "speed", "technique": name, "size": size,
+                  "fetches_per_px": float(r.fetches[gbuf.mask].mean()),
+                  "ms_per_mpix": r.seconds * 1e3 / (size * size / 1e6)})
+        else:
+            done(_row("speed", f"{name}, {size}^2", r, ref, gbuf, tex, kind="speed", technique=name, size=size))
+    done({"series": "speed", "setting": f"all techniques, {size}^2 (kernels only)", "seconds": total,
+          "error": 0.0, "error_unit": "texels", "kind": "speed-all", "size": size})
+    return rows
+
+
+def accuracy_table(rows: list[dict], *, field: str = "bricks") -> str:
+    """Markdown table: per technique, mean / p99 error (texels) and fetches per pixel at each tilt."""
+    acc = [r for r in rows if r.get("kind") == "accuracy" and r.get("field") == field]
+    tilts = sorted({r["tilt"] for r in acc})
+    series = []
+    for r in acc:
+        if r["series"] not in series:
+            series.append(r["series"])
+    head = "| technique | " + " | ".join(f"{t:g}° mean / p99 / fetches" for t in tilts) + " |"
+    lines = [head, "|" + "---|" * (len(tilts) + 1)]
+    for s in series:
+        cells = []
+        for t in tilts:
+            m = [r for r in acc if r["series"] == s and r["tilt"] == t]
+            if not m:
+                cells.append("-")
+            elif s == "reference":
+                cells.append(f"exact / {m[0]['fetches_per_px']:.1f} cells")
+            else:
+                cells.append(f"{m[0]['error']:.3f} / {m[0]['p99']:.2f} / {m[0]['fetches_per_px']:.1f}")
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
