@@ -26,7 +26,8 @@ test: setup
 	$(PY) -m pytest -n 2 -q
 
 demo: setup
-	$(PY) -m bumptool demo samples -o out
+	$(PY) -m bumptool build samples/scene.toml -o out
+	@echo "previews: out/previews/<material>/<technique>.png (contact sheets: out/previews/*/sheet.png); report: out/build-report.json"
 
 bench: setup
 	$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[bench]'

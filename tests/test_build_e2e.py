@@ -229,3 +229,25 @@ def test_sigkill_leaves_no_corrupt_output(tmp_path):
     assert_complete(tmp_path / "out")
     clean = build_scene(scene, out_dir=tmp_path / "clean", jobs=1, cache_dir=tmp_path / "c2")
     assert clean["ok"] and outputs_of(tmp_path / "clean") == outputs_of(tmp_path / "out")
+
+
+def test_sample_scene_uses_everything_and_validates(tmp_path):
+    """samples/scene.toml uses every technique, unwraps a UV-less mesh, gives crate no TANGENT, and validates."""
+    from oracles import assert_valid_gltf
+
+    from bumptool.build.scene import TECHNIQUES, load_scene
+    from bumptool.preview import TECHNIQUES as PREVIEW_TECHNIQUES
+
+    assert set(TECHNIQUES) == set(PREVIEW_TECHNIQUES) - {"reference"}
+    sample = REPO / "samples" / "scene.toml"
+    scene = load_scene(sample)
+    assert {m.technique for m in scene.materials.values()} == set(TECHNIQUES)
+    assert any(m.normal is not None for m in scene.materials.values())
+    r = build_scene(sample, out_dir=tmp_path / "out", previews="none", jobs=2, cache_dir=tmp_path / "c")
+    assert r["ok"], r["failed"]
+    steps = {s["id"]: s for s in r["steps"]}
+    assert steps["gltf:pillar"]["results"]["unwrapped"] is True
+    assert "TANGENT" not in _attributes(tmp_path / "out/meshes/crate.glb")
+    assert steps["gltf:crate"]["results"]["tangents"] == "none"
+    for glb in sorted((tmp_path / "out/meshes").glob("*.glb")):
+        assert_valid_gltf(glb)
