@@ -37,8 +37,9 @@ WEIGHTINGS = ("angle", "area")
 DEFAULT_WEIGHTING = "angle"
 UV_DET_EPS = 1e-12
 """A triangle is UV-degenerate when |det| <= UV_DET_EPS * (its largest UV delta)**2."""
-AREA_EPS = 1e-14
-"""A triangle has zero 3D area when |e1 x e2| <= AREA_EPS * (its longest edge)**2."""
+AREA_EPS = 1e-8
+"""A triangle has zero 3D area when |e1 x e2| <= AREA_EPS * (its longest edge)**2 (slivers flatter than
+this carry no usable direction, and rounding of a mesh far from the origin stays below it)."""
 CANCEL_EPS = 1e-6
 """A vertex whose weighted sum is shorter than CANCEL_EPS * total weight gets the fallback."""
 
@@ -51,7 +52,9 @@ class TangentResult(NamedTuple):
     source : (N',) int64 input vertex of each output vertex (N' >= N; equal to
         arange(N) when no vertex had to be split).
     faces : (F, 3) int64 the faces re-indexed into the output vertices.
-    stats : JSON-safe counts: corners, degenerate_faces, split_vertices, fallback_vertices.
+    stats : JSON-safe counts: corners, degenerate_faces, split_vertices, fallback_vertices,
+        mirrored_vertices.
+    fallback : (N',) bool, the vertices that got :func:`fallback_tangents`.
     """
 
     tangents: np.ndarray
@@ -59,6 +62,7 @@ class TangentResult(NamedTuple):
     source: np.ndarray
     faces: np.ndarray
     stats: dict
+    fallback: np.ndarray
 
 
 def _unit_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -100,7 +104,7 @@ def compute_tangents(positions, normals, uvs, faces, *, weighting: str = DEFAULT
 
     Returns
     -------
-    TangentResult(tangents, signs, source, faces, stats); see its docstring.
+    TangentResult(tangents, signs, source, faces, stats, fallback); see its docstring.
     Guarantees: no NaN, |T| = 1 +- 1e-6, |T . N| < 1e-5, signs in {-1, +1},
     B = cross(N, T) * sign along +v. Degenerate or non-finite triangles
     contribute nothing. Deterministic (no thread-order reductions).
@@ -168,7 +172,8 @@ def compute_tangents(positions, normals, uvs, faces, *, weighting: str = DEFAULT
         "fallback_vertices": int(bad.sum()),
         "mirrored_vertices": int(np.count_nonzero(signs < 0)),
     }
-    return TangentResult(tangents, signs, source.astype(np.int64), corner_new.reshape(-1, 3).astype(np.int64), stats)
+    return TangentResult(tangents, signs, source.astype(np.int64), corner_new.reshape(-1, 3).astype(np.int64), stats,
+                         bad)
 
 
 def bitangents(normals: np.ndarray, tangents: np.ndarray, signs: np.ndarray) -> np.ndarray:
