@@ -1,0 +1,186 @@
+"""Benchmark subject ``build``: no-op rebuild time, per-step overhead (local and Dask), -j 2 speedup.
+
+* ``noop`` rows: a procedural 50-asset scene (25 materials over every
+  technique, 25 meshes, 64^2 textures, previews off) is built once, then
+  rebuilt with nothing changed, in-process and as ``python -m bumptool build``
+  (which adds interpreter start-up). ``error`` = steps that ran in the no-op
+  rebuild (must be 0).
+* ``overhead`` rows: N trivial steps (each writes a few bytes) through the
+  serial executor, a 2-process local pool and a 2-worker Dask LocalCluster;
+  ``seconds`` = wall time per step (scheduling, pickling, state and cache
+  bookkeeping). ``error`` = failed steps.
+* ``speedup`` rows: the same scene with real operations (256^2 textures,
+  64 px previews) built cold with -j 1 and -j 2; ``speedup`` = t1 / t2.
+  ``error`` = 0 if both builds are byte-identical, else the number of files that differ.
+
+Quick mode shrinks the scene and skips Dask (its cluster start-up alone is
+several seconds).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SUBJECT = "build"
+PLOTS = [{"name": "overhead", "x": "setting", "y": "seconds", "xlabel": "executor",
+          "ylabel": "seconds per step", "aggregate": None, "pareto": False, "logy": True}]
+
+_TECHS = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
+
+
+def touch_step(spec: dict) -> dict:
+    """A trivial step (for the overhead rows): write the step id into each output."""
+    from bumptool.fileio import write_bytes_atomic
+
+    for out in spec["outputs"]:
+        write_bytes_atomic(out, spec["id"].encode(), make_dirs=True)
+    return {"outputs": list(spec["outputs"]), "warnings": []}
+
+
+def no_uv_probe(path) -> dict:
+    return {"uvs": True, "tangents": False}
+
+
+def make_scene(root: Path, *, materials: int, size: int, previews: str, preview_size: int = 64) -> Path:
+    """A procedural scene: ``materials`` materials cycling through the techniques, one quad mesh each."""
+    import numpy as np
+
+    from bumptool.conventions import encode_normals
+    from bumptool.images import write_image
+
+    (root / "tex").mkdir(parents=True, exist_ok=True)
+    (root / "meshes").mkdir(exist_ok=True)
+    c = (np.arange(size) + 0.5) / size
+    u, v = np.meshgrid(c, 1.0 - c)
+    lines = [f"[defaults]\npreviews = \"{previews}\"\npreview_size = {preview_size}\n"]
+    (root / "meshes/quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                                          "vn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
+    for i in range(materials):
+        tech = _TECHS[i % len(_TECHS)]
+        h = 0.5 + 0.3 * np.sin(2 * np.pi * (u * (1 + i % 3) + v)) * np.cos(2 * np.pi * v * (1 + i % 2))
+        write_image(root / f"tex/h{i}.png", h, bits=16)
+        write_image(root / f"tex/c{i}.png", np.stack([u, v, np.full_like(u, (i % 7) / 7)], -1), bits=8)
+        body = f"[materials.m{i}]\ntechnique = \"{tech}\"\nbase_color = \"tex/c{i}.png\"\n"
+        if tech == "normal":
+            n = np.stack([0.1 * np.sin(2 * np.pi * u), np.zeros_like(u), np.ones_like(u)], -1)
+            write_image(root / f"tex/n{i}.png", encode_normals(n / np.linalg.norm(n, axis=-1, keepdims=True)), bits=8)
+            body += f"normal = \"tex/n{i}.png\"\n"
+        elif tech != "flat":
+            body += f"height = \"tex/h{i}.png\"\ndepth = {0.02 + 0.001 * i}\n"
+        lines.append(body)
+        lines.append(f"[meshes.q{i}]\nsource = \"meshes/quad.obj\"\nmaterial = \"m{i}\"\n")
+    scene = root / "scene.toml"
+    scene.write_text("\n".join(lines))
+    return scene
+
+
+def _outputs(out: Path) -> dict[str, bytes]:
+    return {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*"))
+            if p.is_file() and not p.name.startswith(".") and ".bumptool-cache" not in p.parts
+            and p.name != "build-report.json"}
+
+
+def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
+    from bumptool.build import build_scene
+
+    materials = 10 if quick else 25
+    scene = make_scene(tmp / "noop", materials=materials, size=64, previews="none")
+    assets = 2 * materials
+    t0 = time.perf_counter()
+    first = build_scene(scene, jobs=2)
+    cold = time.perf_counter() - t0
+    rows = [{"series": "first build", "setting": f"{assets} assets, -j 2", "seconds": cold, "error": float(len(first["failed"])),
+             "error_unit": "steps", "steps": len(first["steps"])}]
+    t0 = time.perf_counter()
+    again = build_scene(scene, jobs=2)
+    inproc = time.perf_counter() - t0
+    rows.append({"series": "no-op rebuild", "setting": f"{assets} assets, in-process", "seconds": inproc,
+                 "error": float(len(again["ran"])), "error_unit": "steps", "steps": len(again["steps"])})
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "bumptool", "build", str(scene), "--json"], env=env,
+                          capture_output=True, text=True, timeout=120)
+    cli = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import bumptool.cli.main"], env=env, capture_output=True, timeout=60)
+    startup = time.perf_counter() - t0
+    import json
+
+    ran = len(json.loads(proc.stdout.splitlines()[-1])["ran"]) if proc.returncode == 0 else len(again["steps"])
+    rows.append({"series": "no-op rebuild", "setting": f"{assets} assets, CLI", "seconds": cli,
+                 "error": float(ran), "error_unit": "steps", "interpreter_start_s": startup,
+                 "beyond_start_s": cli - startup})
+    for r in rows:
+        if progress:
+            progress()
+    return rows
+
+
+def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
+    from bumptool.build import build_scene
+
+    materials = 10 if quick else 40  # each flat material + its mesh = 2 trivial steps
+    scene = make_scene(tmp / "overhead", materials=materials, size=8, previews="used")
+    fakes = {k: touch_step for k in ("normal", "pack", "preview", "gltf")}
+    rows = []
+    runs = [("serial", {"jobs": 1}), ("process pool x2", {"jobs": 2})]
+    cluster = None
+    if not quick:
+        try:
+            import distributed
+
+            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                               dashboard_address=None, silence_logs=40)
+            runs.append(("dask LocalCluster x2", {"dask": cluster.scheduler_address}))
+        except ImportError:
+            pass
+    try:
+        for name, kw in runs:
+            out = tmp / f"overhead-{name.split()[0]}"
+            t0 = time.perf_counter()
+            r = build_scene(scene, out_dir=out, step_functions=fakes, probe=no_uv_probe, **kw)
+            dt = time.perf_counter() - t0
+            n = max(len(r["ran"]), 1)
+            rows.append({"series": "per-step overhead", "setting": name, "seconds": dt / n,
+                         "error": float(len(r["failed"])), "error_unit": "failed steps", "steps": n, "total_s": dt})
+            if progress:
+                progress()
+    finally:
+        if cluster is not None:
+            cluster.close()
+    return rows
+
+
+def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
+    from bumptool.build import build_scene
+
+    materials, size = (4, 64) if quick else (10, 256)
+    scene = make_scene(tmp / "speed", materials=materials, size=size, previews="used", preview_size=64)
+    build_scene(scene, out_dir=tmp / "warm", jobs=1, cache_dir=tmp / "cw")  # numba caches, imports
+    times = {}
+    for jobs in (1, 2):
+        t0 = time.perf_counter()
+        r = build_scene(scene, out_dir=tmp / f"j{jobs}", jobs=jobs, cache_dir=tmp / f"c{jobs}")
+        times[jobs] = (time.perf_counter() - t0, len(r["ran"]))
+    a, b = _outputs(tmp / "j1"), _outputs(tmp / "j2")
+    differ = sum(1 for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+    rows = []
+    for jobs in (1, 2):
+        rows.append({"series": "real build", "setting": f"-j {jobs}, {materials} materials {size}px", "seconds": times[jobs][0],
+                     "error": float(differ), "error_unit": "files differing", "steps": times[jobs][1],
+                     "speedup": times[1][0] / times[jobs][0]})
+        if progress:
+            progress()
+    return rows
+
+
+def sweep(*, quick: bool, progress=None) -> list[dict]:
+    """No-op rebuild, per-step overhead and -j speedup rows (see the module docstring)."""
+    with tempfile.TemporaryDirectory(prefix="bumptool-bench-build-") as d:
+        tmp = Path(d)
+        return _noop_rows(tmp, quick, progress) + _overhead_rows(tmp, quick, progress) + _speedup_rows(tmp, quick, progress)
