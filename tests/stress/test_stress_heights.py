@@ -104,7 +104,8 @@ def test_integer_codes_in_range_and_up(h, depth, kernel, bits, convention):
     if convention == "directx":
         n[..., 1] = -n[..., 1]
     want = n * (m / 2) + m / 2
-    assert np.abs(codes - want).max() <= 0.5 + 1e-3  # rounding, never truncation
+    # rounding, never truncation: within half a code of the float normal, plus float32 rounding of n
+    assert np.abs(codes - want).max() <= 0.5 + 4 * F32_EPS * m / 2
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
