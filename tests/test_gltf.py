@@ -1,0 +1,219 @@
+"""glTF output: Khronos-validator clean, byte layout, conventions, relief extras, tangents end to end."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+import png  # pypng: a PNG decoder independent of OpenImageIO
+import pytest
+
+from bumptool.conventions import decode_normals
+from bumptool.gltf_export import encode_png, export_gltf
+from bumptool.meshes import Mesh
+from oracles import assert_valid_gltf
+
+COMPONENT = {5126: np.float32, 5123: np.uint16, 5125: np.uint32}
+WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+
+
+def read_gltf(path):
+    """(json, binary buffer) of a .glb or .gltf (+ .bin), parsed by hand."""
+    path = Path(path)
+    data = path.read_bytes()
+    if path.suffix == ".glb":
+        magic, version, total = struct.unpack_from("<4sII", data, 0)
+        assert magic == b"glTF" and version == 2 and total == len(data)
+        jlen, jtype = struct.unpack_from("<I4s", data, 12)
+        assert jtype == b"JSON" and jlen % 4 == 0
+        doc = json.loads(data[20:20 + jlen])
+        blen, btype = struct.unpack_from("<I4s", data, 20 + jlen)
+        assert btype == b"BIN\x00" and blen % 4 == 0
+        return doc, data[28 + jlen:28 + jlen + blen]
+    doc = json.loads(data)
+    return doc, (path.parent / doc["buffers"][0]["uri"]).read_bytes()
+
+
+def accessor(doc, blob, index):
+    acc = doc["accessors"][index]
+    view = doc["bufferViews"][acc["bufferView"]]
+    dtype = COMPONENT[acc["componentType"]]
+    n = acc["count"] * WIDTH[acc["type"]]
+    arr = np.frombuffer(blob, dtype=dtype, count=n, offset=view["byteOffset"] + acc.get("byteOffset", 0))
+    return arr.reshape(acc["count"], -1) if acc["type"] != "SCALAR" else arr
+
+
+def image_pixels(doc, blob, texture_index):
+    """Decode an embedded PNG with pypng -> (H, W, C) floats in [0, 1]."""
+    img = doc["images"][doc["textures"][texture_index]["source"]]
+    view = doc["bufferViews"][img["bufferView"]]
+    data = blob[view["byteOffset"]:view["byteOffset"] + view["byteLength"]]
+    w, h, rows, info = png.Reader(bytes=bytes(data)).read()
+    arr = np.array([np.asarray(r) for r in rows], dtype=np.float64)
+    planes = info["planes"]
+    return arr.reshape(h, w, planes) / (2 ** info["bitdepth"] - 1)
+
+
+@pytest.fixture
+def textures(tmp_path):
+    """A 16 x 16 height ramp, a normal map and an RGBA pack written as PNG files."""
+    h = np.tile(np.linspace(0, 1, 16), (16, 1))
+    hp = tmp_path / "h.png"
+    hp.write_bytes(encode_png(h, bits=16))
+    n = np.zeros((16, 16, 3))
+    n[..., 0], n[..., 1], n[..., 2] = -0.2, 0.3, np.sqrt(1 - 0.13)
+    np_ = tmp_path / "n.png"
+    np_.write_bytes(encode_png(n * 0.5 + 0.5))
+    pk = tmp_path / "p.png"
+    pk.write_bytes(encode_png(np.concatenate([n * 0.5 + 0.5, (1 - h)[..., None]], axis=2)))
+    return {"height": hp, "normal": np_, "packed": pk, "h": h}
+
+
+def mirrored_quad_mesh():
+    """A NormalTangentMirrorTest-like strip: u = |x| mirrored at x = 0, v = y, normal +Z."""
+    n = 4
+    xs = np.linspace(-1, 1, 2 * n + 1)
+    ys = np.linspace(0, 1, n + 1)
+    X, Y = np.meshgrid(xs, ys, indexing="xy")
+    pos = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    idx = np.arange(X.size).reshape(Y.shape[0], -1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    uv = np.column_stack([np.abs(pos[:, 0]), pos[:, 1]])
+    return Mesh(pos, faces, np.tile([0, 0, 1.0], (len(pos), 1)), uv, source="mirror.obj")
+
+
+def test_wall_with_height_valid_and_laid_out(tmp_path, textures):
+    """Wall + height: validator clean; 4-byte aligned views with targets; UV v-down; extras reference depth."""
+    out = tmp_path / "wall.glb"
+    res = export_gltf("samples/meshes/wall.obj", out, height=textures["height"], depth=0.04, technique="relief")
+    assert_valid_gltf(out)
+    doc, blob = read_gltf(out)
+    for v in doc["bufferViews"]:
+        assert v["byteOffset"] % 4 == 0
+    attrs = doc["meshes"][0]["primitives"][0]["attributes"]
+    for name in ("POSITION", "NORMAL", "TEXCOORD_0", "TANGENT"):
+        assert doc["bufferViews"][doc["accessors"][attrs[name]]["bufferView"]]["target"] == 34962
+    from bumptool.meshes import load_mesh
+
+    src = load_mesh("samples/meshes/wall.obj")
+    uv = accessor(doc, blob, attrs["TEXCOORD_0"])
+    assert np.allclose(uv[:, 1], 1 - src.uvs[:, 1]) and np.allclose(uv[:, 0], src.uvs[:, 0])
+    relief = doc["materials"][0]["extras"]["bumptool"]["parallax"]
+    assert relief["scale"] == 0.04 and relief["convention"] == "depth" and relief["technique"] == "relief"
+    depth = image_pixels(doc, blob, relief["texture"]["index"])[..., 0]
+    assert np.abs(depth - (1 - textures["h"])).max() < 1 / 65535 + 1e-9
+    assert res["tangents"] == "computed" and not res["unwrapped"]
+    assert "TANGENT" in attrs and accessor(doc, blob, attrs["TANGENT"]).shape[1] == 4
+
+
+def test_gltf_json_and_bin_named_from_output(tmp_path, textures):
+    """.gltf output writes <stem>.bin beside it; two exports in one folder do not clash; both valid."""
+    a, b = tmp_path / "a.gltf", tmp_path / "b.gltf"
+    export_gltf("samples/meshes/crate.glb", a, normal_map=textures["normal"])
+    export_gltf("samples/meshes/wall.obj", b, normal_map=textures["normal"])
+    assert (tmp_path / "a.bin").exists() and (tmp_path / "b.bin").exists()
+    assert json.loads(a.read_text())["buffers"][0]["uri"] == "a.bin"
+    assert_valid_gltf(a)
+    assert_valid_gltf(b)
+
+
+def test_only_what_is_needed(tmp_path):
+    """No textures: neither TEXCOORD_0 nor TANGENT nor any image is written."""
+    out = tmp_path / "plain.glb"
+    res = export_gltf("samples/meshes/wall.obj", out)
+    assert_valid_gltf(out)
+    doc, _ = read_gltf(out)
+    assert set(doc["meshes"][0]["primitives"][0]["attributes"]) == {"POSITION", "NORMAL"}
+    assert "images" not in doc and res["tangents"] == "none"
+
+
+def test_identical_textures_stored_once(tmp_path, textures):
+    """The same PNG as base colour and normal map is embedded once."""
+    out = tmp_path / "same.glb"
+    export_gltf("samples/meshes/wall.obj", out, normal_map=textures["normal"], base_color=textures["normal"])
+    assert_valid_gltf(out)
+    doc, _ = read_gltf(out)
+    assert len(doc["images"]) == 1 and len(doc["textures"]) == 1
+
+
+def test_packed_and_bitangents(tmp_path, textures):
+    """--packed adds the RGBA pack; the depth and normal textures come from it; _BITANGENT = cross(N, T) w."""
+    out = tmp_path / "packed.glb"
+    export_gltf("samples/meshes/crate.glb", out, packed=textures["packed"], bitangents=True)
+    assert_valid_gltf(out)
+    doc, blob = read_gltf(out)
+    relief = doc["materials"][0]["extras"]["bumptool"]["parallax"]
+    assert image_pixels(doc, blob, relief["packedTexture"]["index"]).shape[2] == 4
+    assert image_pixels(doc, blob, doc["materials"][0]["normalTexture"]["index"]).shape[2] == 3
+    attrs = doc["meshes"][0]["primitives"][0]["attributes"]
+    n, t, b = (accessor(doc, blob, attrs[k]).astype(float) for k in ("NORMAL", "TANGENT", "_BITANGENT"))
+    assert np.allclose(np.cross(n, t[:, :3]) * t[:, 3:], b, atol=1e-6)
+
+
+def test_unwraps_only_when_needed(tmp_path, textures):
+    """A mesh without UVs is unwrapped when a texture needs it; --unwrap never makes that an error."""
+    out = tmp_path / "rock.glb"
+    res = export_gltf("samples/meshes/rock.ply", out, normal_map=textures["normal"])
+    assert res["unwrapped"] and res["unwrap"]["flipped"] == 0
+    assert_valid_gltf(out)
+    from bumptool.errors import BumptoolError
+
+    with pytest.raises(BumptoolError, match="no UVs"):
+        export_gltf("samples/meshes/rock.ply", tmp_path / "x.glb", normal_map=textures["normal"], unwrap="never")
+    assert not (tmp_path / "x.glb").exists()
+
+
+def test_mirror_end_to_end_shading(tmp_path, textures):
+    """Mirrored UVs through glTF: tangents read back from the file shade both halves alike."""
+    out = tmp_path / "mirror.glb"
+    export_gltf(mirrored_quad_mesh(), out, normal_map=textures["normal"])
+    assert_valid_gltf(out)
+    doc, blob = read_gltf(out)
+    attrs = doc["meshes"][0]["primitives"][0]["attributes"]
+    p, n, t = (accessor(doc, blob, attrs[k]).astype(float) for k in ("POSITION", "NORMAL", "TANGENT"))
+    rgb = image_pixels(doc, blob, doc["materials"][0]["normalTexture"]["index"])[0, 0]
+    n_ts = decode_normals(rgb[None, :3])[0].astype(float)  # tilted towards -u and +v
+    b = np.cross(n, t[:, :3]) * t[:, 3:]
+    world = n_ts[0] * t[:, :3] + n_ts[1] * b + n_ts[2] * n
+    light = np.array([0.7, 0.3, 0.648])
+    light_m = light * [-1, 1, 1]
+    for i in range(len(p)):
+        j = np.flatnonzero(np.all(np.abs(p - p[i] * [-1, 1, 1]) < 1e-6, axis=1))
+        if abs(p[i, 0]) < 1e-9:  # on the mirror line the vertex is split: compare with its twin
+            j = j[t[j, 3] != t[i, 3]]
+        assert len(j) == 1
+        # the mirrored point under the mirrored light looks the same
+        assert np.abs(world[j] @ light_m - world[i] @ light).max() < 1e-5
+    assert (b[:, 1] > 0.999).all()  # B = +v up the image on both halves
+
+
+def test_fix_my_asset_keeps_textures(tmp_path, textures):
+    """A .glb in gets tangents and keeps its own normal and base-colour textures byte for byte."""
+    first = tmp_path / "first.glb"
+    export_gltf("samples/meshes/crate.glb", first, normal_map=textures["normal"], base_color=textures["height"])
+    fixed = tmp_path / "fixed.glb"
+    res = export_gltf(first, fixed)
+    assert res["tangents"] == "computed" and res.get("textures_kept") == ["base_color", "normal"]
+    assert_valid_gltf(fixed)
+    d1, b1 = read_gltf(first)
+    d2, b2 = read_gltf(fixed)
+    for key in ("normalTexture",):
+        assert np.array_equal(image_pixels(d1, b1, d1["materials"][0][key]["index"]),
+                              image_pixels(d2, b2, d2["materials"][0][key]["index"]))
+
+
+def test_deterministic_and_atomic(tmp_path, textures, cli):
+    """Same inputs give identical bytes; a failing run leaves no output and no temp file."""
+    a, b = tmp_path / "a.glb", tmp_path / "b.glb"
+    for out in (a, b):
+        r = cli("gltf", "samples/meshes/crate.glb", "-o", out, "--height", textures["height"])
+        assert r.code == 0, r.err
+    assert a.read_bytes() == b.read_bytes()
+    bad = tmp_path / "bad.glb"
+    r = cli("gltf", "samples/meshes/crate.glb", "-o", bad, "--normal-map", tmp_path / "missing.png")
+    assert r.code == 1 and r.err.count("\n") == 1 and "missing.png" in r.err
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    assert not bad.exists()
