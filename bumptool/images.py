@@ -33,6 +33,11 @@ FIXED_DATETIME = "1970:01:01 00:00:00"
 PNG_COMPRESSION_LEVEL = 6
 """zlib level for PNG output; see docs/benchmarks.md (io) for the measured trade-off."""
 
+PNG_FILTER = 32
+"""libpng row filter for PNG output (``png:filter``: 8 none, 16 sub, 32 up, 64 avg, 128 paeth,
+248 = try all per row). Up is the fastest and, on 16-bit normal maps, also the smallest;
+see docs/benchmarks.md (io)."""
+
 CHANNELS = ("r", "g", "b", "a", "luma")
 REC709_LUMA = (0.2126, 0.7152, 0.0722)
 
@@ -267,7 +272,7 @@ def quantize(pixels: np.ndarray, bits: int) -> np.ndarray:
 
 def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None = None,
                 metadata: dict[str, object] | None = None, make_dirs: bool = False,
-                compression_level: int | None = None) -> int:
+                compression_level: int | None = None, png_filter: int | None = None) -> int:
     """Write (H, W) or (H, W, C) pixels to ``path`` atomically as raw (linear) data.
 
     pixels : float in [0, 1] (quantised with rounding for integer formats), or
@@ -275,6 +280,7 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     bits : 8, 16 or 32 (float); default is the format's (PNG/TIFF 16, EXR 32 float, TGA 8).
         For EXR, 16 means half.
     metadata : values stored as ``bumptool:<key>`` attributes and as JSON in ImageDescription.
+    compression_level, png_filter : PNG only; override :data:`PNG_COMPRESSION_LEVEL` / :data:`PNG_FILTER`.
 
     Returns the bits written. Raises BumptoolError if the file cannot be written.
     """
@@ -310,6 +316,7 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     spec.attribute("Software", f"bumptool {__version__}")
     if fmt == "png":
         spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL if compression_level is None else compression_level)
+        spec.attribute("png:filter", PNG_FILTER if png_filter is None else png_filter)
     elif fmt in ("tiff", "openexr"):
         spec.attribute("compression", "zip")
     meta = {"colorspace": "raw", **(metadata or {})}
