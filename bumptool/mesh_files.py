@@ -97,13 +97,20 @@ def write_ply(mesh, path: str | os.PathLike, *, bitangents: bool = False) -> Non
 
 def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool = False,
                keep_uvs: bool = True, force_tangents: bool = False) -> list[str]:
-    """Write ``mesh`` by the output's extension (.glb, .gltf, .obj, .ply); return paths written."""
+    """Write ``mesh`` by the output's extension (.glb, .gltf, .obj, .ply); return paths written.
+
+    glTF output of a mesh with UVs and no material gets the checker base-colour
+    texture (:func:`checker_texture`) so that its UVs are used and visible.
+    """
     ext = Path(path).suffix.lower()
     if ext not in OUTPUT_EXTENSIONS:
         raise BumptoolError(f"output must end in one of {', '.join(OUTPUT_EXTENSIONS)}, got {ext or '(none)'!r}",
                             path)
     if ext in (".glb", ".gltf"):
-        from bumptool.gltf import write_gltf
+        from bumptool.gltf import MaterialSpec, write_gltf
+
+        if material is None and keep_uvs and mesh.uvs is not None:  # UVs must be used by something
+            material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
 
         return write_gltf(mesh, path, material=material, bitangents=bitangents, keep_uvs=keep_uvs,
                           force_tangents=force_tangents)

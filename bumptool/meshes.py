@@ -156,7 +156,7 @@ def _read(path: Path, fmt: str) -> Mesh:
             nrm = None
         pieces.append((v, np.asarray(loaded.faces, dtype=np.int64), nrm, _uv_of(loaded), _material_of(loaded)))
     else:
-        raise BumptoolError(f"the file holds no triangle mesh (got {type(loaded).__name__})", path)
+        raise BumptoolError(f"mesh has no faces (the file holds a {type(loaded).__name__})", path)
     if not pieces:
         raise BumptoolError("mesh has no faces", path)
 

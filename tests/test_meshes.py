@@ -1,0 +1,191 @@
+"""Mesh loading: formats, kept attributes, validation errors naming the file, --clean, normals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bumptool.errors import BumptoolError
+from bumptool.meshes import Mesh, load_mesh
+from bumptool.mesh_files import write_mesh
+from bumptool.vertex_normals import crease_normals, vertex_normals
+
+QUAD_OBJ = """v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vn 0 0.6 0.8
+f 1/1/1 2/2/1 3/3/1
+f 1/1/1 3/3/1 4/4/1
+"""
+
+
+def test_obj_keeps_file_normals_and_uvs(tmp_path):
+    """Normals from the file are kept even when they differ from the face normals; UVs are v up."""
+    p = tmp_path / "q.obj"
+    p.write_text(QUAD_OBJ)
+    m = load_mesh(p)
+    assert m.notes["normals"] == "file"
+    assert np.allclose(m.normals, [0, 0.6, 0.8])
+    assert np.allclose(m.uvs[m.faces[0]], [[0, 0], [1, 0], [1, 1]])
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf", ".obj", ".ply"])
+def test_roundtrip_formats(tmp_path, ext):
+    """Writing and re-reading keeps positions, faces, UVs (v up) and normals."""
+    m = load_mesh("samples/meshes/crate.glb")
+    out = tmp_path / f"c{ext}"
+    write_mesh(m, out)
+    back = load_mesh(out)
+    assert back.face_count == m.face_count
+    assert np.allclose(back.positions[back.faces], m.positions[m.faces], atol=1e-6)
+    assert np.allclose(back.uvs[back.faces], m.uvs[m.faces], atol=1e-6)
+    assert np.allclose(back.normals[back.faces], m.normals[m.faces], atol=1e-6)
+
+
+def test_stl_and_off(tmp_path):
+    """STL and OFF load; missing normals are computed (angle-weighted)."""
+    import trimesh
+
+    box = trimesh.creation.box()
+    for ext in (".stl", ".off"):
+        p = tmp_path / f"b{ext}"
+        box.export(p)
+        m = load_mesh(p)
+        assert m.face_count == 12 and m.notes["normals"] == "computed" and m.uvs is None
+        assert np.allclose(np.linalg.norm(m.normals, axis=1), 1)
+
+
+@pytest.mark.parametrize("name,text,message", [
+    ("empty.obj", "", "no faces"),
+    ("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
+    ("nan.off", "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n", "not finite"),
+    ("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "range"),
+    ("garbage.ply", "this is not a ply file\n", "cannot read"),
+    ("mesh.xyz3", "1 2 3\n", "unsupported mesh format"),
+])
+def test_bad_inputs_one_line_error(tmp_path, cli, name, text, message):
+    """Each bad mesh is exit 1 with one stderr line naming the file and the problem, and no output."""
+    p = tmp_path / name
+    p.write_text(text)
+    out = tmp_path / "out.glb"
+    r = cli("unwrap", p, "-o", out)
+    assert r.code == 1
+    assert r.err.count("\n") == 1 and name in r.err and message in r.err, r.err
+    assert not out.exists()
+    with pytest.raises(BumptoolError, match=message):
+        load_mesh(p)
+
+
+def test_missing_file(tmp_path):
+    """A missing file is a BumptoolError naming it."""
+    with pytest.raises(BumptoolError, match="no such file") as e:
+        load_mesh(tmp_path / "nope.obj")
+    assert "nope.obj" in str(e.value)
+
+
+def test_clean_reports_what_it_removed(tmp_path):
+    """--clean merges a duplicated vertex, drops a duplicate, a zero-area face and an unreferenced vertex."""
+    p = tmp_path / "dirty.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 1 0 0\nv 5 5 5\nv 2 2 0\n"
+                 "f 1 2 3\nf 1 3 4\nf 1 3 4\nf 5 3 1\nf 1 2 7\n")
+    m = load_mesh(p, clean=True)
+    c = m.notes["clean"]
+    assert c["merged_vertices"] == 1 and c["duplicate_faces"] >= 1 and c["unreferenced_vertices"] >= 1
+    assert c["zero_area_faces"] + c["duplicate_faces"] >= 2
+    assert m.face_count == 3
+
+
+def test_clean_keeps_uv_seams():
+    """Merging close vertices never welds a UV seam: the crate keeps all its UVs per corner."""
+    m = load_mesh("samples/meshes/crate.glb", clean=True)
+    ref = load_mesh("samples/meshes/crate.glb")
+    assert m.face_count == 12
+    got = {tuple(np.round(np.concatenate([m.positions[i], m.uvs[i]]), 6)) for i in m.faces.ravel()}
+    want = {tuple(np.round(np.concatenate([ref.positions[i], ref.uvs[i]]), 6)) for i in ref.faces.ravel()}
+    assert got == want
+
+
+def test_angle_weighting_ignores_triangulation():
+    """A vertex's normal does not change when one of its faces is split into two (angle weighting)."""
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.5, 0.5, 0.0]], float)
+    f1 = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2]])
+    f2 = np.array([[0, 2, 4], [0, 4, 1], [0, 1, 3], [0, 3, 2]])
+    assert np.allclose(vertex_normals(p, f1)[0], vertex_normals(p, f2)[0], atol=1e-12)
+    assert np.allclose(vertex_normals(p, f1)[0], -np.ones(3) / np.sqrt(3))
+
+
+def test_crease_angle_splits_box():
+    """With a 30 degree crease a cube gets 24 vertices with axis-aligned normals; smooth keeps 8."""
+    import trimesh
+
+    box = trimesh.creation.box()
+    corner_v, normals, src = crease_normals(np.asarray(box.vertices), np.asarray(box.faces), crease_angle=30)
+    assert len(normals) == 24 and len(src) == 24
+    assert np.allclose(np.abs(normals).max(axis=1), 1)
+    m = load_mesh_from(box, crease=None)
+    assert m.vertex_count == 8
+
+
+def load_mesh_from(tm, crease):
+    from bumptool.meshes import with_computed_normals
+
+    return with_computed_normals(Mesh(np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64)),
+                                 crease_angle=crease)
+
+
+def test_non_manifold_accepted(tmp_path, cli):
+    """Three triangles on one edge (non-manifold) are accepted: tangents finite, glTF valid (documented)."""
+    from oracles import assert_valid_gltf
+
+    p = tmp_path / "fin.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\nvt 0 1\nvt 1 1\n"
+                 "f 1/1 2/2 3/3\nf 2/2 1/1 4/4\nf 1/1 2/2 5/5\n")
+    out = tmp_path / "fin.glb"
+    r = cli("tangents", p, "-o", out)
+    assert r.code == 0, r.err
+    assert_valid_gltf(out)
+
+
+def test_tangents_without_uvs_suggests_unwrap(tmp_path, cli):
+    """tangents on a mesh without UVs: one-line error suggesting `bumptool unwrap`; --unwrap does both."""
+    out = tmp_path / "p.glb"
+    r = cli("tangents", "samples/meshes/pillar.obj", "-o", out)
+    assert r.code == 1 and "bumptool unwrap" in r.err and "pillar.obj" in r.err and not out.exists()
+    r = cli("tangents", "samples/meshes/pillar.obj", "-o", out, "--unwrap", "--json")
+    assert r.code == 0, r.err
+    from oracles import assert_valid_gltf
+
+    assert_valid_gltf(out)
+
+
+def test_validate_mesh_out_of_range_and_nan_uvs():
+    """validate_mesh rejects indices past the vertex count and non-finite UVs, naming the path."""
+    from bumptool.meshes import validate_mesh
+
+    pos = np.eye(3)
+    with pytest.raises(BumptoolError, match="out of range: found 0..5") as e:
+        validate_mesh(Mesh(pos, np.array([[0, 1, 5]])), "m.obj")
+    assert str(e.value).startswith("m.obj:")
+    with pytest.raises(BumptoolError, match="uvs contain non-finite"):
+        validate_mesh(Mesh(pos, np.array([[0, 1, 2]]), uvs=np.array([[0, 0], [1, np.nan], [0, 1]])), "m.obj")
+
+
+def test_all_degenerate_uvs_documented_repair(tmp_path, cli):
+    """All UVs equal: tangents still succeed (fallback tangents, a warning), glTF valid, no NaN."""
+    from oracles import assert_valid_gltf
+    from test_gltf import accessor, read_gltf
+
+    p = tmp_path / "flatuv.obj"
+    p.write_text(QUAD_OBJ.replace("vt 1 0", "vt 0 0").replace("vt 1 1", "vt 0 0").replace("vt 0 1", "vt 0 0"))
+    out = tmp_path / "flatuv.glb"
+    r = cli("tangents", p, "-o", out)
+    assert r.code == 0 and "fallback tangent" in r.err
+    assert_valid_gltf(out)
+    doc, blob = read_gltf(out)
+    t = accessor(doc, blob, doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"])
+    assert np.isfinite(t).all() and set(np.unique(t[:, 3])) <= {-1.0, 1.0}
