@@ -11,6 +11,7 @@ EXAMPLE = """
 bumptool pack samples/textures/bricks_height.png -o bricks_pack.png
 bumptool preview bricks_pack.png --diffuse samples/textures/bricks_color.png -o out/preview
 bumptool preview --height samples/textures/bricks_height.png -o out/grazing --tilt 80 --layers auto --technique steep,pom,reference
+bumptool preview bricks_pack.png --mesh samples/meshes/crate.glb --tilt 30 -o out/crate
 """
 
 
@@ -52,11 +53,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"square tilt away from the camera, degrees (default {DEFAULT_TILT:g})")
     p.add_argument("--fov", type=finite_float, default=DEFAULT_FOV, metavar="DEG",
                    help=f"vertical field of view, degrees (default {DEFAULT_FOV:g})")
-    p.add_argument("--distance", type=finite_float, default=DEFAULT_DISTANCE,
-                   help=f"camera distance to the square (default {DEFAULT_DISTANCE:g})")
+    p.add_argument("--distance", type=finite_float, default=None,
+                   help=f"camera distance (default {DEFAULT_DISTANCE:g} for the square; a mesh is framed to fit)")
     p.add_argument("--light", type=_light, default=None, metavar="X,Y,Z",
                    help="point light position in world space (default 0.5,2,-1)")
-    p.add_argument("--mesh", metavar="M", help="render this mesh (with UVs) instead of the square")
+    p.add_argument("--mesh", metavar="M",
+                   help="render this mesh (OBJ/PLY/glTF/GLB with UVs; tangents computed if absent) instead of the square")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -202,7 +202,7 @@ def _parse_size(size) -> tuple[int, int]:
 
 def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=None, techniques=("all",),
                    depth=None, alpha=None, layers="seed", size=DEFAULT_SIZE, tilt=DEFAULT_TILT,
-                   shading="seed", mesh=None, fov=DEFAULT_FOV, distance=DEFAULT_DISTANCE,
+                   shading="seed", mesh=None, fov=DEFAULT_FOV, distance=None,
                    light=DEFAULT_LIGHT, target_texels=DEFAULT_TARGET_TEXELS, convention=None) -> dict:
     """Render the preview of every requested technique into ``out_dir``.
 
@@ -219,9 +219,11 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
     packed, height, normal, diffuse, depth, alpha, convention : see :func:`load_textures`.
     techniques : names from :data:`TECHNIQUES` or 'all'.
     layers : 'seed' | 'auto' | 'MIN,MAX' (see docs/preview.md); target_texels for 'auto'.
-    size : W, (W, H) or 'WxH' pixels. tilt, fov (degrees), distance, light (world xyz): the scene.
+    size : W, (W, H) or 'WxH' pixels. tilt, fov (degrees), distance, light (world xyz): the scene
+        (docs/preview.md); distance None = 3 for the square, framing the bounding sphere for a mesh.
     shading : 'seed' (the notes' fragment shader) or 'blinn-phong'.
-    mesh : a mesh with UVs (and tangents, else computed) rendered instead of the square.
+    mesh : a mesh file with UVs (tangents computed if the file has none) rendered instead of
+        the square (:mod:`bumptool.preview.mesh`).
 
     Returns a JSON-safe dict with "outputs", "warnings", "techniques" (the
     per-technique report), "scene" and "textures".
@@ -248,21 +250,22 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BumptoolError("output exists and is not a folder", out)
-    out.mkdir(parents=True, exist_ok=True)
-    compile_s = warm_up()
     light = tuple(float(x) for x in light)
+    if distance is not None and not (math.isfinite(distance) and distance > 0.0):
+        raise UsageError(f"--distance must be positive, got {distance}")
     if mesh is not None:
         from bumptool.preview.mesh import mesh_gbuffer
 
-        gbuf, scene = mesh_gbuffer(mesh, width, height_px, fov=fov, tilt=tilt, light=light)
+        gbuf, scene = mesh_gbuffer(mesh, width, height_px, fov=fov, tilt=tilt, light=light, distance=distance)
         warnings.extend(scene.pop("warnings", []))
     else:
         if not (-90.0 < tilt < 90.0):
-            raise UsageError(f"--tilt must be in (-90, 90) degrees, got {tilt}")
-        if not (distance > 0.0):
-            raise UsageError(f"--distance must be positive, got {distance}")
+            raise UsageError(f"--tilt must be in (-90, 90) degrees for the square, got {tilt}")
+        distance = DEFAULT_DISTANCE if distance is None else distance
         gbuf = square_gbuffer(width, height_px, fov=fov, tilt=tilt, distance=distance, light=light)
         scene = {"kind": "square", "tilt": tilt, "distance": distance}
+    out.mkdir(parents=True, exist_ok=True)
+    compile_s = warm_up()
     scene.update({"size": [width, height_px], "fov": fov, "light": list(light)})
     if not gbuf.mask.any():
         warnings.append("the surface covers no pixel of the image")
