@@ -12,6 +12,9 @@ Rows (all procedural, rendered through the default square scene):
   (``--layers N,N``) at 70 degrees on the bricks field: how the error falls.
 * speed: every technique at 1024^2 (256^2 in quick mode) at the default tilt,
   bricks field, seed layers; ``seconds`` is the kernel's wall time.
+* mesh: ``--mesh`` on a 100k-triangle UV sphere at 1024^2 (8k at 256^2 in
+  quick mode): ``seconds`` = rasterise + G-buffer (tangents precomputed);
+  ``error`` = pom's mean texel error against the reference on that G-buffer.
 """
 
 from __future__ import annotations
@@ -158,7 +161,28 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
             done(_row("speed", f"{name}, {size}^2", r, ref, gbuf, tex, kind="speed", technique=name, size=size))
     done({"series": "speed", "setting": f"all techniques, {size}^2 (kernels only)", "seconds": total,
           "error": 0.0, "error_unit": "texels", "kind": "speed-all", "size": size})
+    rows.extend(_mesh_rows(quick, tex, progress))
     return rows
+
+
+def _mesh_rows(quick: bool, tex, progress) -> list[dict]:
+    from bumptool.preview.mesh import mesh_gbuffer, uv_sphere
+    from bumptool.preview.render import render_technique
+    from bumptool.tangents import mesh_with_tangents
+
+    n, size = (64, 256) if quick else (224, 1024)
+    mesh, _ = mesh_with_tangents(uv_sphere(n, n))
+    mesh_gbuffer("sphere", 8, 8, fov=45.0, tilt=20.0, light=(0.5, 2.0, -1.0), mesh=mesh)  # compile / load cache
+    gbuf, scene = mesh_gbuffer("sphere", size, size, fov=45.0, tilt=20.0, light=(0.5, 2.0, -1.0), mesh=mesh)
+    ref = render_technique("reference", gbuf, tex)
+    pom = render_technique("pom", gbuf, tex)
+    row = _row("mesh", f"{len(mesh.faces)} triangles, {size}^2", pom, ref, gbuf, tex, kind="mesh",
+               triangles=int(len(mesh.faces)), size=size, raster_seconds=scene["raster_seconds"],
+               pom_seconds=pom.seconds, reference_seconds=ref.seconds)
+    row["seconds"] = scene["raster_seconds"]
+    if progress:
+        progress()
+    return [row]
 
 
 def accuracy_table(rows: list[dict], *, field: str = "bricks") -> str:
