@@ -9,8 +9,9 @@
   serial executor, a 2-process local pool and a 2-worker Dask LocalCluster;
   ``seconds`` = wall time per step (scheduling, pickling, state and cache
   bookkeeping). ``error`` = failed steps.
-* ``speedup`` rows: the same scene with real operations (256^2 textures,
-  64 px previews) built cold with -j 1 and -j 2; ``speedup`` = t1 / t2.
+* ``speedup`` rows: a scene with real operations (10 materials, 512^2
+  textures, 128 px previews), built cold by ``python -m bumptool build`` with
+  -j 1 and -j 2 (numba's disk cache warmed first); ``speedup`` = t1 / t2.
   ``error`` = 0 if both builds are byte-identical, else the number of files that differ.
 
 Quick mode shrinks the scene and skips Dask (its cluster start-up alone is
@@ -157,23 +158,26 @@ def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
 
 
 def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
-    from bumptool.build import build_scene
+    """Cold builds as a user runs them: ``python -m bumptool build -j N`` in a fresh process each."""
+    materials, size = (4, 64) if quick else (10, 512)
+    scene = make_scene(tmp / "speed", materials=materials, size=size, previews="used", preview_size=128)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
 
-    materials, size = (4, 64) if quick else (10, 256)
-    scene = make_scene(tmp / "speed", materials=materials, size=size, previews="used", preview_size=64)
-    build_scene(scene, out_dir=tmp / "warm", jobs=1, cache_dir=tmp / "cw")  # numba caches, imports
-    times = {}
-    for jobs in (1, 2):
+    def cli(jobs: int, name: str) -> float:
         t0 = time.perf_counter()
-        r = build_scene(scene, out_dir=tmp / f"j{jobs}", jobs=jobs, cache_dir=tmp / f"c{jobs}")
-        times[jobs] = (time.perf_counter() - t0, len(r["ran"]))
+        subprocess.run([sys.executable, "-m", "bumptool", "build", str(scene), "-o", str(tmp / name), "-j", str(jobs),
+                        "--cache", str(tmp / f"cache-{name}")], env=env, capture_output=True, timeout=600, check=True)
+        return time.perf_counter() - t0
+
+    cli(1, "warm")  # fills numba's on-disk caches so neither timed run compiles
+    times = {jobs: cli(jobs, f"j{jobs}") for jobs in (1, 2)}
     a, b = _outputs(tmp / "j1"), _outputs(tmp / "j2")
     differ = sum(1 for k in a.keys() | b.keys() if a.get(k) != b.get(k))
     rows = []
     for jobs in (1, 2):
-        rows.append({"series": "real build", "setting": f"-j {jobs}, {materials} materials {size}px", "seconds": times[jobs][0],
-                     "error": float(differ), "error_unit": "files differing", "steps": times[jobs][1],
-                     "speedup": times[1][0] / times[jobs][0]})
+        rows.append({"series": "real build (CLI, cold process)", "setting": f"-j {jobs}, {materials} materials {size}px",
+                     "seconds": times[jobs], "error": float(differ), "error_unit": "files differing",
+                     "speedup": times[1] / times[jobs]})
         if progress:
             progress()
     return rows

@@ -25,6 +25,9 @@ from typing import Any, Callable
 from bumptool.errors import BumptoolError, UsageError
 
 DASK_EXTRA = "pip install 'bumptool[dask]'"
+PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.preview", "bumptool.gltf_export",
+           "bumptool.meshes", "bumptool.build.steps")
+"""Imported once by the forkserver, so pool workers start as forks that already hold them."""
 
 
 def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
@@ -45,6 +48,12 @@ def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
                    traceback=traceback.format_exc())
     out["seconds"] = round(time.perf_counter() - t0, 6)
     return out
+
+
+def _limit_threads(threads: int) -> None:
+    """Worker initializer: share the cores between workers (numba/BLAS read these before they load)."""
+    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, str(threads))
 
 
 class SerialExecutor:
@@ -86,8 +95,11 @@ class PoolExecutor:
             else:
                 import multiprocessing
 
-                self._pool = cf.ProcessPoolExecutor(max_workers=self.workers,
-                                                    mp_context=multiprocessing.get_context("forkserver"))
+                threads = max(1, (os.cpu_count() or 1) // self.workers)
+                ctx = multiprocessing.get_context("forkserver")
+                ctx.set_forkserver_preload(list(PRELOAD))
+                self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                                    initializer=_limit_threads, initargs=(threads,))
         return self._pool
 
     def submit(self, function, spec) -> cf.Future:
