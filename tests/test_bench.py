@@ -91,6 +91,7 @@ def test_quick_smoke_every_implemented_subject(cli, tmp_path):
     r = cli("bench", "--quick", "-o", out, "--json")
     report = json.loads(r.out)
     implemented = runner.available_subjects()
+    assert implemented == list(SUBJECTS)  # every subject of issue 6 has its module
     failed = {s: v.get("error") for s, v in report["results"].items() if v["status"] == "failed"}
     assert not failed, failed
     assert r.code == 0, r.err
@@ -140,6 +141,13 @@ def test_plots_are_written_for_known_fields(tmp_path, fakes):
     for name in names[1:]:
         w, h = _png_size(tmp_path / name)
         assert (w, h) == (800, 460)
+    # a subject's own PLOTS come first; automatic plots are added only for axes they do not use
+    sys.modules[runner.module_name("fake_ok")].PLOTS = [
+        {"name": "steps", "x": "setting", "y": "p99", "pareto": False},
+        {"name": "fetch", "x": "fetches_per_px", "y": "error"}]
+    records = runner.run_bench(tmp_path / "b", quick=True, only=["fake_ok"])
+    names = sorted(Path(p).name for p in records[0]["outputs"])
+    assert names == ["fake_ok.json", "fake_ok.png", "fake_ok_fetch.png", "fake_ok_steps.png", "fake_ok_tilt.png"]
 
 
 def test_missing_matplotlib_names_the_extra(cli, tmp_path, fakes, monkeypatch):

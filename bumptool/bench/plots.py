@@ -9,9 +9,9 @@ The default figure ``<subject>.png`` has one panel per error unit, error
 against seconds, every row as a faint point and each series' Pareto front
 (the settings no other setting of that series beats on both time and error)
 as a line. Extra figures come from the subject's ``PLOTS`` (see
-:mod:`bumptool.bench`), or, when it has none, from well-known row fields:
-``fetches_per_px`` and ``ms_per_mpix`` give Pareto plots, ``tilt`` /
-``tilt_deg`` an error-against-tilt plot (mean over the other settings).
+:mod:`bumptool.bench`) and from well-known row fields the subject's plots do
+not already use: ``fetches_per_px`` and ``ms_per_mpix`` give Pareto plots,
+``tilt`` / ``tilt_deg`` an error-against-tilt plot (mean over the other settings).
 """
 
 from __future__ import annotations
@@ -56,15 +56,22 @@ def machine_label(record: dict[str, Any]) -> str:
 
 
 def specs_for(record: dict[str, Any]) -> list[dict[str, Any]]:
-    """The extra figures of a record: its subject's ``PLOTS``, else the automatic ones."""
-    if record.get("plots"):
-        return [dict(s) for s in record["plots"] if isinstance(s, dict) and s.get("x") and s.get("name")]
+    """The extra figures of a record: its subject's ``PLOTS``, then the automatic ones they do not cover.
+
+    Automatic: a Pareto plot of error against ``fetches_per_px`` and against
+    ``ms_per_mpix`` when rows have them, and error against ``tilt`` (mean over
+    the other settings) when no subject plot uses that axis or name.
+    """
+    specs = [dict(s) for s in record.get("plots") or [] if isinstance(s, dict) and s.get("x") and s.get("name")]
+    used_x = {s["x"] for s in specs}
+    used_names = {s["name"] for s in specs}
     rows = record.get("rows", [])
-    specs = []
     for key, label in _AUTO_PARETO:
-        if any(_num(r.get(key)) for r in rows):
+        if key not in used_x and key not in used_names and any(_num(r.get(key)) for r in rows):
             specs.append({"name": key, "x": key, "y": "error", "xlabel": label, "pareto": True})
     for key in _AUTO_TILT:
+        if key in used_x or "tilt" in used_names:
+            break
         if any(_num(r.get(key)) for r in rows):
             specs.append({"name": "tilt", "x": key, "y": "error", "xlabel": "tilt (degrees)",
                           "aggregate": "mean", "pareto": False, "logx": False})
@@ -126,6 +133,7 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
     for k, p in enumerate(panels):
         ax = fig.add_subplot(len(panels), 1, k + 1)
         x, y = p["x"], p["y"]
+        dropped = 0
         categories: list[str] = []
         if any(isinstance(r[x], str) for r in p["rows"]):  # a categorical x: positions in first-seen order
             for r in p["rows"]:
@@ -133,6 +141,12 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
                     categories.append(str(r[x]))
             pos = {c: float(i) for i, c in enumerate(categories)}
             p = dict(p, rows=[dict(r, **{x: pos[str(r[x])]}) for r in p["rows"]], pareto=False, logx=False)
+        logx = _want_log([r[x] for r in p["rows"]], p.get("logx"))
+        logy = _want_log([r[y] for r in p["rows"]], p.get("logy"))
+        if logx or logy:  # a log axis cannot show zeros: leave them out and say so
+            keep = [r for r in p["rows"] if (not logx or r[x] > 0) and (not logy or r[y] > 0)]
+            dropped = len(p["rows"]) - len(keep)
+            p = dict(p, rows=keep)
         for s in series:
             rows = [r for r in p["rows"] if str(r.get("series", "?")) == s]
             if not rows:
@@ -151,12 +165,13 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
                         label=s, linewidth=1.5, markersize=4)
             else:
                 ax.scatter([], [], color=colours[s], marker=markers[s], label=s)
-        xs = [r[x] for r in p["rows"]]
-        ys = [r[y] for r in p["rows"]]
-        if _want_log(xs, p.get("logx")):
+        if logx:
             ax.set_xscale("log")
-        if _want_log(ys, p.get("logy")):
+        if logy:
             ax.set_yscale("log")
+        if dropped:
+            ax.text(0.01, 0.01, f"{dropped} point(s) at 0 not shown on the log axis", transform=ax.transAxes,
+                    fontsize=6.5, color="0.4", ha="left", va="bottom")
         if categories:
             ax.set_xticks(range(len(categories)))
             ax.set_xticklabels(categories, rotation=30, ha="right", fontsize=7)
@@ -192,10 +207,11 @@ def _aggregate(rows: list[dict[str, Any]], x: str, y: str) -> list[tuple[float, 
 
 
 def _want_log(values: list[float], forced: bool | None) -> bool:
+    """Log axis if asked (and some values are positive), or if most are positive and span > 30x."""
     positive = [v for v in values if v > 0]
     if forced is not None:
-        return bool(forced) and len(positive) == len(values) and bool(values)
-    if not values or len(positive) != len(values):
+        return bool(forced) and bool(positive)
+    if not positive or len(positive) * 2 < len(values):
         return False
     return max(positive) / min(positive) > 30.0
 
