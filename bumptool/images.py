@@ -30,8 +30,10 @@ from bumptool.fileio import atomic_output
 FIXED_DATETIME = "1970:01:01 00:00:00"
 """Stamped into every output instead of the wall clock, for byte-identical reruns."""
 
-PNG_COMPRESSION_LEVEL = 6
-"""zlib level for PNG output; see docs/benchmarks.md (io) for the measured trade-off."""
+PNG_COMPRESSION_LEVEL = 1
+"""zlib level for PNG output. Measured (docs/benchmarks.md, io): on a 4096^2 16-bit normal map
+level 1 writes 2.7x faster than level 6 for a 1.4x larger file on smooth content, and the same
+size on detailed content (16-bit low bits do not compress); level 9 is 5x slower than 6 for nothing."""
 
 PNG_FILTER = 32
 """libpng row filter for PNG output (``png:filter``: 8 none, 16 sub, 32 up, 64 avg, 128 paeth,

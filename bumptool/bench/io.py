@@ -59,7 +59,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     from bumptool.textures import make_normal_map
 
     n = 1024 if quick else 4096
-    levels = (1, 6) if quick else (1, 3, 6, 9)
+    levels = (1, 6) if quick else (1, 3, 6)  # 9: measured 5x slower than 6, same size
     rows = []
     heights = contents(n)
     with tempfile.TemporaryDirectory() as tmp:
