@@ -124,3 +124,26 @@ def test_help_shows_an_example(cli):
     """--help documents the command with a runnable example."""
     res = cli("preview", "--help")
     assert res.code == 0 and "example:" in res.out and "bumptool preview" in res.out
+
+
+def test_failed_run_leaves_no_outputs(tmp_path, monkeypatch):
+    """If writing fails part-way, the images already written and the new folder are removed."""
+    import bumptool.images as images
+    from bumptool.errors import BumptoolError
+    from bumptool.preview import render_preview
+
+    pack = _pack(tmp_path / "p.png")
+    real = images.write_image
+    calls = []
+
+    def flaky(path, *a, **kw):
+        calls.append(path)
+        if len(calls) == 4:
+            raise BumptoolError("disk full", path)
+        return real(path, *a, **kw)
+
+    monkeypatch.setattr(images, "write_image", flaky)
+    with pytest.raises(BumptoolError):
+        render_preview(tmp_path / "out", packed=pack, size=24, techniques="all")
+    assert len(calls) == 4 and not (tmp_path / "out").exists()
+    assert list(tmp_path.glob("**/.*tmp-*")) == []

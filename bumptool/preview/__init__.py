@@ -12,6 +12,7 @@ kernel), :mod:`~bumptool.preview.report`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -200,6 +201,17 @@ def _parse_size(size) -> tuple[int, int]:
     raise UsageError(f"--size: expected W or WxH, got {size!r}")
 
 
+def _crop_to(tiles, mask, margin: int = 4):
+    """Crop every sheet tile to the bounding box of the covered pixels (plus a margin)."""
+    rows = np.nonzero(mask.any(axis=1))[0]
+    cols = np.nonzero(mask.any(axis=0))[0]
+    if rows.size == 0:
+        return tiles
+    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
+    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
+    return [(title, sub, img[r0:r1, c0:c1]) for title, sub, img in tiles]
+
+
 def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=None, techniques=("all",),
                    depth=None, alpha=None, layers="seed", size=DEFAULT_SIZE, tilt=DEFAULT_TILT,
                    shading="seed", mesh=None, fov=DEFAULT_FOV, distance=None,
@@ -209,7 +221,8 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
     Writes ``<technique>.png`` (8-bit RGBA, transparent background),
     ``<technique>_error.png`` for each parallax technique (texel error vs the
     reference, see :func:`bumptool.preview.report.heat_map`), ``sheet.png``
-    (labelled contact sheet) and ``report.json``. The exact reference is always
+    (labelled contact sheet, tiles cropped to the surface's bounding box) and
+    ``report.json``. The exact reference is always
     computed (every error is measured against it); ``reference.png`` is
     written only if 'reference' is requested.
 
@@ -231,7 +244,7 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
     from bumptool.fileio import write_bytes_atomic
     from bumptool.images import write_image
     from bumptool.preview.render import render_technique, warm_up
-    from bumptool.preview.report import contact_sheet, heat_map
+    from bumptool.preview.report import HEAT_MAX_TEXELS, contact_sheet, heat_map
     from bumptool.preview.scene import square_gbuffer
 
     names = parse_techniques(techniques)
@@ -264,6 +277,7 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
         distance = DEFAULT_DISTANCE if distance is None else distance
         gbuf = square_gbuffer(width, height_px, fov=fov, tilt=tilt, distance=distance, light=light)
         scene = {"kind": "square", "tilt": tilt, "distance": distance}
+    made_dir = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     compile_s = warm_up()
     scene.update({"size": [width, height_px], "fov": fov, "light": list(light)})
@@ -272,43 +286,51 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
     opts = {"layers": layer_rule, "target_texels": target_texels, "shading": shading}
     reference = render_technique("reference", gbuf, tex, **opts)
     outputs: list[str] = []
-    report: dict = {}
-    tiles = []
-    tw, th = tex.depth.shape[1], tex.depth.shape[0]
-    for name in names:
-        r = reference if name == "reference" else render_technique(name, gbuf, tex, **opts)
-        entry, err = measure(r, reference, gbuf.mask, tw, th)
-        if name in LAYERED_TECHNIQUES:
-            entry["layers"] = layer_rule if isinstance(layer_rule, str) else list(layer_rule)
-        if name == "reference":
-            entry["error_texels"] = None
-        report[name] = entry
-        path = out / f"{name}.png"
-        write_image(path, r.rgba, bits=8)
-        outputs.append(str(path))
-        if name in PARALLAX_TECHNIQUES:
-            hpath = out / f"{name}_error.png"
-            write_image(hpath, heat_map(err, gbuf.mask), bits=8)
-            outputs.append(str(hpath))
-        if name == "reference":
-            sub = "exact"
-        else:
-            mean = entry["error_texels"]["mean"]
-            sub = f"err {mean:.2f} tx" if mean is not None else "no pixels"
-        tiles.append((name, sub, r.rgba))
-    sheet_path = out / "sheet.png"
-    write_image(sheet_path, contact_sheet(tiles), bits=8)
-    outputs.append(str(sheet_path))
-    result = {
-        "outputs": outputs + [str(out / "report.json")],
-        "warnings": warnings,
-        "textures": info,
-        "scene": scene,
-        "options": {"techniques": names, "layers": opts["layers"] if isinstance(layer_rule, str) else list(layer_rule),
-                    "target_texels": target_texels, "shading": shading},
-        "compile_seconds": round(compile_s, 3),
-        "heat_map_max_texels": 16.0,
-        "techniques": report,
-    }
-    write_bytes_atomic(out / "report.json", (json.dumps(result, indent=2) + "\n").encode())
+    try:
+        report: dict = {}
+        tiles = []
+        tw, th = tex.depth.shape[1], tex.depth.shape[0]
+        for name in names:
+            r = reference if name == "reference" else render_technique(name, gbuf, tex, **opts)
+            entry, err = measure(r, reference, gbuf.mask, tw, th)
+            if name in LAYERED_TECHNIQUES:
+                entry["layers"] = layer_rule if isinstance(layer_rule, str) else list(layer_rule)
+            if name == "reference":
+                entry["error_texels"] = None
+            report[name] = entry
+            path = out / f"{name}.png"
+            write_image(path, r.rgba, bits=8)
+            outputs.append(str(path))
+            if name in PARALLAX_TECHNIQUES:
+                hpath = out / f"{name}_error.png"
+                write_image(hpath, heat_map(err, gbuf.mask), bits=8)
+                outputs.append(str(hpath))
+            if name == "reference":
+                sub = "exact"
+            else:
+                mean = entry["error_texels"]["mean"]
+                sub = f"err {mean:.2f} tx" if mean is not None else "no pixels"
+            tiles.append((name, sub, r.rgba))
+        sheet_path = out / "sheet.png"
+        write_image(sheet_path, contact_sheet(_crop_to(tiles, gbuf.mask)), bits=8)
+        outputs.append(str(sheet_path))
+        result = {
+            "outputs": outputs + [str(out / "report.json")],
+            "warnings": warnings,
+            "textures": info,
+            "scene": scene,
+            "options": {"techniques": names, "layers": opts["layers"] if isinstance(layer_rule, str) else list(layer_rule),
+                        "target_texels": target_texels, "shading": shading},
+            "compile_seconds": round(compile_s, 3),
+            "heat_map_max_texels": HEAT_MAX_TEXELS,
+            "techniques": report,
+        }
+        write_bytes_atomic(out / "report.json", (json.dumps(result, indent=2) + "\n").encode())
+    except BaseException:
+        for path in outputs:  # a failed run leaves none of its outputs behind
+            Path(path).unlink(missing_ok=True)
+        if made_dir:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     return result
