@@ -354,3 +354,23 @@ def test_output_folder_is_a_file(scene):
     (scene.parent / "out").write_text("x")
     with pytest.raises(BumptoolError, match="output folder is a file"):
         build(scene)
+
+
+def test_second_concurrent_build_is_refused(scene):
+    """While one build holds the output folder, another build into it fails with one clear error."""
+    from bumptool.build.cache import folder_lock
+
+    out = scene.parent / "out"
+    with folder_lock(out):
+        with pytest.raises(BumptoolError, match="another build is writing to this output folder"):
+            build(scene)
+    assert build(scene)["ok"]  # released afterwards
+
+
+def test_state_keeps_only_files_in_use(scene):
+    """Fingerprints of files the scene no longer names are dropped from the state."""
+    build(scene)
+    scene.write_text(SCENE.replace("tex/rivets_h.png", "tex/unused_h.png"))
+    build(scene)
+    fps = json.loads((scene.parent / "out" / STATE_NAME).read_text())["fingerprints"]
+    assert not any(p.endswith("rivets_h.png") for p in fps) and any(p.endswith("unused_h.png") for p in fps)

@@ -62,11 +62,13 @@ class Fingerprints:
     def __init__(self, table: dict[str, list] | None = None):
         self.table: dict[str, list] = dict(table or {})
         self.rehashed: list[str] = []
+        self.used: set[str] = set()
 
     def digest(self, path: str | os.PathLike) -> str:
         """Content hash of ``path``; raises OSError if it cannot be read."""
         path = os.fspath(path)
         st = os.stat(path)
+        self.used.add(path)
         entry = self.table.get(path)
         if entry and entry[0] == st.st_size and entry[1] == st.st_mtime_ns:
             return entry[2]
@@ -131,8 +133,10 @@ class State:
         self.steps.pop(step_id, None)
 
     def save(self) -> None:
+        """Write the state atomically; only files this build looked at keep their fingerprints."""
+        fps = {k: v for k, v in self.fingerprints.table.items() if k in self.fingerprints.used}
         doc = {"format": STATE_FORMAT, "bumptool": __version__, "steps": self.steps, "probes": self.probes,
-               "fingerprints": self.fingerprints.table}
+               "fingerprints": fps}
         write_bytes_atomic(self.path, json.dumps(doc, sort_keys=True).encode())
 
 
@@ -214,6 +218,25 @@ class Cache:
             self._writable = False
             self.problems.append(f"cache {self.folder} is not writable ({e.strerror or e}); results are not stored")
             return False
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir: Path):
+    """Hold an exclusive lock on ``out_dir`` for one build (released by the OS even after SIGKILL)."""
+    import fcntl
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / ".bumptool-lock", "a+") as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            from bumptool.errors import BumptoolError
+
+            raise BumptoolError("another build is writing to this output folder", out_dir) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
 def clean_stale(out_dir: Path) -> int:

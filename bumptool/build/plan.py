@@ -176,7 +176,8 @@ def _plan_material(plan: Plan, m: Material, mode: str, d, owners: list[tuple[str
     plan.steps.append(Step(
         id=f"preview:{m.name}", kind="preview", owner=owner, inputs=inputs, deps=deps, outputs=outputs, folder=folder,
         options=_preview_options(plan, m, techniques, packed="packed" in deps),
-        why=("preview of the technique in use" if mode == "used" else "--previews all: every technique its inputs allow")))
+        why=(f"preview of technique {m.technique!r}, the one in use" if mode == "used"
+             else "previews = all: every technique its inputs allow")))
     for rel in outputs:
         owners.append((rel, owner))
 

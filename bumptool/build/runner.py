@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from bumptool.build.cache import DEFAULT_CACHE_NAME, Cache, State, clean_stale, step_key
+from bumptool.build.cache import DEFAULT_CACHE_NAME, Cache, State, clean_stale, folder_lock, step_key
 from bumptool.build.plan import Plan, Step, make_plan
 from bumptool.build.scene import load_scene
 from bumptool.errors import BumptoolError
@@ -139,7 +139,18 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         emit({"event": "done", **report})
         return report
 
-    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out):
+        return _execute(plan, state, cache, keys, status, in_cache, records, functions=step_functions, jobs=jobs,
+                        dask=dask, pool=pool, executor=executor, emit=emit, t_plan=t_plan, t_start=t_start,
+                        used_probes=used_probes)
+
+
+def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, records, *, functions, jobs, dask, pool,
+             executor, emit, t_plan, t_start, used_probes) -> dict[str, Any]:
+    out = plan.out_dir
+    steps = plan.by_id()
+    fps = state.fingerprints
+    step_functions = functions
     clean_stale(out)
     functions = {**_default_functions(), **(step_functions or {})} if any(
         s.id not in status for s in plan.steps) else dict(step_functions or {})
