@@ -56,6 +56,9 @@ FULL_TABLE_MAX_ROWS = 40
 PARETO_ROWS = 6
 """Points of each series' Pareto front shown when the rows are too many for one table."""
 
+BUDGET_SETTINGS = 8
+"""Settings shown in the pick-by-budget table (evenly spread over those shared by 3+ series)."""
+
 MAX_EXTRA_COLUMNS = 7
 _REQUIRED = ("series", "setting", "seconds", "error", "error_unit")
 
@@ -130,6 +133,29 @@ def _units(rows: list[dict]) -> str:
     return units[0] if len(units) == 1 else "/".join(units)
 
 
+def budget_table(rows: list[dict], *, max_settings: int = BUDGET_SETTINGS) -> list[str]:
+    """Which series to pick at which time budget: per setting shared by >= 3 series, the Pareto front across them.
+
+    Each cell lists the front from the fastest to the most accurate, ``series (seconds s, error)``;
+    a series missing from a setting's front is beaten there on both time and error by one that is on it.
+    """
+    by_setting: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:  # only rows of the same setting and the same error unit are comparable
+        by_setting.setdefault((str(r.get("setting")), str(r.get("error_unit", ""))), []).append(r)
+    shared = [(k, v) for k, v in by_setting.items() if len({str(r.get("series")) for r in v}) >= 3]
+    if not shared:
+        return []
+    out = ["Pick by budget: for each setting that three or more series share, the series no other beats on "
+           "both time and error, fastest first (seconds, error):", "",
+           "| setting | error unit | fastest → most accurate |", "|---|---|---|"]
+    for (setting, unit), rs in _spread(shared, max_settings):
+        front = pareto_front(rs)
+        cells = " → ".join(f"{_cell(r.get('series'))} ({fmt_number(r['seconds'])} s, {fmt_number(r['error'])})"
+                           for r in front)
+        out.append(f"| {_cell(setting)} | {_cell(unit)} | {cells} |")
+    return out + [""]
+
+
 def benchmarks_block(record: dict, figures: list[str]) -> list[str]:
     """The generated lines for docs/benchmarks.md: machine, figure, rows (or each series' Pareto front)."""
     rows = [r for r in record["rows"] if isinstance(r.get("seconds"), (int, float)) and isinstance(r.get("error"), (int, float))]
@@ -150,6 +176,7 @@ def benchmarks_block(record: dict, figures: list[str]) -> list[str]:
                      f"{len(shown)} of {len(rows)} settings; every row is in `bench-out/{record['subject']}.json`.")
     if shown:
         lines += ["", *_table(shown, columns, _units(rows)), ""]
+    lines += budget_table(rows)
     return lines
 
 
