@@ -53,6 +53,15 @@ def test_preview_writes_every_file_with_a_sound_report(cli, tmp_path):
             for key in ("mean", "p50", "p95", "p99", "max", "over_1_texel"):
                 assert np.isfinite(entry["error_texels"][key])
     assert report["techniques"]["relief"]["error_texels"]["mean"] < report["techniques"]["normal"]["error_texels"]["mean"]
+    rules = report["techniques"]["steep"]["layer_rules"]
+    assert set(rules) == {"seed", "auto"} and rules["seed"] == {
+        "mean": report["techniques"]["steep"]["error_texels"]["mean"],
+        "p99": report["techniques"]["steep"]["error_texels"]["p99"],
+        "over_1_texel": report["techniques"]["steep"]["error_texels"]["over_1_texel"], "nan": 0,
+        "fetches_mean": report["techniques"]["steep"]["fetches_per_pixel"]["mean"],
+        "fetches_max": report["techniques"]["steep"]["fetches_per_pixel"]["max"],
+        "ms_per_mpix": report["techniques"]["steep"]["ms_per_mpix"]}
+    assert rules["auto"]["p99"] <= 0.5 + 1e-9  # auto meets its half-texel target on a smooth field
     assert list(tmp_path.glob("**/.*tmp-*")) == []
 
 
@@ -75,6 +84,20 @@ def test_alpha_height_is_read_as_height(cli, tmp_path):
     ia = _read_png(tmp_path / "oa" / "reference.png").astype(int)
     ib = _read_png(tmp_path / "ob" / "reference.png").astype(int)
     assert np.abs(ia - ib).max() <= 1
+
+
+def test_directx_pack_previews_like_opengl(cli, tmp_path):
+    """A DirectX-convention pack (green negated, recorded in metadata) renders like the OpenGL one."""
+    d = smooth_depth(32, 32)
+    n = height_to_normal(1.0 - d, depth=0.05)
+    for conv in ("opengl", "directx"):
+        rgba = np.concatenate([encode_normals(n, convention=conv), d[..., None]], axis=-1)
+        write_image(tmp_path / f"{conv}.png", rgba, bits=16, metadata={"depth": 0.05, "convention": conv})
+        assert cli("preview", tmp_path / f"{conv}.png", "-o", tmp_path / conv, "--size", "32",
+                   "--technique", "normal").code == 0
+    a = _read_png(tmp_path / "opengl" / "normal.png").astype(int)
+    b = _read_png(tmp_path / "directx" / "normal.png").astype(int)
+    assert np.abs(a - b).max() <= 1
 
 
 def test_height_and_normal_inputs_and_json(cli, tmp_path):

@@ -201,6 +201,27 @@ def _parse_size(size) -> tuple[int, int]:
     raise UsageError(f"--size: expected W or WxH, got {size!r}")
 
 
+def _rule_summary(entry: dict) -> dict:
+    e = entry["error_texels"]
+    return {"mean": e["mean"], "p99": e["p99"], "over_1_texel": e["over_1_texel"], "nan": entry["nan"],
+            "fetches_mean": entry["fetches_per_pixel"]["mean"], "fetches_max": entry["fetches_per_pixel"]["max"],
+            "ms_per_mpix": entry["ms_per_mpix"]}
+
+
+def _compare_rules(name, rendered, reference, gbuf, tex, layer_rule, opts) -> dict:
+    """What the 'seed' and 'auto' layer rules (and the one asked for) cost and achieve for one technique."""
+    from bumptool.preview.render import render_technique
+
+    h, w = tex.depth.shape
+    key = layer_rule if isinstance(layer_rule, str) else "{},{}".format(*layer_rule)
+    out = {key: _rule_summary(measure(rendered, reference, gbuf.mask, w, h)[0])}
+    for rule in ("seed", "auto"):
+        if rule not in out:
+            r = render_technique(name, gbuf, tex, **dict(opts, layers=rule))
+            out[rule] = _rule_summary(measure(r, reference, gbuf.mask, w, h)[0])
+    return out
+
+
 def _crop_to(tiles, mask, margin: int = 4):
     """Crop every sheet tile to the bounding box of the covered pixels (plus a margin)."""
     rows = np.nonzero(mask.any(axis=1))[0]
@@ -239,7 +260,8 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
         the square (:mod:`bumptool.preview.mesh`).
 
     Returns a JSON-safe dict with "outputs", "warnings", "techniques" (the
-    per-technique report), "scene" and "textures".
+    per-technique report; layered techniques also get "layer_rules": error and
+    cost under the 'seed' and 'auto' rules and the one asked for), "scene" and "textures".
     """
     from bumptool.fileio import write_bytes_atomic
     from bumptool.images import write_image
@@ -295,6 +317,7 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
             entry, err = measure(r, reference, gbuf.mask, tw, th)
             if name in LAYERED_TECHNIQUES:
                 entry["layers"] = layer_rule if isinstance(layer_rule, str) else list(layer_rule)
+                entry["layer_rules"] = _compare_rules(name, r, reference, gbuf, tex, layer_rule, opts)
             if name == "reference":
                 entry["error_texels"] = None
             report[name] = entry
