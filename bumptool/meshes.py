@@ -144,8 +144,6 @@ def _read(path: Path, fmt: str) -> Mesh:
             nrm = normals_by_name.get(gname)
             if nrm is not None and nrm.shape == v.shape:
                 nrm = nrm @ np.linalg.inv(matrix[:3, :3])  # inverse transpose, row vectors
-                if np.linalg.det(matrix[:3, :3]) < 0:
-                    pass  # normals follow the transform; winding is the file's business
             else:
                 nrm = None
             pieces.append((pos, np.asarray(geom.faces, dtype=np.int64), nrm, _uv_of(geom), _material_of(geom)))

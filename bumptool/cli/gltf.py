@@ -22,8 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("inputs", nargs="+", metavar="MESH", help="OBJ, PLY, STL, OFF, glTF or GLB; globs allowed")
     parser.add_argument("-o", "--output", metavar="OUT",
                         help=".glb or .gltf (+ .bin of the same stem); default {dir}/{stem}.glb, a template in batch mode")
-    tex = parser.add_mutually_exclusive_group()
-    tex.add_argument("--normal-map", metavar="PNG", help="tangent-space normal map (OpenGL, or marked DirectX)")
+    parser.add_argument("--normal-map", metavar="PNG", help="tangent-space normal map (OpenGL, or marked DirectX)")
     parser.add_argument("--height", metavar="PNG",
                         help="height map: stored as the parallax texture (and the normal map if none is given)")
     parser.add_argument("--packed", metavar="PNG", help="RGBA normal + depth pack (bumptool pack): embedded as well")
