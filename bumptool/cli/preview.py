@@ -53,7 +53,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"square tilt away from the camera, degrees (default {DEFAULT_TILT:g})")
     p.add_argument("--fov", type=finite_float, default=DEFAULT_FOV, metavar="DEG",
                    help=f"vertical field of view, degrees (default {DEFAULT_FOV:g})")
-    p.add_argument("--distance", type=finite_float, default=None,
+    p.add_argument("--distance", type=finite_float, default=None, metavar="D",
                    help=f"camera distance (default {DEFAULT_DISTANCE:g} for the square; a mesh is framed to fit)")
     p.add_argument("--light", type=_light, default=None, metavar="X,Y,Z",
                    help="point light position in world space (default 0.5,2,-1)")
