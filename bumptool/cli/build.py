@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"bumptool: warning: {w}", file=sys.stderr)
     if not args.dry_run:
         if report["failed"]:
-            print(f"bumptool: build: {report['summary']}; {len(report['failed'])} failed:", file=sys.stderr)
+            print(f"bumptool: build: {report['summary']}", file=sys.stderr)
             for f in report["failed"]:
                 print(f"bumptool: error: {f['error']}", file=sys.stderr)
             for s in report["steps"]:
