@@ -170,3 +170,14 @@ def test_failed_run_leaves_no_outputs(tmp_path, monkeypatch):
         render_preview(tmp_path / "out", packed=pack, size=24, techniques="all")
     assert len(calls) == 4 and not (tmp_path / "out").exists()
     assert list(tmp_path.glob("**/.*tmp-*")) == []
+
+
+def test_help_does_not_import_numba():
+    """Building the CLI (what `bumptool --help` does) and importing bumptool.preview leave numba unloaded."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from bumptool.cli.main import build_parser; build_parser(); import bumptool.preview; "
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"

@@ -26,8 +26,8 @@ def _light(text: str) -> tuple[float, float, float]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from bumptool.preview.scene import DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_SIZE, DEFAULT_TILT
-    from bumptool.preview.techniques import DEFAULT_TARGET_TEXELS, TECHNIQUES
+    from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_SIZE, DEFAULT_TARGET_TEXELS,
+                                           DEFAULT_TILT, TECHNIQUES)
 
     p.add_argument("packed", nargs="?", metavar="PACKED", help="RGBA pack from `bumptool pack` (normal RGB + depth alpha)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created if missing)")
@@ -64,7 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from bumptool.cli.common import Report, emit_json, print_warnings, options_of
     from bumptool.preview import render_preview
-    from bumptool.preview.scene import DEFAULT_LIGHT
+    from bumptool.preview.defaults import DEFAULT_LIGHT
 
     report = Report(command="preview", inputs=[x for x in (args.packed, args.height, args.normal, args.diffuse,
                                                          args.mesh) if x], options=options_of(args))

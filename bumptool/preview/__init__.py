@@ -7,7 +7,8 @@
 the bench and the tests: :mod:`~bumptool.preview.sampler` (the one bilinear
 sampler), :mod:`~bumptool.preview.techniques`, :mod:`~bumptool.preview.reference`
 (the exact ray/heightfield hit), :mod:`~bumptool.preview.render` (the compiled
-kernel), :mod:`~bumptool.preview.report`.
+kernel), :mod:`~bumptool.preview.report`. Importing this package does not
+import numba (the compiled modules load when a render starts).
 """
 
 from __future__ import annotations
@@ -22,11 +23,9 @@ import numpy as np
 
 from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.preview.scene import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE,
-                                    DEFAULT_TILT)
-from bumptool.preview.shading import SHADINGS
-from bumptool.preview.techniques import (DEFAULT_TARGET_TEXELS, LAYERED_TECHNIQUES, MAX_LAYERS,
-                                         PARALLAX_TECHNIQUES, TECHNIQUES)
+from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE,
+                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_LAYERS,
+                                       PARALLAX_TECHNIQUES, SHADINGS, TECHNIQUES)
 
 __all__ = ["render_preview", "load_textures", "default_diffuse", "parse_techniques", "parse_layers",
            "measure", "TECHNIQUES", "PARALLAX_TECHNIQUES", "SHADINGS"]

@@ -22,13 +22,9 @@ import math
 
 import numpy as np
 
+from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT,  # noqa: F401
+                                       DEFAULT_SIZE, DEFAULT_TILT)
 from bumptool.preview.render import GBuffer
-
-DEFAULT_SIZE = 512
-DEFAULT_FOV = 45.0
-DEFAULT_TILT = 50.0
-DEFAULT_DISTANCE = 3.0
-DEFAULT_LIGHT = (0.5, 2.0, -1.0)
 
 
 def rotate_x(degrees: float) -> np.ndarray:

@@ -11,7 +11,8 @@ import math
 
 from numba import njit
 
-SHADINGS = ("seed", "blinn-phong")
+from bumptool.preview.defaults import SHADINGS  # noqa: F401
+
 AMBIENT = 0.1
 """The seed's ``iamb``."""
 SPECULAR_POWER = 0.3

@@ -33,21 +33,13 @@ from numba import njit
 
 from bumptool.preview.sampler import sample
 
-TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited",
-              "steep", "relief", "pom", "pom-zink", "reference")
-"""Technique names, in the order of the contact sheet."""
+from bumptool.preview.defaults import (DEFAULT_TARGET_TEXELS, LAYER_MODES, LAYERED_TECHNIQUES,  # noqa: F401
+                                       MAX_LAYERS, PARALLAX_TECHNIQUES, SEED_LAYERS, TECHNIQUES)
+
 TECHNIQUE_ID = {name: i for i, name in enumerate(TECHNIQUES)}
-PARALLAX_TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
-LAYERED_TECHNIQUES = ("steep", "relief", "pom", "pom-zink")
-SEED_LAYERS = {"steep": (5, 15), "relief": (10, 15), "pom": (10, 15), "pom-zink": (10, 15)}
-"""(min, max) layer counts of the seed's shaders, used by ``layers='seed'``."""
 RELIEF_SEARCHES = 5
 """Binary-search steps of the seed's reliefParallaxMapping."""
-LAYER_MODES = ("seed", "auto", "range")
-MAX_LAYERS = 4096
-"""Upper bound on any layer count (the iteration cap of every layer loop)."""
 MIN_VZ = 1e-3
-DEFAULT_TARGET_TEXELS = 0.5
 
 T_FLAT, T_BUMP, T_EMBOSS, T_NORMAL, T_PARALLAX, T_OFFSET_LIMITED = 0, 1, 2, 3, 4, 5
 T_STEEP, T_RELIEF, T_POM, T_ZINK, T_REFERENCE = 6, 7, 8, 9, 10

@@ -1,0 +1,24 @@
+"""Names and defaults of the preview, importable without numba (the CLI's --help reads them)."""
+
+from __future__ import annotations
+
+TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited",
+              "steep", "relief", "pom", "pom-zink", "reference")
+"""Technique names, in the order of the contact sheet."""
+PARALLAX_TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
+"""Techniques that shift the UV; each gets a ``<technique>_error.png``."""
+LAYERED_TECHNIQUES = ("steep", "relief", "pom", "pom-zink")
+SEED_LAYERS = {"steep": (5, 15), "relief": (10, 15), "pom": (10, 15), "pom-zink": (10, 15)}
+"""(min, max) layer counts of the seed's shaders, used by ``layers='seed'``."""
+LAYER_MODES = ("seed", "auto", "range")
+MAX_LAYERS = 4096
+"""Upper bound on any layer count (the iteration cap of every layer loop)."""
+DEFAULT_TARGET_TEXELS = 0.5
+"""Largest layer step, in texels, that ``layers='auto'`` allows."""
+SHADINGS = ("seed", "blinn-phong")
+
+DEFAULT_SIZE = 512
+DEFAULT_FOV = 45.0
+DEFAULT_TILT = 50.0
+DEFAULT_DISTANCE = 3.0
+DEFAULT_LIGHT = (0.5, 2.0, -1.0)
