@@ -89,13 +89,13 @@ def _outputs(out: Path) -> dict[str, bytes]:
 def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     from bumptool.build import build_scene
 
-    materials = 10 if quick else 25
-    scene = make_scene(tmp / "noop", materials=materials, size=64, previews="none")
+    materials, jobs = (5, 1) if quick else (25, 2)
+    scene = make_scene(tmp / "noop", materials=materials, size=32 if quick else 64, previews="none")
     assets = 2 * materials
     t0 = time.perf_counter()
-    first = build_scene(scene, jobs=2)
+    first = build_scene(scene, jobs=jobs)
     cold = time.perf_counter() - t0
-    rows = [{"series": "first build", "setting": f"{assets} assets, -j 2", "seconds": cold, "error": float(len(first["failed"])),
+    rows = [{"series": "first build", "setting": f"{assets} assets, -j {jobs}", "seconds": cold, "error": float(len(first["failed"])),
              "error_unit": "steps", "steps": len(first["steps"])}]
     t0 = time.perf_counter()
     again = build_scene(scene, jobs=2)
@@ -125,7 +125,7 @@ def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
 def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     from bumptool.build import build_scene
 
-    materials = 10 if quick else 40  # each flat material + its mesh = 2 trivial steps
+    materials = 5 if quick else 40  # each material gives 2-4 trivial steps
     scene = make_scene(tmp / "overhead", materials=materials, size=8, previews="used")
     fakes = {k: touch_step for k in ("normal", "pack", "preview", "gltf")}
     rows = []
@@ -159,7 +159,7 @@ def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
 
 def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     """Cold builds as a user runs them: ``python -m bumptool build -j N`` in a fresh process each."""
-    materials, size = (4, 64) if quick else (10, 512)
+    materials, size = (2, 32) if quick else (10, 512)
     scene = make_scene(tmp / "speed", materials=materials, size=size, previews="used", preview_size=128)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
 
@@ -169,7 +169,8 @@ def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
                         "--cache", str(tmp / f"cache-{name}")], env=env, capture_output=True, timeout=600, check=True)
         return time.perf_counter() - t0
 
-    cli(1, "warm")  # fills numba's on-disk caches so neither timed run compiles
+    if not quick:
+        cli(1, "warm")  # fills numba's on-disk caches so neither timed run compiles
     times = {jobs: cli(jobs, f"j{jobs}") for jobs in (1, 2)}
     a, b = _outputs(tmp / "j1"), _outputs(tmp / "j2")
     differ = sum(1 for k in a.keys() | b.keys() if a.get(k) != b.get(k))
