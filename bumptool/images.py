@@ -181,7 +181,7 @@ def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Ima
                 raise BumptoolError(f"float data contains {bad} NaN/inf values", path)
     else:
         scale = np.float32(1.0 / (255.0 if data.dtype == np.uint8 else 65535.0))
-        pixels = data.astype(np.float32) * scale
+        pixels = np.multiply(data, scale, dtype=np.float32)  # one float32 allocation, not two
     return Image(pixels=pixels, bits=bits, is_float=is_float, channel_names=names,
                  format=fmt_name, path=path, metadata=metadata)
 

@@ -113,18 +113,18 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
         else:
             pixels = encode_normals(height_to_normal(h, depth=depth, kernel=kernel, edges=edges, invert=invert),
                                     convention=convention)
-    del h
+    info = {"size": [image.width, image.height], "bits_in": image.bits, "float_in": image.is_float}
+    del h, image  # free the height before the writer allocates its buffers (peak memory)
     meta = _normal_metadata("normal", depth=depth, convention=convention, kernel=kernel, edges=edges,
                             invert=invert, source=height_path)
     with stage("write"):
         write_image(out_path, pixels, bits=bits_out, metadata=meta)
     return {
         "inputs": [height_path], "outputs": [out_path], "warnings": warnings, "seconds": stage.seconds,
-        "size": [image.width, image.height], "bits_in": image.bits, "float_in": image.is_float,
-        "bits_out": bits_out, "depth": float(depth), "kernel": kernel, "edges": edges,
+        **info, "bits_out": bits_out, "depth": float(depth), "kernel": kernel, "edges": edges,
         "convention": convention, "invert": bool(invert),
-        "banding_step_deg": None if image.is_float else round(
-            banding_step_degrees(depth=depth, width=image.width, bits=image.bits), 4),
+        "banding_step_deg": None if info["float_in"] else round(
+            banding_step_degrees(depth=depth, width=info["size"][0], bits=info["bits_in"]), 4),
     }
 
 

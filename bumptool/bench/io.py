@@ -116,4 +116,56 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
                          "mb_out": dst.stat().st_size / 2**20, "size": n})
             if progress:
                 progress()
+        rows.append(memory_row(tmp / "detailed.png", tmp / "m.png", n))
+        if progress:
+            progress()
     return rows
+
+
+_MEMORY_SCRIPT = """
+import resource, sys, json
+
+
+def hwm_kib():  # this process's own high-water mark (VmHWM; ru_maxrss would include the forking parent)
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+import numpy as np
+from bumptool.heightfield import height_to_normal_codes
+from bumptool.images import read_image, write_image
+from bumptool.textures import make_normal_map
+tiny = sys.argv[2] + ".tiny.png"
+write_image(tiny, np.zeros((16, 16), np.float32), bits=16)
+make_normal_map(tiny, tiny)  # load every library on a tiny image: the baseline is the warm process
+base = hwm_kib()
+make_normal_map(sys.argv[1], sys.argv[2])
+peak = hwm_kib()
+print(json.dumps({"base_kib": base, "peak_kib": peak}))
+"""
+
+
+def memory_row(src: Path, dst: Path, n: int) -> dict:
+    """Peak resident memory of one make_normal_map run in a fresh process, in float32 image copies.
+
+    The baseline is taken after the same call on a 16x16 image (libraries and
+    numba code loaded), so the growth is what the image itself costs.
+    """
+    import json
+    import subprocess
+    import sys
+
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, str(src), str(dst)], check=True,
+                         capture_output=True, text=True).stdout
+    seconds = time.perf_counter() - t0
+    m = json.loads(out.strip().splitlines()[-1])
+    copies = (m["peak_kib"] - m["base_kib"]) * 1024 / (n * n * 4)
+    return {"series": "memory", "setting": f"{n}^2 16-bit PNG -> PNG, peak RSS growth", "seconds": seconds,
+            "error": copies, "error_unit": "float32 image copies", "peak_mib": m["peak_kib"] / 1024,
+            "base_mib": m["base_kib"] / 1024, "size": n}
