@@ -129,6 +129,8 @@ def test_preview_through_pack(cli, tmp_path):
     (["P", "-o", "OUT", "--layers", "9,3"], 2, "--layers"),
     (["P", "-o", "OUT", "--technique", "pomm"], 2, "unknown technique"),
     (["RGB", "-o", "OUT"], 1, "needs RGBA"),
+    (["--height", "P", "--alpha", "height", "-o", "OUT"], 2, "--alpha"),
+    (["P", "-o", "OUT", "--depth", "-1"], 2, "--depth"),
 ])
 def test_user_errors_are_one_line(cli, tmp_path, argv, code, needle):
     """Bad input or options: one line on stderr naming the problem, the right exit code, no output folder."""
@@ -181,3 +183,12 @@ def test_help_does_not_import_numba():
             "import bumptool.preview; print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
+
+
+def test_out_of_range_depth_is_clipped_with_a_warning(cli, tmp_path):
+    """A float height beyond [0, 1] is clipped, and the run says so (no silent data change)."""
+    h = 1.0 - smooth_depth(16, 16)
+    h[0, :4] = 1.5
+    write_image(tmp_path / "h.exr", h, bits=32)
+    res = cli("preview", "--height", tmp_path / "h.exr", "-o", tmp_path / "o", "--size", "16", "--technique", "pom")
+    assert res.code == 0 and "bumptool: warning: 4 depth values outside [0, 1] were clipped" in res.err

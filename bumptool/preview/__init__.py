@@ -104,6 +104,8 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
         raise UsageError("give a packed texture, or --height (with optional --normal), not both")
     if packed is not None and normal is not None:
         raise UsageError("--normal goes with --height; a packed texture already holds the normal map")
+    if packed is None and alpha is not None:
+        raise UsageError("--alpha says how a packed texture's alpha is read; it does not apply to --height")
     meta: dict = {}
     if packed is not None:
         img = read_image(packed)
@@ -144,7 +146,11 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
     depth = float(depth)
     if not (math.isfinite(depth) and depth > 0.0):
         raise UsageError(f"--depth must be a positive number, got {depth}")
-    d = np.clip(np.ascontiguousarray(d, np.float32), 0.0, 1.0)
+    d = np.ascontiguousarray(d, np.float32)
+    outside = int(np.count_nonzero((d < 0.0) | (d > 1.0)))
+    if outside:
+        warnings.append(f"{outside} depth values outside [0, 1] were clipped to it")
+        d = np.clip(d, 0.0, 1.0)
     if normals is None:
         from bumptool.heightfield import height_to_normal
 
