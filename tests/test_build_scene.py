@@ -165,3 +165,11 @@ def test_cli_scene_error_is_one_line(folder, cli):
     lines = r.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("bumptool: error: ") and "did you mean 'relief'" in lines[0]
     assert not (folder / "out").exists()
+
+
+def test_unknown_kernel_and_weighting(folder):
+    """Kernel and tangent weighting names are checked against the operations' own lists."""
+    msg = error_of(folder, GOOD.replace('technique = "pom"', 'technique = "pom"\nkernel = "sobl"'))
+    assert "materials.bricks.kernel" in msg and "did you mean 'sobel'" in msg
+    msg = error_of(folder, GOOD + 'weighting = "aera"\n')
+    assert "meshes.wall.weighting" in msg and "did you mean 'area'" in msg

@@ -131,14 +131,21 @@ def import_distributed():
 
 
 def _paths_visible(paths: list[str], token_file: str, token: str) -> list[str]:
-    """Run on a Dask worker: which of ``paths`` it cannot see, and whether the token file matches."""
-    missing = [p for p in paths if not os.path.exists(p)]
+    """Run on a Dask worker: the paths it cannot see (the token file first if it does not match)."""
+    missing = []
     try:
         if Path(token_file).read_text() != token:
             missing.append(token_file)
     except OSError:
         missing.append(token_file)
-    return missing
+    return missing + [p for p in paths if not os.path.exists(p)]
+
+
+def _worker_version() -> str:
+    """Run on a Dask worker: the bumptool version it imports."""
+    from bumptool import __version__
+
+    return __version__
 
 
 class DaskExecutor:
@@ -177,6 +184,12 @@ class DaskExecutor:
             report = self.client.run(_paths_visible, sorted(set(inputs)), str(token_file), token)
         finally:
             token_file.unlink(missing_ok=True)
+        from bumptool import __version__
+
+        for worker, version in sorted(self.client.run(_worker_version).items()):
+            if version != __version__:
+                raise BumptoolError(f"Dask worker {worker} runs bumptool {version}, this machine {__version__}: "
+                                    "install the same version on every worker", self.address)
         for worker, missing in sorted(report.items()):
             if missing:
                 what = "the output folder" if missing[0] == str(token_file) else missing[0]

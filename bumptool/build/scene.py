@@ -40,6 +40,18 @@ EDGE_MODES = ("wrap", "clamp", "mirror")
 DEFAULT_PREVIEW_SIZE = 256
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 
+def _kernels() -> tuple[str, ...]:
+    from bumptool.heightfield import KERNELS  # imports numpy: only when a scene names a kernel
+
+    return tuple(KERNELS)
+
+
+def _weightings() -> tuple[str, ...]:
+    from bumptool.tangents import WEIGHTINGS
+
+    return tuple(WEIGHTINGS)
+
+
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 # key -> (kind, extra) ; kinds: float+, bool, str (choices), int+, path, depth (float+ or path)
@@ -48,13 +60,13 @@ _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
     "previews": ("previews", None),
     "preview_size": ("int+", None),
     "preview_tilt": ("float", None),
-    "kernel": ("str", None),
+    "kernel": ("str", _kernels),
     "edges": ("str", EDGE_MODES),
     "convention": ("str", CONVENTIONS),
     "alpha": ("str", ALPHA_MODES),
     "bits": ("bits", None),
     "unwrap": ("str", UNWRAP_MODES),
-    "weighting": ("str", None),
+    "weighting": ("str", _weightings),
 }
 _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "technique": ("str", TECHNIQUES),
@@ -63,7 +75,7 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "depth_scale": ("float+", None),
     "normal": ("path", None),
     "base_color": ("path", None),
-    "kernel": ("str", None),
+    "kernel": ("str", _kernels),
     "edges": ("str", EDGE_MODES),
     "invert": ("bool", None),
     "channel": ("str", ("auto", "r", "g", "b", "a", "luma")),
@@ -76,7 +88,7 @@ _MESH_KEYS: dict[str, tuple[str, Any]] = {
     "source": ("path", None),
     "material": ("str", None),
     "unwrap": ("str", UNWRAP_MODES),
-    "weighting": ("str", None),
+    "weighting": ("str", _weightings),
     "output": ("str", None),
 }
 _TOP_KEYS = ("defaults", "materials", "meshes")
@@ -119,11 +131,6 @@ class Material:
     bits: int | None = None
     previews: bool | None = None
     line: int = 0
-
-    @property
-    def textured(self) -> bool:
-        """True if the material puts any texture on a mesh (so the mesh needs UVs)."""
-        return bool(self.base_color or self.normal or (self.height and self.technique != "flat"))
 
 
 @dataclass(frozen=True)
@@ -249,6 +256,8 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
         if not p.is_file():
             return ck.error(key, f"file not found: {value}" + ("" if p.exists() else _nearby(p)))
         return p.resolve()
+    if callable(choices):
+        choices = choices()
     if choices and value not in choices:
         what = "technique" if choices is TECHNIQUES else "value"
         return ck.error(key, f"unknown {what} {value!r}; expected one of {', '.join(choices)}{did_you_mean(value, choices)}")
