@@ -126,3 +126,21 @@ def test_cli_mesh_preview_and_mesh_without_uvs(cli, tmp_path):
     res = cli("preview", "--height", h, "--mesh", bare, "-o", tmp_path / "o2", "--size", "40")
     assert res.code == 1 and "has no UVs" in res.err and len(res.err.strip().splitlines()) == 1
     assert not (tmp_path / "o2").exists()
+
+
+def test_tangents_from_a_bumptool_tangents_glb_are_used(cli, tmp_path, monkeypatch):
+    """A GLB written by `bumptool tangents` previews with its own TANGENTs (w = -1 on a mirrored chart)."""
+    import bumptool.tangents as tangents
+
+    pos, uv, faces = _grid_quad(2, mirror=True)
+    obj = _write_obj(tmp_path / "m.obj", pos, uv, faces, np.tile([0.0, 0.0, 1.0], (len(pos), 1)))
+    assert cli("tangents", obj, "-o", tmp_path / "m.glb").code == 0
+
+    def no_recompute(*a, **kw):
+        raise AssertionError("tangents were recomputed")
+
+    monkeypatch.setattr(tangents, "mesh_with_tangents", no_recompute)
+    mesh, source, _ = prepare_mesh(tmp_path / "m.glb")
+    assert source == "file"
+    assert np.all(mesh.tangents[:, 3] == -1.0)
+    assert np.allclose(mesh.tangents[:, :3], [-1.0, 0.0, 0.0], atol=1e-6)
