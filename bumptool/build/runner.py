@@ -140,17 +140,16 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         return report
 
     with folder_lock(out):
-        return _execute(plan, state, cache, keys, status, in_cache, records, functions=step_functions, jobs=jobs,
+        return _execute(plan, state, cache, keys, status, in_cache, records, step_functions=step_functions, jobs=jobs,
                         dask=dask, pool=pool, executor=executor, emit=emit, t_plan=t_plan, t_start=t_start,
                         used_probes=used_probes)
 
 
-def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, records, *, functions, jobs, dask, pool,
-             executor, emit, t_plan, t_start, used_probes) -> dict[str, Any]:
+def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, records, *, step_functions, jobs, dask,
+             pool, executor, emit, t_plan, t_start, used_probes) -> dict[str, Any]:
+    """Run the steps that are not up to date; save the state after each; write the report."""
     out = plan.out_dir
     steps = plan.by_id()
-    fps = state.fingerprints
-    step_functions = functions
     clean_stale(out)
     functions = {**_default_functions(), **(step_functions or {})} if any(
         s.id not in status for s in plan.steps) else dict(step_functions or {})
@@ -213,10 +212,10 @@ def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, rec
         if ex is not None and ex is not executor:
             ex.close()
         state.probes = used_probes or state.probes
-        if not state.corrupt or status:
-            state.save()
+        state.save()
     warnings += cache.problems
-    report = _report(plan, records, warnings, cache, ex, t_plan, t_start, dry_run=False, rehashed=fps.rehashed)
+    report = _report(plan, records, warnings, cache, ex, t_plan, t_start, dry_run=False,
+                     rehashed=state.fingerprints.rehashed)
     write_bytes_atomic(out / REPORT_NAME, (_json(report) + "\n").encode())
     emit({"event": "done", **{k: report[k] for k in ("ok", "summary", "seconds")}})
     return report

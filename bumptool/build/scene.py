@@ -13,7 +13,6 @@ nothing heavy (no numpy), so a no-op rebuild stays fast.
 
 from __future__ import annotations
 
-import difflib
 import math
 import os
 import re
@@ -22,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from bumptool.errors import BumptoolError
+from bumptool.build.diagnostics import Checker as _Checker
+from bumptool.build.diagnostics import SceneError, did_you_mean, key_lines  # noqa: F401 (re-exported)
 
 TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 """Shading techniques a material can ask for (the preview's names, without "reference")."""
@@ -155,65 +155,6 @@ class Scene:
     defaults: Defaults
     materials: dict[str, Material] = field(default_factory=dict)
     meshes: dict[str, MeshEntry] = field(default_factory=dict)
-
-
-class SceneError(BumptoolError):
-    """A problem in the scene file; the message starts with ``line N: key:``."""
-
-
-def key_lines(text: str) -> dict[tuple[str, ...], int]:
-    """Map each table header and key (as a tuple of names) to its 1-based line number."""
-    out: dict[tuple[str, ...], int] = {}
-    table: tuple[str, ...] = ()
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        if line.startswith("["):
-            inner = line.strip("[]").split("]")[0] if not line.startswith("[[") else line[2:].split("]]")[0]
-            table = _split_key(inner)
-            out.setdefault(table, number)
-            continue
-        m = re.match(r'^((?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\')(?:\s*\.\s*(?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\'))*)\s*=', line)
-        if m:
-            key = table + _split_key(m.group(1))
-            for i in range(len(table) + 1, len(key) + 1):
-                out.setdefault(key[:i], number)
-    return out
-
-
-def _split_key(text: str) -> tuple[str, ...]:
-    parts = re.findall(r'"([^"]*)"|\'([^\']*)\'|([A-Za-z0-9_-]+)', text)
-    return tuple(a or b or c for a, b, c in parts)
-
-
-def did_you_mean(word: str, choices) -> str:
-    """' (did you mean 'x'?)' for the closest choice, or ''."""
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-class _Checker:
-    def __init__(self, path: Path, text: str):
-        self.path = path
-        self.lines = key_lines(text)
-        self.errors: list[str] = []
-
-    def line_of(self, key: tuple[str, ...]) -> int:
-        for i in range(len(key), 0, -1):
-            if key[:i] in self.lines:
-                return self.lines[key[:i]]
-        return 0
-
-    def error(self, key: tuple[str, ...], message: str) -> None:
-        self.errors.append(f"line {self.line_of(key)}: {'.'.join(key)}: {message}")
-
-    def raise_if_any(self) -> None:
-        if self.errors:
-            more = f" (and {len(self.errors) - 1} more)" if len(self.errors) > 1 else ""
-            err = SceneError(self.errors[0] + more, self.path)
-            err.all_errors = list(self.errors)
-            raise err
 
 
 def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str, choices) -> Any:
