@@ -209,3 +209,39 @@ def test_rejects_bad_arguments():
         height_to_normal(np.zeros((0, 2)))
     with pytest.raises(ValueError):
         height_to_normal(np.zeros((2, 2, 2)))
+
+
+def periodic_bumps(n: int):
+    """Six periodic Gaussian bumps (sigma 0.05 UV) and their exact normal at S = 0.05."""
+    c = (np.arange(n) + 0.5) / n
+    u, v = np.meshgrid(c, 1 - c)
+    h = np.full((n, n), 0.3)
+    hu = np.zeros((n, n))
+    hv = np.zeros((n, n))
+    for cu, cv, a in ((0.2, 0.3, 0.5), (0.7, 0.8, 0.4), (0.5, 0.5, -0.2), (0.9, 0.1, 0.3), (0.1, 0.9, 0.2), (0.6, 0.2, 0.25)):
+        du = (u - cu + 0.5) % 1 - 0.5
+        dv = (v - cv + 0.5) % 1 - 0.5
+        g = a * np.exp(-(du * du + dv * dv) / (2 * 0.05**2))
+        h += g
+        hu -= g * du / 0.05**2
+        hv -= g * dv / 0.05**2
+    nn = np.stack([-0.05 * hu, -0.05 * hv, np.ones_like(h)], -1)
+    return h, nn / np.linalg.norm(nn, axis=-1, keepdims=True)
+
+
+@pytest.mark.parametrize("suffix, bits, mean_max, max_max", [
+    (".png", 16, 0.02, 0.2),   # measured on this field: mean 0.0058, max 0.062 deg
+    (".exr", 32, 0.02, 0.2),   # measured 0.0051 / 0.060
+    (".png", 8, 0.6, 3.0),     # measured 0.28 / 1.61
+])
+def test_accuracy_through_files(tmp_path, suffix, bits, mean_max, max_max):
+    """Bumps written as 16-bit PNG / float EXR / 8-bit PNG and read back: default-kernel error within the measured bounds."""
+    from bumptool.images import read_height, write_image
+
+    h, truth = periodic_bumps(256)
+    assert 0 <= h.min() and h.max() <= 1
+    path = tmp_path / f"h{suffix}"
+    write_image(path, h.astype(np.float32), bits=bits)
+    got = height_to_normal(read_height(path)[0])
+    ang = angle_deg(got.astype(np.float64), truth)
+    assert ang.mean() <= mean_max and ang.max() <= max_max, (ang.mean(), ang.max())
