@@ -207,3 +207,22 @@ def accuracy_table(rows: list[dict], *, field: str = "bricks") -> str:
                 cells.append(f"{m[0]['error']:.3f} / {m[0]['p99']:.2f} / {m[0]['fetches_per_px']:.1f}")
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def speed_table(rows: list[dict], *, field: str = "bricks") -> str:
+    """Markdown table: per technique, kernel ms per image megapixel at each tilt (accuracy rows)."""
+    acc = [r for r in rows if r.get("kind") == "accuracy" and r.get("field") == field]
+    tilts = sorted({r["tilt"] for r in acc})
+    series = []
+    for r in acc:
+        if r["series"] not in series:
+            series.append(r["series"])
+    lines = ["| technique | " + " | ".join(f"{t:g}° ms/Mpix" for t in tilts) + " |",
+             "|" + "---|" * (len(tilts) + 1)]
+    for s in series:
+        cells = []
+        for t in tilts:
+            m = [r for r in acc if r["series"] == s and r["tilt"] == t]
+            cells.append(f"{m[0]['ms_per_mpix']:.0f}" if m else "-")
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
