@@ -136,7 +136,7 @@ def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
             import distributed
 
             cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                               dashboard_address=None, silence_logs=40)
+                                               dashboard_address=":0", silence_logs=40)
             runs.append(("dask LocalCluster x2", {"dask": cluster.scheduler_address}))
         except ImportError:
             pass
