@@ -152,7 +152,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     from bumptool.heightfield import DEFAULT_KERNEL, KERNELS
 
     if quick:
-        rows = accuracy_rows(128, kernels=(DEFAULT_KERNEL, "sobel"), progress=progress)
+        rows = accuracy_rows(128, kernels=tuple(dict.fromkeys((DEFAULT_KERNEL, "central"))), progress=progress)
         return rows + speed_rows(1024, kernels=(DEFAULT_KERNEL,), repeats=2, progress=progress)
     rows = accuracy_rows(256, progress=progress)
     return rows + speed_rows(4096, kernels=KERNELS, repeats=3, progress=progress)
