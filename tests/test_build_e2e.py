@@ -155,7 +155,7 @@ def test_real_gltf_pass_validator(built):
 
 
 def test_real_rebuild_no_work_then_one_change(built, tmp_path):
-    """A second real build does nothing; new height content rebuilds exactly its four dependents."""
+    """A second real build does nothing; new height content, then a new depth, rebuild exactly bricks' four steps."""
     scene = make_scene(tmp_path)
     build_scene(scene, jobs=1)
     r = build_scene(scene, jobs=1)
@@ -163,6 +163,11 @@ def test_real_rebuild_no_work_then_one_change(built, tmp_path):
     write_image(tmp_path / "tex/height.png", np.full((32, 32), 0.25), bits=16)
     r = build_scene(scene, jobs=1)
     assert set(r["ran"]) == {"normal:bricks", "pack:bricks", "preview:bricks", "gltf:wall"}
+    scene.write_text(SCENE.replace("depth = 0.04", "depth = 0.03"))
+    r = build_scene(scene, jobs=1)
+    assert set(r["ran"]) == {"normal:bricks", "pack:bricks", "preview:bricks", "gltf:wall"}
+    packed = json.loads((tmp_path / "out/build-report.json").read_text())
+    assert {s["id"]: s for s in packed["steps"]}["pack:bricks"]["results"]["depth"] == 0.03
 
 
 def test_parallel_build_is_byte_identical(built, tmp_path):
