@@ -111,7 +111,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
             diff = int(np.abs(np.rint(got * 65535).astype(np.int64) - want).max())
             rows.append({"series": "end to end", "setting": f"{cname} {n}^2 16-bit PNG -> 16-bit PNG",
                          "seconds": seconds, "error": float(diff), "error_unit": "codes",
-                         "level": images.PNG_COMPRESSION_LEVEL, "filter": images.PNG_FILTER, "content": cname,
+                         "png_level": images.PNG_COMPRESSION_LEVEL, "png_filter": images.PNG_FILTER, "content": cname,
                          **{f"{k}_seconds": v for k, v in res["seconds"].items()},
                          "mb_out": dst.stat().st_size / 2**20, "size": n})
             if progress:

@@ -23,8 +23,10 @@ import numpy as np
 
 SUBJECT = "normal"
 DEPTH = 0.05
-PLOTS = [{"name": "kernels", "x": "setting", "y": "error", "xlabel": "input / output bits",
-          "ylabel": "mean angle error (deg)", "aggregate": None, "pareto": False, "logy": True}]
+PLOTS = [{"name": "kernels", "x": "case", "y": "error", "xlabel": "field, input -> output bits",
+          "ylabel": "mean angle error (deg)", "aggregate": None, "pareto": False, "logy": True},
+         {"name": "speed", "x": "kernel", "y": "mpix_per_s", "xlabel": "kernel",
+          "ylabel": "core Mpix/s (16-bit codes)", "aggregate": None, "pareto": False, "logy": False}]
 
 
 def texel_uv(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +107,8 @@ def accuracy_rows(n: int, *, kernels=None, fields=None, progress=None) -> list[d
                         rows.append({"series": kernel, "setting": f"{fname} {fmt} -> {out_bits}-bit",
                                      "seconds": seconds, "error": float(ang.mean()), "error_unit": "deg",
                                      "p99": float(np.percentile(ang, 99)), "max": float(ang.max()),
-                                     "field": fname, "input": fmt, "output_bits": out_bits, "size": n})
+                                     "field": fname, "input": fmt, "output_bits": out_bits, "size": n,
+                                     "case": f"{fname} {fmt}->{out_bits}"})
                         if progress:
                             progress()
     return rows
