@@ -374,3 +374,14 @@ def test_state_keeps_only_files_in_use(scene):
     build(scene)
     fps = json.loads((scene.parent / "out" / STATE_NAME).read_text())["fingerprints"]
     assert not any(p.endswith("rivets_h.png") for p in fps) and any(p.endswith("unused_h.png") for p in fps)
+
+
+def test_outputs_of_removed_material_are_reported_not_deleted(scene):
+    """Removing a material leaves its old outputs in place and the report lists them as stale."""
+    build(scene)
+    text = SCENE.replace('[materials.rivets]\nheight = "tex/rivets_h.png"\ntechnique = "bump"\n', "")
+    scene.write_text(text)
+    r = build(scene)
+    assert r["ok"] and r["stale_outputs"] == ["previews/rivets/bump.png"]
+    assert any("no longer in the scene" in w for w in r["warnings"])
+    assert (scene.parent / "out/previews/rivets/bump.png").is_file()

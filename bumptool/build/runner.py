@@ -214,8 +214,15 @@ def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, rec
         state.probes = used_probes or state.probes
         state.save()
     warnings += cache.problems
+    planned = {s.id for s in plan.steps}
+    stale = sorted(rel for sid, rec in state.steps.items() if sid not in planned for rel in rec.get("files", {})
+                   if (out / rel).exists())
+    if stale:
+        warnings.append(f"{len(stale)} output(s) of steps no longer in the scene are left in place (not deleted): "
+                        + ", ".join(stale[:5]) + (" ..." if len(stale) > 5 else ""))
     report = _report(plan, records, warnings, cache, ex, t_plan, t_start, dry_run=False,
                      rehashed=state.fingerprints.rehashed)
+    report["stale_outputs"] = stale
     write_bytes_atomic(out / REPORT_NAME, (_json(report) + "\n").encode())
     emit({"event": "done", **{k: report[k] for k in ("ok", "summary", "seconds")}})
     return report
