@@ -45,3 +45,15 @@ def test_light_vector_matches_hand_computation():
     assert np.allclose(np.cross(p / np.linalg.norm(p), d), 0.0, atol=1e-9)  # P lies on the pixel's ray
     l_world = (light - p) / np.linalg.norm(light - p)
     assert np.allclose(g.light[i, j], m[:3, :3].T @ l_world, atol=1e-9)
+
+
+def test_compiled_square_matches_numpy_reference():
+    """The compiled square G-buffer equals the whole-array numpy version at several tilts and aspect ratios."""
+    from bumptool.preview.scene import square_gbuffer_numpy
+
+    for tilt, (w, h) in ((0.0, (40, 40)), (50.0, (64, 48)), (85.0, (30, 70)), (-30.0, (50, 50))):
+        g = square_gbuffer(w, h, tilt=tilt)
+        n = square_gbuffer_numpy(w, h, tilt=tilt)
+        assert np.array_equal(g.mask, n.mask)
+        for a, b in ((g.uv, n.uv), (g.view, n.view), (g.light, n.light)):
+            assert np.abs(a[g.mask] - b[g.mask]).max() < 1e-12

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit, prange
 
 from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT,  # noqa: F401
                                        DEFAULT_SIZE, DEFAULT_TILT)
@@ -56,10 +57,53 @@ def camera_rays(width: int, height: int, *, fov: float = DEFAULT_FOV) -> np.ndar
 
 
 def tangent_space(vectors: np.ndarray, t: np.ndarray, b: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Unit (..., 3) vectors expressed in the (T, B, N) frame (rows of TBN^T), re-normalised."""
-    out = np.stack([np.sum(vectors * t, -1), np.sum(vectors * b, -1), np.sum(vectors * n, -1)], axis=-1)
-    length = np.linalg.norm(out, axis=-1, keepdims=True)
+    """(..., 3) vectors expressed in the orthonormal (T, B, N) frame and normalised (zero stays zero)."""
+    out = vectors @ np.column_stack([t, b, n])
+    length = np.sqrt(np.einsum("...i,...i->...", out, out))[..., None]
     return out / np.where(length == 0.0, 1.0, length)
+
+
+@njit(cache=True, inline="always")
+def _to_tangent(out, i, j, rot, a0, a1, a2):
+    """out[i, j] = normalize(a) in the frame whose axes are rot's columns (T, B, N)."""
+    t0 = a0 * rot[0, 0] + a1 * rot[1, 0] + a2 * rot[2, 0]
+    t1 = a0 * rot[0, 1] + a1 * rot[1, 1] + a2 * rot[2, 1]
+    t2 = a0 * rot[0, 2] + a1 * rot[1, 2] + a2 * rot[2, 2]
+    length = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    if length > 0.0:
+        out[i, j, 0] = t0 / length
+        out[i, j, 1] = t1 / length
+        out[i, j, 2] = t2 / length
+
+
+@njit(cache=True, parallel=True)
+def _square_kernel(th, rot, centre, light, uv, view, lvec, mask):
+    h, w = mask.shape
+    aspect = w / h
+    nc = centre[0] * rot[0, 2] + centre[1] * rot[1, 2] + centre[2] * rot[2, 2]  # centre . N
+    for i in prange(h):
+        y = (1.0 - 2.0 * (i + 0.5) / h) * th
+        for j in range(w):
+            x = (2.0 * (j + 0.5) / w - 1.0) * th * aspect
+            inv = 1.0 / math.sqrt(x * x + y * y + 1.0)
+            d0, d1, d2 = x * inv, y * inv, -inv
+            denom = d0 * rot[0, 2] + d1 * rot[1, 2] + d2 * rot[2, 2]
+            if not (nc < 0.0 and denom < 0.0):
+                continue
+            s = nc / denom
+            p0, p1, p2 = d0 * s, d1 * s, d2 * s
+            r0, r1, r2 = p0 - centre[0], p1 - centre[1], p2 - centre[2]
+            lx = r0 * rot[0, 0] + r1 * rot[1, 0] + r2 * rot[2, 0]
+            ly = r0 * rot[0, 1] + r1 * rot[1, 1] + r2 * rot[2, 1]
+            if not (s > 0.0 and abs(lx) <= 1.0 and abs(ly) <= 1.0):
+                continue
+            mask[i, j] = True
+            uv[i, j, 0] = (lx + 1.0) * 0.5
+            uv[i, j, 1] = (ly + 1.0) * 0.5
+            e0, e1, e2 = -p0, -p1, -p2
+            l0, l1, l2 = light[0] - p0, light[1] - p1, light[2] - p2
+            _to_tangent(view, i, j, rot, e0, e1, e2)
+            _to_tangent(lvec, i, j, rot, l0, l1, l2)
 
 
 def square_gbuffer(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: float = DEFAULT_TILT,
@@ -69,7 +113,23 @@ def square_gbuffer(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: f
     Returns a :class:`~bumptool.preview.render.GBuffer`: per pixel the UV
     where the camera ray meets the square, and the unit tangent-space vectors
     to the eye and to the light from that point. Only the front face is drawn.
+    Compiled (parallel over rows); :func:`square_gbuffer_numpy` is the slow,
+    obviously-correct version the tests compare it with.
     """
+    m = model_matrix(tilt=tilt, distance=distance)
+    uv = np.full((height, width, 2), 0.5)
+    view = np.zeros((height, width, 3))
+    view[..., 2] = 1.0
+    lvec = view.copy()
+    mask = np.zeros((height, width), bool)
+    _square_kernel(math.tan(math.radians(fov) / 2.0), np.ascontiguousarray(m[:3, :3]), np.ascontiguousarray(m[:3, 3]),
+                   np.asarray(light, dtype=np.float64), uv, view, lvec, mask)
+    return GBuffer(uv, view, lvec, mask)
+
+
+def square_gbuffer_numpy(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: float = DEFAULT_TILT,
+                         distance: float = DEFAULT_DISTANCE, light=DEFAULT_LIGHT) -> GBuffer:
+    """The same G-buffer as :func:`square_gbuffer`, written with whole-array numpy (slow reference)."""
     m = model_matrix(tilt=tilt, distance=distance)
     rot = m[:3, :3]
     centre = m[:3, 3]
@@ -80,17 +140,15 @@ def square_gbuffer(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: f
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(denom < 0.0, (centre @ nw) / denom, np.nan)
     p = d * s[..., None]
-    rel = p - centre
-    x = rel @ tw
-    y = rel @ bw
+    rel = (p - centre) @ np.column_stack([tw, bw])
+    x = rel[..., 0]
+    y = rel[..., 1]
     mask = facing & np.isfinite(s) & (s > 0) & (np.abs(x) <= 1.0) & (np.abs(y) <= 1.0)
-    uv = np.stack([(x + 1.0) * 0.5, (y + 1.0) * 0.5], axis=-1)
+    uv = (rel + 1.0) * 0.5
     uv[~mask] = 0.5
     p[~mask] = centre
-    to_eye = -p
-    to_light = np.asarray(light, dtype=np.float64) - p
-    view = tangent_space(to_eye / np.linalg.norm(to_eye, axis=-1, keepdims=True), tw, bw, nw)
-    lvec = tangent_space(to_light / np.maximum(np.linalg.norm(to_light, axis=-1, keepdims=True), 1e-300), tw, bw, nw)
+    view = tangent_space(-p, tw, bw, nw)
+    lvec = tangent_space(np.asarray(light, dtype=np.float64) - p, tw, bw, nw)
     view[~mask] = (0.0, 0.0, 1.0)
     lvec[~mask] = (0.0, 0.0, 1.0)
     return GBuffer(np.ascontiguousarray(uv), np.ascontiguousarray(view), np.ascontiguousarray(lvec),
