@@ -33,8 +33,12 @@ DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
 DEFAULT_MAX_COST = 2.0
 """xatlas's own default; see docs/benchmarks.md."""
-DEFAULT_CHART_AREA_FRACTION = 1.0 / 24.0
-"""max_chart_area = this fraction of the mesh's surface area (0 = unlimited)."""
+DEFAULT_CHART_AREA_FRACTION = 1.0 / 32.0
+"""max_chart_area = this fraction of the mesh's surface area (0 = unlimited).
+
+From the unwrap benchmark (docs/benchmarks.md): about 2x faster than xatlas's
+unlimited default over sphere, torus and scan-like meshes, with lower
+stretch; utilisation is better on a sphere but worse on a torus."""
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14
 

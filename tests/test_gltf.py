@@ -212,6 +212,7 @@ def test_deterministic_and_atomic(tmp_path, textures, cli):
         r = cli("gltf", "samples/meshes/crate.glb", "-o", out, "--height", textures["height"])
         assert r.code == 0, r.err
     assert a.read_bytes() == b.read_bytes()
+    assert_valid_gltf(a)
     bad = tmp_path / "bad.glb"
     r = cli("gltf", "samples/meshes/crate.glb", "-o", bad, "--normal-map", tmp_path / "missing.png")
     assert r.code == 1 and r.err.count("\n") == 1 and "missing.png" in r.err

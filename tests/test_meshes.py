@@ -40,6 +40,10 @@ def test_roundtrip_formats(tmp_path, ext):
     m = load_mesh("samples/meshes/crate.glb")
     out = tmp_path / f"c{ext}"
     write_mesh(m, out)
+    if ext in (".glb", ".gltf"):
+        from oracles import assert_valid_gltf
+
+        assert_valid_gltf(out)
     back = load_mesh(out)
     assert back.face_count == m.face_count
     assert np.allclose(back.positions[back.faces], m.positions[m.faces], atol=1e-6)

@@ -30,7 +30,7 @@ def bench_meshes(quick: bool) -> dict:
     sub = 3 if quick else 5
     ico = trimesh.creation.icosphere(subdivisions=sub)
     rng = np.random.default_rng(11)
-    noisy = ico.vertices * (1 + 0.03 * rng.standard_normal((len(ico.vertices), 1)))
+    noisy = ico.vertices * (1 + 0.005 * rng.standard_normal((len(ico.vertices), 1)))  # ~1/4 edge
     sections = (48, 24) if quick else (160, 64)
     torus = trimesh.creation.torus(1.0, 0.35, major_sections=sections[0], minor_sections=sections[1])
     parts = [trimesh.creation.box(extents=(2.0, 1.0, 0.2)), trimesh.creation.box(extents=(0.3, 0.3, 1.5))]
@@ -53,7 +53,8 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     """One row per mesh x (max_chart_area, max_cost) setting."""
     from bumptool.unwrap import unwrap_mesh
 
-    settings = [(0, 2.0), (24, 2.0)] if quick else [(0, 2.0), (8, 2.0), (24, 2.0), (64, 2.0), (0, 1.0), (24, 1.0)]
+    settings = [(0, 2.0), (32, 2.0)] if quick else [(0, 2.0), (8, 2.0), (16, 2.0), (24, 2.0), (32, 2.0), (64, 2.0),
+                                                        (0, 1.0), (32, 1.0)]
     rows = []
     for name, mesh in bench_meshes(quick).items():
         area = 0.5 * np.linalg.norm(np.cross(mesh.positions[mesh.faces[:, 1]] - mesh.positions[mesh.faces[:, 0]],
