@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import textwrap
 import time
 from pathlib import Path
@@ -385,3 +386,14 @@ def test_outputs_of_removed_material_are_reported_not_deleted(scene):
     assert r["ok"] and r["stale_outputs"] == ["previews/rivets/bump.png"]
     assert any("no longer in the scene" in w for w in r["warnings"])
     assert (scene.parent / "out/previews/rivets/bump.png").is_file()
+
+
+def test_restored_preview_folder_holds_only_its_files(scene):
+    """Going back to a cached preview set restores it and removes the files of the other set."""
+    build(scene, previews="used")
+    build(scene, previews="all")
+    assert (scene.parent / "out/previews/bricks/relief.png").is_file()
+    shutil.rmtree(scene.parent / "out/previews/metal")  # also survives a missing folder
+    r = build(scene, previews="used")
+    assert "preview:bricks" in by_status(r, "restored")
+    assert sorted(p.name for p in (scene.parent / "out/previews/bricks").iterdir()) == ["pom.png"]

@@ -250,6 +250,10 @@ def _try_restore(cache: Cache, manifest: dict, s: Step, key: str, state: State, 
     missing = [r for r in s.outputs if r not in files]
     if missing:
         return False
+    if s.folder:  # a folder step owns its folder: drop files the restored version does not have
+        for p in sorted((out / s.folder).iterdir()):
+            if p.is_file() and f"{s.folder}/{p.name}" not in files:
+                p.unlink()
     state.set_step(s.id, key, files, manifest.get("results", {}))
     records[s.id]["results"] = manifest.get("results", {})
     return True
