@@ -218,3 +218,17 @@ def test_deterministic_and_atomic(tmp_path, textures, cli):
     assert r.code == 1 and r.err.count("\n") == 1 and "missing.png" in r.err
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
     assert not bad.exists()
+
+
+@pytest.mark.parametrize("sample", ["wall.obj", "crate.glb", "pillar.obj", "rock.ply"])
+def test_sample_meshes_all_commands(tmp_path, cli, sample, textures):
+    """unwrap, tangents --unwrap and gltf --height work on every shipped sample; every output validates."""
+    src = f"samples/meshes/{sample}"
+    runs = [("unwrap", src, "-o", tmp_path / "u.glb", "--force"),
+            ("tangents", src, "-o", tmp_path / "t.glb", "--unwrap", "--normal-map", textures["normal"]),
+            ("gltf", src, "-o", tmp_path / "g.gltf", "--height", textures["height"], "--bitangents")]
+    for argv in runs:
+        r = cli(*argv, "--json")
+        assert r.code == 0, r.err
+        assert json.loads(r.out)["ok"]
+        assert_valid_gltf(argv[3])
