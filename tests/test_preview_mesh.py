@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import pytest
 
 from bumptool.meshes import Mesh
 from bumptool.preview.mesh import mesh_gbuffer, prepare_mesh, uv_sphere
