@@ -107,9 +107,8 @@ def make_plan(scene: Scene, out_dir: Path, *, previews: str | None = None,
     mode = previews or scene.defaults.previews
     plan = Plan(scene=scene, out_dir=Path(out_dir), previews=mode)
     owners: list[tuple[str, str]] = []
-    d = scene.defaults
     for m in scene.materials.values():
-        _plan_material(plan, m, mode, d, owners)
+        _plan_material(plan, m, mode, owners)
     used = {mesh.material for mesh in scene.meshes.values()}
     for m in scene.materials.values():
         if m.name not in used:
@@ -125,7 +124,7 @@ def _source(m: Material) -> str:
     return str(m.height)
 
 
-def _plan_material(plan: Plan, m: Material, mode: str, d, owners: list[tuple[str, str]]) -> None:
+def _plan_material(plan: Plan, m: Material, mode: str, owners: list[tuple[str, str]]) -> None:
     owner = f"materials.{m.name}"
     t = m.technique
     relief = {"depth": m.depth, "kernel": m.kernel, "edges": m.edges,
@@ -237,6 +236,8 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
     if m.technique in NORMAL_MAP_TECHNIQUES:
         if info.get("tangents") and unwrap == "never":
             step.notes["tangents"] = f"kept: {src} has tangents"
+        elif info.get("tangents"):
+            step.notes["tangents"] = f"computed: material {m.name!r} has a normal map and the unwrap replaces {src}'s UVs"
         else:
             step.notes["tangents"] = f"computed: material {m.name!r} has a normal map and {src} has no tangents"
         options["weighting"] = mesh.weighting
@@ -257,14 +258,3 @@ def _check_order(plan: Plan) -> None:
             if dep not in seen:
                 raise RuntimeError(f"plan bug: {s.id} depends on {dep}, which is not planned before it")
         seen.add(s.id)
-
-
-def dependents(plan: Plan, step_id: str) -> list[str]:
-    """Ids of every step that depends, directly or not, on ``step_id``."""
-    out: list[str] = []
-    frontier = {step_id}
-    for s in plan.steps:
-        if frontier & set(s.deps.values()):
-            out.append(s.id)
-            frontier.add(s.id)
-    return out

@@ -276,11 +276,23 @@ def _record_outputs(s: Step, results: dict, key: str, state: State, cache: Cache
         state.fingerprints.table.pop(str(p), None)  # outputs are tracked per step, not as inputs
     clean = {k: v for k, v in results.items() if k != "outputs"}
     records[s.id]["results"] = clean
-    records[s.id]["warnings"] = list(results.get("warnings", []))
+    records[s.id]["warnings"] = list(results.get("warnings", [])) + _plan_mismatches(s, results)
     state.set_step(s.id, key, files, _jsonable(clean))
     if cache is not None:
         cache.store(key, files, out, _jsonable(clean))
     return None
+
+
+def _plan_mismatches(s: Step, results: dict) -> list[str]:
+    """Say so when the operation did something other than the plan expected (e.g. a glTF source's own normal map)."""
+    notes = []
+    planned_t = s.notes.get("tangents", "").split(":")[0]
+    if "tangents" in results and planned_t and results["tangents"] != planned_t:
+        notes.append(f"planned tangents {planned_t!r}, the export reports {results['tangents']!r}")
+    planned_u = s.options.get("unwrap")
+    if "unwrapped" in results and planned_u in ("never", "force") and results["unwrapped"] != (planned_u == "force"):
+        notes.append(f"planned unwrap {planned_u!r}, the export reports unwrapped = {results['unwrapped']}")
+    return notes
 
 
 def _jsonable(obj):
