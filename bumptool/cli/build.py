@@ -56,8 +56,16 @@ def run(args: argparse.Namespace) -> int:
         elif kind == "step" and "bar" in progress:
             progress["bar"].step()
 
-    report = build_scene(args.scene, out_dir=args.output, jobs=args.jobs, dask=args.dask, dry_run=args.dry_run,
-                         cache_dir=args.cache, previews=args.previews, events=events)
+    from bumptool.build import SceneError
+
+    try:
+        report = build_scene(args.scene, out_dir=args.output, jobs=args.jobs, dask=args.dask, dry_run=args.dry_run,
+                             cache_dir=args.cache, previews=args.previews, events=events)
+    except SceneError as e:
+        if args.verbose and len(getattr(e, "all_errors", [])) > 1:  # the one-line error names the first
+            for line in e.all_errors[1:]:
+                print(f"bumptool: error: {e.path}: {line}", file=sys.stderr)
+        raise
     if args.json:
         emit_json(report)
     elif args.dry_run:
