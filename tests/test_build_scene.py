@@ -173,3 +173,52 @@ def test_unknown_kernel_and_weighting(folder):
     assert "materials.bricks.kernel" in msg and "did you mean 'sobel'" in msg
     msg = error_of(folder, GOOD + 'weighting = "aera"\n')
     assert "meshes.wall.weighting" in msg and "did you mean 'area'" in msg
+
+
+def _values():
+    from hypothesis import strategies as st
+
+    return st.one_of(st.none(), st.booleans(), st.integers(-3, 20), st.floats(allow_nan=True, allow_infinity=True),
+                     st.sampled_from(["pom", "tex/h.png", "", "../x", "/abs.glb", "meshes/m.obj", "bricks", "sobel"]),
+                     st.text(max_size=5), st.lists(st.integers(), max_size=2), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+
+
+@pytest.mark.stress
+def test_random_scenes_fail_loudly_never_crash(tmp_path_factory):
+    """Any TOML-shaped scene either loads or raises SceneError whose lines all start with 'line N: key'."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from bumptool.build.scene import _DEFAULT_KEYS, _MATERIAL_KEYS, _MESH_KEYS, parse_scene
+
+    folder = tmp_path_factory.mktemp("fuzz")
+    (folder / "tex").mkdir()
+    (folder / "meshes").mkdir()
+    (folder / "tex" / "h.png").write_bytes(b"x")
+    (folder / "meshes" / "m.obj").write_text("v 0 0 0\n")
+    def keys(names, base):  # a valid table with a few keys replaced by anything
+        return st.dictionaries(st.sampled_from(sorted(names) + ["bogus"]), _values(), max_size=1).map(
+            lambda d: {**base, **d})
+
+    scenes = st.fixed_dictionaries({}, optional={
+        "defaults": keys(_DEFAULT_KEYS, {}),
+        "materials": st.dictionaries(st.sampled_from(["bricks", "a/b", "x"]),
+                                     keys(_MATERIAL_KEYS, {"technique": "pom", "height": "tex/h.png"}), max_size=3),
+        "meshes": st.dictionaries(st.sampled_from(["wall", "Wall", "m"]),
+                                  keys(_MESH_KEYS, {"source": "meshes/m.obj", "material": "bricks"}), max_size=3),
+    })
+    outcomes = {"ok": 0, "error": 0}
+
+    @settings(max_examples=300, deadline=None)
+    @given(scenes)
+    def check(data):
+        try:
+            scene = parse_scene(data, text="", path=folder / "scene.toml")
+            make_plan(scene, folder / "out")
+            outcomes["ok"] += 1
+        except SceneError as e:
+            assert all(line.startswith("line ") for line in e.all_errors), e.all_errors
+            outcomes["error"] += 1
+
+    check()
+    assert outcomes["ok"] > 10 and outcomes["error"] > 10  # both paths were exercised
