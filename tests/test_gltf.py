@@ -190,9 +190,10 @@ def test_mirror_end_to_end_shading(tmp_path, textures):
     assert (b[:, 1] > 0.999).all()  # B = +v up the image on both halves
 
 
-def test_fix_my_asset_keeps_textures(tmp_path, textures):
-    """A .glb in gets tangents and keeps its own normal and base-colour textures byte for byte."""
-    first = tmp_path / "first.glb"
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_fix_my_asset_keeps_textures(tmp_path, textures, ext):
+    """A .glb/.gltf in gets tangents and keeps its own normal and base-colour textures."""
+    first = tmp_path / f"first{ext}"
     export_gltf("samples/meshes/crate.glb", first, normal_map=textures["normal"], base_color=textures["height"])
     fixed = tmp_path / "fixed.glb"
     res = export_gltf(first, fixed)
@@ -232,3 +233,22 @@ def test_sample_meshes_all_commands(tmp_path, cli, sample, textures):
         assert r.code == 0, r.err
         assert json.loads(r.out)["ok"]
         assert_valid_gltf(argv[3])
+
+
+def test_directx_normal_map_converted(tmp_path, textures):
+    """A normal map marked DirectX is stored OpenGL-style (green flipped) with a warning."""
+    from bumptool.textures import make_normal_map
+
+    dx = tmp_path / "dx.png"
+    make_normal_map(textures["height"], dx, convention="directx", bits=8)
+    gl = tmp_path / "gl.png"
+    make_normal_map(textures["height"], gl, convention="opengl", bits=8)
+    out = tmp_path / "dx.glb"
+    res = export_gltf("samples/meshes/wall.obj", out, normal_map=dx)
+    assert any("DirectX" in w for w in res["warnings"])
+    assert_valid_gltf(out)
+    doc, blob = read_gltf(out)
+    stored = image_pixels(doc, blob, doc["materials"][0]["normalTexture"]["index"])
+    w, h, rows, info = png.Reader(filename=str(gl)).read()
+    want = np.array([np.asarray(r) for r in rows], float).reshape(h, w, -1)[..., :3] / 255
+    assert np.abs(stored - want).max() <= 1 / 255 + 1e-9
