@@ -9,7 +9,9 @@ analytic normal normalize(-S h_u, -S h_v, 1). ``error`` = mean angle (deg);
 
 Speed rows: the compute core (``height_to_normal_codes``, 16-bit codes) on a
 4096^2 float32 height (1024^2 in quick mode), one numba thread and all threads;
-``mpix_per_s``. ``error`` there is the max code difference against the float
+``mpix_per_s`` from the best wall time, and ``mpix_per_cpu_s`` from the best
+process CPU time (on a loaded machine the wall figure includes waiting for a
+core; for one thread the CPU figure is what the kernel costs). ``error`` there is the max code difference against the float
 path re-encoded (0 or 1 = agreement).
 """
 
@@ -131,11 +133,12 @@ def speed_rows(n: int, *, kernels, repeats: int, progress=None) -> list[dict]:
             numba.set_num_threads(threads)
             try:
                 height_to_normal_codes(h[:64, :64], bits=16, kernel=kernel, parallel=threads > 1)  # compile/load
-                best = np.inf
+                best = best_cpu = np.inf
                 for _ in range(repeats):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     codes = height_to_normal_codes(h, bits=16, kernel=kernel, parallel=threads > 1)
                     best = min(best, time.perf_counter() - t0)
+                    best_cpu = min(best_cpu, time.process_time() - c0)
             finally:
                 numba.set_num_threads(threads_all)
             sub = height_to_normal_codes(h[:256, :256], bits=16, kernel=kernel)
@@ -144,10 +147,33 @@ def speed_rows(n: int, *, kernels, repeats: int, progress=None) -> list[dict]:
             rows.append({"series": f"core {threads} thread{'s' if threads > 1 else ''}",
                          "setting": f"{kernel} {n}^2", "seconds": float(best), "error": float(agree),
                          "error_unit": "codes", "mpix_per_s": n * n / best / 1e6, "threads": threads,
+                         "cpu_seconds": float(best_cpu), "mpix_per_cpu_s": n * n / best_cpu / 1e6,
                          "kernel": kernel, "size": n})
             if progress:
                 progress()
     return rows
+
+
+def numpy_row(n: int, *, progress=None) -> dict:
+    """Context: a plain vectorised numpy version (central differences, wrap, 16-bit encode)."""
+    from bumptool.heightfield import height_to_normal_codes
+
+    h = FIELDS["sines"](n)[0].astype(np.float32)
+    s = np.float32(DEPTH * n)
+    t0, c0 = time.perf_counter(), time.process_time()
+    gx = (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1)) * (np.float32(0.5) * s)
+    gy = (np.roll(h, 1, axis=0) - np.roll(h, -1, axis=0)) * (np.float32(0.5) * s)
+    inv = 1.0 / np.sqrt(gx * gx + gy * gy + np.float32(1.0))
+    rgb = np.stack([-gx * inv, -gy * inv, inv], axis=-1)
+    codes = np.rint(rgb * np.float32(32767.5) + np.float32(32767.5)).astype(np.uint16)
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    fast = height_to_normal_codes(h, bits=16, kernel="central")
+    agree = int(np.abs(codes.astype(np.int64) - fast).max())
+    if progress:
+        progress()
+    return {"series": "numpy (naive)", "setting": f"central {n}^2", "seconds": seconds, "error": float(agree),
+            "error_unit": "codes", "mpix_per_s": n * n / seconds / 1e6, "mpix_per_cpu_s": n * n / cpu / 1e6,
+            "threads": 1, "kernel": "central (numpy)", "size": n}
 
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
@@ -156,6 +182,6 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
 
     if quick:
         rows = accuracy_rows(128, kernels=tuple(dict.fromkeys((DEFAULT_KERNEL, "central"))), progress=progress)
-        return rows + speed_rows(1024, kernels=(DEFAULT_KERNEL,), repeats=2, progress=progress)
+        return rows + speed_rows(1024, kernels=(DEFAULT_KERNEL,), repeats=2, progress=progress) + [numpy_row(1024)]
     rows = accuracy_rows(256, progress=progress)
-    return rows + speed_rows(4096, kernels=KERNELS, repeats=3, progress=progress)
+    return rows + speed_rows(4096, kernels=KERNELS, repeats=5, progress=progress) + [numpy_row(4096)]
