@@ -205,7 +205,8 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
         inherited=inherited)
-    results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none"}
+    results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none",
+                               "normals": mesh.notes.get("normals"), "clean": mesh.notes.get("clean")}
     if inherited and material is not None:
         kept = sorted(k for k in inherited if getattr(material, k) is inherited[k])
         if kept:

@@ -201,4 +201,5 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     outputs = write_mesh(mesh, out_path, material=material, bitangents=bitangents, force_tangents=True)
     return {"outputs": outputs, "warnings": warnings, "tangent_stats": stats, "unwrapped": unwrap_report is not None,
             "unwrap": unwrap_report, "vertices_in": vertices_in, "vertices_out": mesh.vertex_count,
-            "faces": mesh.face_count, "weighting": weighting}
+            "faces": mesh.face_count, "weighting": weighting, "clean": mesh.notes.get("clean"),
+            "normals": mesh.notes.get("normals")}
