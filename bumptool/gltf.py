@@ -156,7 +156,8 @@ def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitan
     attrs["POSITION"] = b.accessor(positions.astype(np.float32), "VEC3", target=ARRAY_BUFFER, minmax=True)
     if normals is not None:
         nrm = np.asarray(normals, dtype=np.float64)
-        nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+        length = np.linalg.norm(nrm, axis=1, keepdims=True)
+        nrm = np.where(length > 1e-12, nrm / np.maximum(length, 1e-300), (0.0, 0.0, 1.0))  # glTF: unit
         attrs["NORMAL"] = b.accessor(nrm.astype(np.float32), "VEC3", target=ARRAY_BUFFER)
     use_uv = uvs is not None and material is not None and material.has_textures
     if uvs is not None and (use_uv or keep_uvs):
