@@ -72,7 +72,7 @@ def _normal_texture(path, warnings) -> Texture:
     return _file_texture(path, img, rgb, "normal", keep_bytes_if=(img.pixels.shape[2] == 3 and conv == "opengl"))
 
 
-def _textures_from_gltf(path) -> dict[str, Texture]:
+def textures_from_gltf(path) -> dict[str, Texture]:
     """Base-colour and normal textures of the first material of a glTF/GLB (bytes as stored)."""
     import pygltflib
 
@@ -200,11 +200,13 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {UNWRAP_MODES}")
     mesh = mesh_path if isinstance(mesh_path, Mesh) else load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     src = mesh.source or "mesh"
-    inherited = _textures_from_gltf(mesh.source) if Path(mesh.source).suffix.lower() in (".glb", ".gltf") else {}
+    inherited = textures_from_gltf(mesh.source) if Path(mesh.source).suffix.lower() in (".glb", ".gltf") else {}
     material, relief, warnings = build_material(
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
         inherited=inherited)
+    if material is not None and mesh.material.get("name"):
+        material.name = str(mesh.material["name"])
     results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none",
                                "normals": mesh.notes.get("normals"), "clean": mesh.notes.get("clean")}
     if inherited and material is not None:

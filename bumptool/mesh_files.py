@@ -162,7 +162,9 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
 
     A mesh without UVs is an error suggesting ``bumptool unwrap`` unless
     ``unwrap``. glTF output always carries TANGENT; ``normal_map`` adds the
-    normal texture so viewers use it. Returns outputs, warnings, stats.
+    normal texture so viewers use it (a glTF input keeps its own base-colour
+    and normal textures; without any, a flat normal texture is referenced).
+    Returns outputs, warnings, stats.
     """
     from bumptool.gltf_export import build_material
     from bumptool.meshes import load_mesh
@@ -182,16 +184,21 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     ext = Path(out_path).suffix.lower()
     material = None
     if ext in (".glb", ".gltf"):
-        material, _, w = build_material(normal_map=normal_map,
+        from bumptool.gltf_export import textures_from_gltf
+
+        inherited = textures_from_gltf(mesh_path) if Path(mesh_path).suffix.lower() in (".glb", ".gltf") else {}
+        material, _, w = build_material(normal_map=normal_map, inherited=inherited,
                                         base_color_factor=mesh.material.get("base_color_factor", (1, 1, 1, 1)))
         warnings += w
-        if normal_map is None:
+        if material is None or material.normal is None:
             from bumptool.gltf import MaterialSpec
 
             material = material or MaterialSpec(base_color_factor=tuple(mesh.material.get("base_color_factor",
                                                                                           (1, 1, 1, 1))))
             material.normal = flat_normal_texture()
             warnings.append("no --normal-map: a flat normal texture is referenced so that viewers use TANGENT")
+        if mesh.material.get("name"):
+            material.name = str(mesh.material["name"])
     elif ext == ".obj":
         warnings.append("OBJ cannot store tangents; only positions, UVs and normals were written (use .glb or .ply)")
     if stats["degenerate_faces"]:
