@@ -19,6 +19,8 @@ vectorise), and a padded float32 copy (one more image-sized buffer, no faster).
 
 from __future__ import annotations
 
+import threading
+
 import numba
 import numpy as np
 
@@ -103,6 +105,28 @@ def normal_stencil(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_
     args = (h, out, row_taps, col_pad, diff, smooth, np.float32(sx), np.float32(sy),
             np.float32(maxv), np.float32(green_sign))
     if parallel and h.shape[0] > _ROWS_PER_CHUNK:
-        _all_rows_parallel(*args)
+        _run_parallel(args)
     else:
         _rows(*args, 0, h.shape[0])
+
+
+_layer_lock = threading.Lock()
+_layer_threadsafe: bool | None = None  # unknown until the first parallel call has picked a layer
+
+
+def _run_parallel(args) -> None:
+    """Call the parallel kernel; serialise calls if numba fell back to its non-threadsafe workqueue layer.
+
+    Batch mode (``-j``) calls this from several Python threads. The OpenMP and
+    TBB layers accept that; ``workqueue`` (used when neither library is
+    installed) aborts the process on concurrent launches, so there the calls
+    take turns.
+    """
+    global _layer_threadsafe
+    if _layer_threadsafe:
+        _all_rows_parallel(*args)
+        return
+    with _layer_lock:
+        _all_rows_parallel(*args)
+        if _layer_threadsafe is None:
+            _layer_threadsafe = numba.threading_layer() != "workqueue"

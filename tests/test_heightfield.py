@@ -245,3 +245,28 @@ def test_accuracy_through_files(tmp_path, suffix, bits, mean_max, max_max):
     got = height_to_normal(read_height(path)[0])
     ang = angle_deg(got.astype(np.float64), truth)
     assert ang.mean() <= mean_max and ang.max() <= max_max, (ang.mean(), ang.max())
+
+
+def test_concurrent_calls_survive_workqueue_layer():
+    """Batch mode's threads may call the parallel kernel at once even on numba's non-threadsafe workqueue layer."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import threading, numpy as np\n"
+        "from bumptool.heightfield import height_to_normal_codes\n"
+        "h = np.random.default_rng(0).random((512, 512)).astype(np.float32)\n"
+        "want = height_to_normal_codes(h, bits=16, parallel=False)\n"
+        "bad = []\n"
+        "def f():\n"
+        "    for _ in range(5):\n"
+        "        if not np.array_equal(height_to_normal_codes(h, bits=16), want): bad.append(1)\n"
+        "ts = [threading.Thread(target=f) for _ in range(4)]\n"
+        "[t.start() for t in ts]; [t.join() for t in ts]\n"
+        "import numba; print(numba.threading_layer(), len(bad))\n"
+    )
+    env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue"}
+    res = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split() == ["workqueue", "0"]
