@@ -152,3 +152,56 @@ def compare_with_height(rgb: np.ndarray, height: np.ndarray, *, depth: float, co
     ang = angle_degrees(decode_normals(rgb, convention=convention), implied)
     return {"mean_deg": round(float(ang.mean()), 4), "p95_deg": round(float(np.percentile(ang, 95)), 4),
             "max_deg": round(float(ang.max()), 4)}
+
+
+def inspect_file(path: str, *, height: str | None = None, depth: float | None = None,
+                 convention: str | None = None, force_normal: bool = False) -> dict:
+    """Everything ``bumptool inspect`` reports about the image at ``path``, as a JSON-safe dict.
+
+    Always: size [W, H], channels (names), bits, float, format, metadata
+    (bumptool:* keys), nan, inf, channel_stats (min / max / mean per channel,
+    NaN-tolerant), normal_map (bool). For a normal map (3+ channels and either
+    bumptool metadata saying so, ``force_normal``, or mostly unit vectors facing
+    +Z) without NaN: non_unit_share, unit_tolerance, convention_guess, tiling;
+    otherwise tiling of the raw values. With ``height``: compare = {height, depth,
+    convention, mean_deg, p95_deg, max_deg}, depth and convention defaulting to
+    the map's metadata, then to 0.05 / opengl. BumptoolError naming the file for
+    unreadable files or mismatched sizes.
+    """
+    from bumptool.conventions import DEFAULT_DEPTH, NORMAL_CONVENTIONS
+    from bumptool.errors import BumptoolError
+    from bumptool.heightfield import KERNELS
+    from bumptool.images import read_height, read_image
+
+    image = read_image(path, allow_nonfinite=True)
+    res = {"size": [image.width, image.height], "channels": list(image.channel_names),
+           "bits": image.bits, "float": image.is_float, "format": image.format,
+           "metadata": image.metadata, **describe_pixels(image.pixels)}
+    is_normal = image.nchannels >= 3 and (force_normal or image.metadata.get("kind") in ("normal", "packed")
+                                          or looks_like_normal_map(image.pixels))
+    res["normal_map"] = bool(is_normal)
+    if not is_normal:
+        res["tiling"] = tiling(image.pixels)
+    elif res["nan"] == 0 and res["inf"] == 0:
+        res.update(normal_map_report(image.pixels[..., :3], bits=image.bits, is_float=image.is_float))
+    if height is not None:
+        if not is_normal:
+            raise BumptoolError("--height compares a normal map with a height, but this is not a normal map "
+                                "(pass --normal to force)", path)
+        h, _ = read_height(height)
+        if depth is None:
+            try:
+                depth = float(image.metadata.get("depth", DEFAULT_DEPTH))
+            except ValueError:
+                depth = DEFAULT_DEPTH
+        conv = convention or image.metadata.get("convention") or "opengl"
+        if conv not in NORMAL_CONVENTIONS:
+            conv = "opengl"
+        kernel = image.metadata.get("kernel")
+        try:
+            cmp = compare_with_height(image.pixels[..., :3], h, depth=depth, convention=conv,
+                                      kernel=kernel if kernel in KERNELS else None)
+        except ValueError as e:
+            raise BumptoolError(f"{e} ({height})", path) from None
+        res["compare"] = {"height": height, "depth": depth, "convention": conv, **cmp}
+    return res

@@ -24,53 +24,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--normal", action="store_true", help="treat FILE as a normal map even if it does not look like one")
 
 
-def inspect_file(path: str, *, height: str | None = None, depth: float | None = None,
-                 convention: str | None = None, force_normal: bool = False) -> dict:
-    """All of ``inspect``'s findings for ``path`` as a JSON-safe dict (see the command's help)."""
-    from bumptool.errors import BumptoolError
-    from bumptool.images import read_height, read_image
-    from bumptool import inspection
-
-    image = read_image(path, allow_nonfinite=True)
-    res = {"size": [image.width, image.height], "channels": list(image.channel_names),
-           "bits": image.bits, "float": image.is_float, "format": image.format,
-           "metadata": image.metadata, **inspection.describe_pixels(image.pixels)}
-    is_normal = image.nchannels >= 3 and (force_normal or image.metadata.get("kind") in ("normal", "packed")
-                                          or inspection.looks_like_normal_map(image.pixels))
-    res["normal_map"] = bool(is_normal)
-    if not is_normal:
-        res["tiling"] = inspection.tiling(image.pixels)
-    elif res["nan"] == 0 and res["inf"] == 0:
-        res.update(inspection.normal_map_report(image.pixels[..., :3], bits=image.bits, is_float=image.is_float))
-    if height is not None:
-        if not is_normal:
-            raise BumptoolError("--height compares a normal map with a height, but this is not a normal map "
-                                "(pass --normal to force)", path)
-        h, _ = read_height(height)
-        if depth is None:
-            try:
-                depth = float(image.metadata.get("depth", DEFAULT_DEPTH))
-            except ValueError:
-                depth = DEFAULT_DEPTH
-        conv = convention or image.metadata.get("convention") or "opengl"
-        if conv not in NORMAL_CONVENTIONS:
-            conv = "opengl"
-        kernel = image.metadata.get("kernel")
-        try:
-            cmp = inspection.compare_with_height(image.pixels[..., :3], h, depth=depth, convention=conv,
-                                                 kernel=kernel if kernel in _kernels() else None)
-        except ValueError as e:
-            raise BumptoolError(f"{e} ({height})", path) from None
-        res["compare"] = {"height": height, "depth": depth, "convention": conv, **cmp}
-    return res
-
-
-def _kernels():
-    from bumptool.heightfield import KERNELS
-
-    return KERNELS
-
-
 def _print_human(path: str, r: dict) -> None:
     print(f"{path}: {r['size'][0]}x{r['size'][1]}, {len(r['channels'])} channels ({','.join(r['channels'])}), "
           f"{r['bits']}-bit {'float' if r['float'] else 'integer'} {r['format']}")
@@ -95,6 +48,7 @@ def _print_human(path: str, r: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from bumptool.cli.common import Report, emit_json, options_of, print_warnings
+    from bumptool.inspection import inspect_file
 
     report = Report(command="inspect", inputs=[args.file], options=options_of(args))
     with report.stage("inspect"):
