@@ -270,3 +270,24 @@ def test_concurrent_calls_survive_workqueue_layer():
     res = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.split() == ["workqueue", "0"]
+
+
+@pytest.mark.stress
+def test_stress_random_fields_match_reference():
+    """Hypothesis: any small finite field, depth, kernel and edge mode gives the reference's unit normals, z > 0."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from hypothesis.extra import numpy as hnp
+
+    @settings(max_examples=80, deadline=None)
+    @given(h=hnp.arrays(np.float32, st.tuples(st.integers(1, 7), st.integers(1, 7)),
+                        elements=st.floats(0, 1, width=32)),
+           depth=st.sampled_from([1e-4, 0.05, 1.0, 100.0, -0.3]),
+           kernel=st.sampled_from(KERNELS), edges=st.sampled_from(EDGE_MODES))
+    def check(h, depth, kernel, edges):
+        got = height_to_normal(h, depth=depth, kernel=kernel, edges=edges)
+        want = reference_normals(h, depth=depth, kernel=kernel, edges=edges)
+        assert np.all(np.isfinite(got)) and np.all(got[..., 2] > 0)
+        np.testing.assert_allclose(got, want, atol=5e-6)
+
+    check()
