@@ -252,3 +252,29 @@ def test_directx_normal_map_converted(tmp_path, textures):
     w, h, rows, info = png.Reader(filename=str(gl)).read()
     want = np.array([np.asarray(r) for r in rows], float).reshape(h, w, -1)[..., :3] / 255
     assert np.abs(stored - want).max() <= 1 / 255 + 1e-9
+
+
+@pytest.mark.parametrize("break_w", [False, True])
+def test_mirror_preview_symmetric(tmp_path, textures, break_w):
+    """NormalTangentMirrorTest through the preview renderer: the render of a mirrored-UV quad under a
+    mirror-symmetric light is its own mirror image; with w forced to +1 (no mirror handling) it is not."""
+    from bumptool.gltf import write_gltf
+    from bumptool.gltf_export import build_material
+    from bumptool.preview import render_preview
+    from bumptool.tangents import mesh_with_tangents
+
+    m = mirrored_quad_mesh()
+    m.positions[:, 1] = 2 * m.positions[:, 1] - 1  # centred on the origin, so the view is symmetric
+    m, _ = mesh_with_tangents(m)
+    if break_w:
+        m.tangents[:, 3] = 1.0
+    material, _, _ = build_material(normal_map=textures["normal"])
+    glb = tmp_path / "mirror.glb"
+    write_gltf(m, glb, material=material)
+    assert_valid_gltf(glb)
+    render_preview(tmp_path / "prev", height=textures["height"], normal=textures["normal"], techniques=("normal",),
+                   mesh=glb, size=96, tilt=0.0, light=(0.0, 0.8, 2.0))
+    w, h, rows, _ = png.Reader(filename=str(tmp_path / "prev" / "normal.png")).read()
+    img = np.array([np.asarray(r) for r in rows], float).reshape(h, w, -1)[..., :3]
+    asym = np.abs(img - img[:, ::-1]).max()
+    assert (asym > 20) if break_w else (asym <= 1)
