@@ -193,3 +193,26 @@ def test_all_degenerate_uvs_documented_repair(tmp_path, cli):
     doc, blob = read_gltf(out)
     t = accessor(doc, blob, doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"])
     assert np.isfinite(t).all() and set(np.unique(t[:, 3])) <= {-1.0, 1.0}
+
+
+def test_gltf_node_transform_applied(tmp_path):
+    """A glTF node matrix (rotation + non-uniform scale + translation) moves positions and normals."""
+    import json
+
+    from bumptool.gltf import build_gltf, save_gltf
+
+    m = load_mesh("samples/meshes/crate.glb")
+    doc, blob = build_gltf(m.positions, m.faces, normals=m.normals)
+    c, s = np.cos(0.5), np.sin(0.5)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([2.0, 1.0, 0.5])
+    mat = np.eye(4)
+    mat[:3, :3] = rot
+    mat[:3, 3] = (1, 2, 3)
+    doc["nodes"][0]["matrix"] = [float(x) for x in mat.T.ravel()]  # glTF: column-major
+    out = tmp_path / "moved.gltf"
+    save_gltf(out, json.loads(json.dumps(doc)), blob)
+    back = load_mesh(out)
+    assert np.allclose(back.positions, m.positions @ rot.T + (1, 2, 3), atol=1e-6)
+    want = m.normals @ np.linalg.inv(rot)
+    want /= np.linalg.norm(want, axis=1, keepdims=True)
+    assert np.allclose(back.normals, want, atol=1e-6)
