@@ -73,6 +73,10 @@ def _rows(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_sign, i0,
                 out[i, j, 0] = np.int32(nx * half + bias)
                 out[i, j, 1] = np.int32(ny * half + bias)
                 out[i, j, 2] = np.int32(inv * half + bias)
+            elif maxv < 0:  # float RGB = n * 0.5 + 0.5
+                out[i, j, 0] = nx * np.float32(0.5) + np.float32(0.5)
+                out[i, j, 1] = ny * np.float32(0.5) + np.float32(0.5)
+                out[i, j, 2] = inv * np.float32(0.5) + np.float32(0.5)
             else:
                 out[i, j, 0] = nx
                 out[i, j, 1] = ny
@@ -93,8 +97,8 @@ def normal_stencil(h, out, row_taps, col_pad, diff, smooth, sx, sy, maxv, green_
     """Fill ``out`` (H, W, 3) with encoded or float normals of the height ``h``.
 
     h : (H, W) float32 C-contiguous.
-    out : (H, W, 3) float32 (maxv = 0: unit normals), uint8 / uint16 (maxv = 255 / 65535:
-        codes round(n * maxv/2 + maxv/2)).
+    out : (H, W, 3) float32 (maxv = 0: unit normals; maxv = -1: encoded RGB n * 0.5 + 0.5),
+        uint8 / uint16 (maxv = 255 / 65535: codes round(n * maxv/2 + maxv/2)).
     row_taps : (H, K) int64, the input row read by tap a of output row i (edge mode applied).
     col_pad : (2R,) int64, the column each left pad (first R) and right pad (last R) copies.
     diff, smooth : (K,) float32 taps, normalised so a unit-per-texel ramp gives 1.

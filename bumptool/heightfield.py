@@ -179,3 +179,18 @@ def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFA
     out = np.empty(h.shape + (3,), dtype=np.uint8 if bits == 8 else np.uint16)
     return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
                     convention=convention, maxv=float((1 << bits) - 1), parallel=parallel)
+
+
+def height_to_normal_rgb(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel: str = DEFAULT_KERNEL,
+                         edges: str = "wrap", invert: bool = False, convention: str = "opengl",
+                         parallel: bool = True) -> np.ndarray:
+    """Like :func:`height_to_normal`, encoded in the same pass as float RGB = n * 0.5 + 0.5.
+
+    For float outputs (EXR, 32-bit TIFF): (H, W, 3) float32 in [0, 1], equal to
+    ``encode_normals(height_to_normal(...), convention=convention)`` without the
+    intermediate array. ``convention='directx'`` stores -n_y in green.
+    """
+    h = _check(height, depth, kernel, edges)
+    out = np.empty(h.shape + (3,), dtype=np.float32)
+    return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
+                    convention=convention, maxv=-1.0, parallel=parallel)

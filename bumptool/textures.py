@@ -19,10 +19,10 @@ import numpy as np
 
 from bumptool import __version__
 from bumptool.conventions import (DEFAULT_DEPTH, META_ALPHA, META_CONVENTION, META_DEPTH, check_alpha_mode,
-                                  check_convention, encode_normals)
+                                  check_convention)
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.heightfield import (BANDING_WARN_DEGREES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, banding_step_degrees,
-                                  height_to_normal, height_to_normal_codes)
+                                  height_to_normal_codes, height_to_normal_rgb)
 
 _KEY = {k: k.split(":", 1)[1] for k in (META_DEPTH, META_ALPHA, META_CONVENTION)}
 
@@ -111,8 +111,8 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
             pixels = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
                                             invert=invert, convention=convention)
         else:
-            pixels = encode_normals(height_to_normal(h, depth=depth, kernel=kernel, edges=edges, invert=invert),
-                                    convention=convention)
+            pixels = height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, invert=invert,
+                                          convention=convention)
     info = {"size": [image.width, image.height], "bits_in": image.bits, "float_in": image.is_float}
     del h, image  # free the height before the writer allocates its buffers (peak memory)
     meta = _normal_metadata("normal", depth=depth, convention=convention, kernel=kernel, edges=edges,
@@ -202,7 +202,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
             rgb = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
                                          convention=convention)
         else:
-            rgb = encode_normals(height_to_normal(h, depth=depth, kernel=kernel, edges=edges), convention=convention)
+            rgb = height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, convention=convention)
         a = alpha_from_height(h, alpha=alpha)
         a = quantize_codes(a, bits_out) if bits_out in (8, 16) else a.astype(np.float32)
         pixels = pack_rgba(rgb, a)

@@ -289,3 +289,20 @@ def test_damaged_png_one_line_at_fd_level(capfd, tmp_path, kind):
     code = main(["normal", str(bad), "-o", str(tmp_path / "o.png")])
     err = capfd.readouterr().err
     assert code == 1 and len(err.strip().splitlines()) == 1 and str(bad) in err, err
+
+
+def test_float_outputs(cli, tmp_path, height):
+    """EXR normal maps and packs are float, unit length after decoding, and the pack's RGB equals the map."""
+    from bumptool.conventions import decode_normals
+    from bumptool.images import read_image
+
+    n, p = tmp_path / "n.exr", tmp_path / "p.exr"
+    assert cli("normal", height, "-o", n, "--convention", "directx").code == 0
+    assert cli("pack", height, "-o", p, "--bits", "32", "--convention", "directx").code == 0
+    ni, pi = read_image(n), read_image(p)
+    assert ni.is_float and ni.bits == 32 and pi.is_float and pi.nchannels == 4
+    normals = decode_normals(ni.pixels, convention="directx", normalize=False)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=-1), 1.0, atol=1e-5)
+    np.testing.assert_array_equal(pi.pixels[..., :3], ni.pixels)
+    hcodes, _ = pypng(height)
+    np.testing.assert_allclose(pi.pixels[..., 3], 1 - hcodes[..., 0] / 65535.0, atol=1e-6)

@@ -291,3 +291,15 @@ def test_stress_random_fields_match_reference():
         np.testing.assert_allclose(got, want, atol=5e-6)
 
     check()
+
+
+@pytest.mark.parametrize("convention", ["opengl", "directx"])
+def test_float_rgb_matches_encode(convention, rng):
+    """height_to_normal_rgb equals encode_normals(height_to_normal(h)) for float outputs."""
+    from bumptool.heightfield import height_to_normal_rgb
+
+    h = rng.random((33, 20)).astype(np.float32)
+    got = height_to_normal_rgb(h, kernel="scharr", edges="mirror", convention=convention)
+    want = encode_normals(height_to_normal(h, kernel="scharr", edges="mirror"), convention=convention)
+    assert got.dtype == np.float32
+    np.testing.assert_allclose(got, want, atol=1e-7)
