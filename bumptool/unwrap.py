@@ -82,6 +82,22 @@ def uv_stats(positions: np.ndarray, uvs: np.ndarray, faces: np.ndarray) -> dict[
     return out
 
 
+def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, original_faces: np.ndarray):
+    """Give faces that xatlas marked 0xFFFFFFFF their own vertices with a zero-area UV at (0, 0).
+
+    idx : (F, 3) int64 xatlas output faces; uv : (V, 2); src : (V,) input vertex of each output vertex;
+    original_faces : (F, 3) the input faces in the same order.
+    Returns (idx, uv, src, count) with no INVALID index left; nothing is dropped.
+    """
+    bad = (idx == INVALID).any(axis=1)
+    if not bad.any():
+        return idx, uv, src, 0
+    idx = idx.copy()
+    extra = np.asarray(original_faces)[bad].reshape(-1)
+    idx[bad] = len(src) + np.arange(len(extra)).reshape(-1, 3)
+    return idx, np.concatenate([uv, np.zeros((len(extra), 2))]), np.concatenate([src, extra]), int(bad.sum())
+
+
 def _parts(mesh, part_mode: str) -> np.ndarray:
     if part_mode == "none":
         return np.zeros(len(mesh.faces), np.int64)
@@ -170,14 +186,8 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         vmap = vmap.astype(np.int64)
         idx = idx.astype(np.int64).reshape(-1, 3)
         uv = uv.astype(np.float64) * np.array([w, h]) / side  # undo the separate u/v normalisation
-        bad = (idx == INVALID).any(axis=1)
-        src = vids[vmap]
-        if bad.any():
-            degenerate += int(bad.sum())
-            extra = mesh.faces[fids[bad]].reshape(-1)
-            idx[bad] = len(src) + np.arange(len(extra)).reshape(-1, 3)
-            src = np.concatenate([src, extra])
-            uv = np.concatenate([uv, np.zeros((len(extra), 2))])
+        idx, uv, src, n_bad = replace_invalid_faces(idx, uv, vids[vmap], mesh.faces[fids])
+        degenerate += n_bad
         new_faces[fids] = idx + offset
         new_src.append(src)
         new_uv.append(uv)

@@ -93,3 +93,17 @@ def test_cli_unwrap_and_skip(tmp_path, cli):
     assert np.allclose(load_mesh(out2).uvs, load_mesh("samples/meshes/wall.obj").uvs)
     r = cli("unwrap", "samples/meshes/wall.obj", "-o", out2, "--force", "--json")
     assert r.code == 0 and '"skipped": false' in r.out
+
+
+def test_invalid_faces_replaced():
+    """Faces xatlas marks 0xFFFFFFFF keep their original vertices, with zero-area UVs, none dropped."""
+    from bumptool.unwrap import INVALID, replace_invalid_faces
+
+    idx = np.array([[0, 1, 2], [INVALID, INVALID, INVALID], [2, 1, INVALID]], dtype=np.int64)
+    uv = np.array([[0.1, 0.1], [0.9, 0.1], [0.5, 0.9]])
+    src = np.array([10, 11, 12])
+    original = np.array([[10, 11, 12], [13, 14, 15], [12, 11, 16]])
+    idx2, uv2, src2, n = replace_invalid_faces(idx, uv, src, original)
+    assert n == 2 and (idx2 != INVALID).all() and idx2.max() < len(src2)
+    assert (src2[idx2] == original).all()
+    assert np.allclose(uv2[idx2[1:]], 0) and np.allclose(uv2[idx2[0]], uv)
