@@ -131,13 +131,14 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
 def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
                 normal_path: str | os.PathLike | None = None, depth: float = DEFAULT_DEPTH, alpha: str = "depth",
                 kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
-                convention: str = "opengl", bits: int | None = 16, channel: str = "auto",
+                convention: str = "opengl", bits: int | None = None, channel: str = "auto",
                 resize: bool = False) -> dict[str, Any]:
     """Write an RGBA relief texture: RGB = normal map, A = depth 1 - h (or h with ``alpha='height'``).
 
     RGB is computed from the height with the same options as :func:`make_normal_map`
     (so it equals ``normal``'s output at the same bits exactly), or taken from
     ``normal_path`` and re-encoded to the pack's bits (8-bit code c -> 257 c at 16 bits).
+    ``bits``: 8, 16 or 32 (float); None = the format's default (PNG and TIFF 16, EXR float, TGA 8).
     Sizes must match unless ``resize``, which resamples the height (bilinear, ``edges``)
     to the normal map's size and says so in the warnings. Metadata records
     ``bumptool:depth``, ``bumptool:alpha`` and ``bumptool:convention``.
@@ -155,7 +156,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
         alpha = check_alpha_mode(alpha)
     except ValueError as e:
         raise UsageError(str(e), height_path) from None
-    bits_out = output_bits(out_path, 16 if bits is None else bits)
+    bits_out = output_bits(out_path, bits)  # None: the format's default (PNG and TIFF 16, EXR float, TGA 8)
     stage = _Stages()
     warnings: list[str] = []
     inputs = [height_path]

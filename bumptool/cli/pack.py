@@ -22,8 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="use this normal map for RGB instead of computing it from HEIGHT (one input only)")
     parser.add_argument("--alpha", choices=ALPHA_MODES, default="depth",
                         help="alpha holds depth = 1 - height (default, as the seed's parallax shaders read) or height")
-    parser.add_argument("--bits", type=int, choices=(8, 16, 32), default=16,
-                        help="bits per channel (default 16; 32 = float for EXR/TIFF)")
+    parser.add_argument("--bits", type=int, choices=(8, 16, 32), default=None,
+                        help="bits per channel (default: the format's, PNG 16, EXR 32 float)")
     parser.add_argument("--resize", action="store_true",
                         help="resample the height to the normal map's size when they differ (else an error)")
     add_relief_options(parser)
