@@ -306,3 +306,23 @@ def test_float_outputs(cli, tmp_path, height):
     np.testing.assert_array_equal(pi.pixels[..., :3], ni.pixels)
     hcodes, _ = pypng(height)
     np.testing.assert_allclose(pi.pixels[..., 3], 1 - hcodes[..., 0] / 65535.0, atol=1e-6)
+
+
+def test_channel_and_invert(cli, tmp_path):
+    """--channel picks the height channel of an RGB file (default luma); --invert reads white as deep."""
+    rng = np.random.default_rng(4)
+    g = rng.random((16, 16))
+    rgb = np.zeros((16, 16, 3))
+    rgb[..., 1] = g
+    write_image(tmp_path / "rgb.png", rgb, bits=16)
+    write_image(tmp_path / "g.png", g, bits=16)
+    write_image(tmp_path / "inv.png", 1 - g, bits=16)
+    outs = {}
+    for name, argv in {"green": ["rgb.png", "--channel", "g"], "gray": ["g.png"],
+                       "luma": ["rgb.png"], "inverted": ["inv.png", "--invert"]}.items():
+        out = tmp_path / f"{name}_n.png"
+        assert cli("normal", tmp_path / argv[0], *argv[1:], "-o", out, "--depth", "0.2").code == 0
+        outs[name] = pypng(out)[0]
+    np.testing.assert_array_equal(outs["green"], outs["gray"])
+    assert np.abs(outs["inverted"] - outs["gray"]).max() <= 1  # 1 - g re-quantised: at most one code
+    assert not np.array_equal(outs["luma"], outs["gray"])  # luma = 0.7152 g: a flatter map

@@ -120,3 +120,17 @@ def test_resize_bilinear_preserves_linear_and_constant():
     inner = (xs > x[0]) & (xs < x[-1])
     np.testing.assert_allclose(out[:, inner], np.tile(xs[inner], (4, 1)), atol=1e-12)
     np.testing.assert_allclose(resize_bilinear(np.full((3, 5), 0.3), (7, 2)), 0.3)
+
+
+@pytest.mark.parametrize("suffix", [".tga", ".tif"])
+def test_pack_other_formats_keep_rgb_at_zero_alpha(tmp_path, suffix):
+    """8-bit TGA and TIFF packs keep the normal map's RGB where alpha is 0 and 255 (unassociated alpha)."""
+    from bumptool.images import quantize, read_image
+
+    write_image(tmp_path / "h.png", height_with_extremes(), bits=16)
+    make_normal_map(tmp_path / "h.png", tmp_path / f"n{suffix}", bits=8)
+    make_packed(tmp_path / "h.png", tmp_path / f"p{suffix}", bits=8)
+    p = quantize(read_image(tmp_path / f"p{suffix}").pixels, 8)
+    n = quantize(read_image(tmp_path / f"n{suffix}").pixels, 8)
+    assert (p[..., 3] == 0).any() and (p[..., 3] == 255).any()
+    np.testing.assert_array_equal(p[..., :3], n)
