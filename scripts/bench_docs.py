@@ -51,10 +51,11 @@ PLACES = {
 """document -> subject -> heading (prefix) of the section the generated block belongs in."""
 
 FULL_TABLE_MAX_ROWS = 40
-"""Up to this many rows the benchmarks table lists every row; beyond, each series' Pareto front."""
+"""Up to this many rows the benchmarks table lists every row; beyond, per-series medians."""
 
-PARETO_ROWS = 6
-"""Points of each series' Pareto front shown when the rows are too many for one table."""
+BUDGET_SUBJECTS = ("normal", "parallax")
+"""Subjects whose series are alternatives for one job (kernels, techniques), so a per-setting choice
+between them means something; elsewhere series are different inputs (contents, meshes)."""
 
 BUDGET_SETTINGS = 8
 """Settings shown in the pick-by-budget table (evenly spread over those shared by 3+ series)."""
@@ -105,6 +106,22 @@ def _extra_columns(rows: list[dict]) -> list[str]:
             counts[k] = counts.get(k, 0) + 1
     keys = [k for k, n in counts.items() if n * 2 >= len(rows)]
     return keys[:MAX_EXTRA_COLUMNS]
+
+
+def _median_table(rows: list[dict], columns: list[str]) -> list[str]:
+    """Per series: settings, median seconds, median error and the median of each numeric extra column."""
+    numeric = [c for c in columns if all(isinstance(r.get(c), (int, float)) and not isinstance(r.get(c), bool)
+                                         for r in rows if c in r)]
+    head = ["series", "settings", "median s", "median error", "unit", *(f"median {c}" for c in numeric)]
+    out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i in (0, 4) else "--:" for i in range(len(head))) + "|"]
+    for series, rs in group_by_series(rows).items():
+        cells = [_cell(series), str(len(rs)), _cell(statistics.median(r["seconds"] for r in rs)),
+                 _cell(statistics.median(r["error"] for r in rs)), _cell(_units(rs))]
+        for c in numeric:
+            vals = [r[c] for r in rs if isinstance(r.get(c), (int, float))]
+            cells.append(_cell(statistics.median(vals)) if vals else "")
+        out.append("| " + " | ".join(cells) + " |")
+    return out
 
 
 def _spread(rows: list[dict], n: int) -> list[dict]:
@@ -171,12 +188,14 @@ def benchmarks_block(record: dict, figures: list[str]) -> list[str]:
         if rows:
             lines.append(f"All {len(rows)} settings:")
     else:
-        shown = [r for rs in group_by_series(rows).values() for r in _spread(pareto_front(rs), PARETO_ROWS)]
-        lines.append(f"Up to {PARETO_ROWS} points of the Pareto front (time against error) of each series: "
-                     f"{len(shown)} of {len(rows)} settings; every row is in `bench-out/{record['subject']}.json`.")
+        shown = []
+        lines.append(f"Medians over each series' settings ({len(rows)} rows; every row is in "
+                     f"`bench-out/{record['subject']}.json`):")
+        lines += ["", *_median_table(rows, columns), ""]
     if shown:
         lines += ["", *_table(shown, columns, _units(rows)), ""]
-    lines += budget_table(rows)
+    if record["subject"] in BUDGET_SUBJECTS:
+        lines += budget_table(rows)
     return lines
 
 
