@@ -15,9 +15,12 @@ mesh" (2001), and Mikkelsen, "Simulation of wrinkled surfaces revisited"
 
 Design notes
 ------------
-* Everything is whole-array numpy: one pass per face, one per corner and a
-  ``np.bincount`` per component to sum corners into vertices. bincount adds
-  in index order, so the result does not depend on threads (deterministic).
+* The per-face and per-corner work is one compiled pass
+  (:mod:`bumptool._tangent_kernels`, numba, sequential, so sums are in index
+  order and deterministic); grouping is numpy (``np.unique`` over corners).
+  Rejected: the same maths as whole-array numpy, 1.2 M corners/s with angle
+  weighting on a 1M-triangle sphere (2.6 s; temporaries dominate) against
+  about 4 M corners/s compiled (docs/benchmarks.md).
 * Corners are grouped by (vertex, w). A vertex whose corners disagree on w
   (a mirrored UV seam) is split into two vertices, never averaged across
   the mirror. ``source`` maps new vertices to the input's.
