@@ -107,3 +107,19 @@ def test_invalid_faces_replaced():
     assert n == 2 and (idx2 != INVALID).all() and idx2.max() < len(src2)
     assert (src2[idx2] == original).all()
     assert np.allclose(uv2[idx2[1:]], 0) and np.allclose(uv2[idx2[0]], uv)
+
+
+def test_unwrap_deterministic_with_parts():
+    """Three separate parts unwrapped twice give identical UVs and faces (xatlas threads or not)."""
+    import trimesh
+
+    parts = []
+    for k in range(3):
+        s = trimesh.creation.icosphere(subdivisions=2)
+        s.apply_translation([3.0 * k, 0, 0])
+        parts.append(s)
+    m = tri_mesh(trimesh.util.concatenate(parts))
+    a, ra = unwrap_mesh(m)
+    b, _ = unwrap_mesh(m)
+    assert ra["parts"] == 3
+    assert a.uvs.tobytes() == b.uvs.tobytes() and a.faces.tobytes() == b.faces.tobytes()
