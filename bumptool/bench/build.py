@@ -9,9 +9,10 @@
   serial executor, a 2-process local pool and a 2-worker Dask LocalCluster;
   ``seconds`` = wall time per step (scheduling, pickling, state and cache
   bookkeeping). ``error`` = failed steps.
-* ``speedup`` rows: a scene with real operations (10 materials, 512^2
-  textures, 128 px previews), built cold by ``python -m bumptool build`` with
-  -j 1 and -j 2 (numba's disk cache warmed first); ``speedup`` = t1 / t2.
+* ``speedup`` rows: a scene with real operations (10 materials, 1024^2
+  textures, 256 px previews, 32 steps), built cold by ``python -m bumptool
+  build`` with -j 1 and -j 2 (numba's disk cache warmed first; best of two
+  alternating runs); ``speedup`` = t1 / t2.
   ``error`` = 0 if both builds are byte-identical, else the number of files that differ.
 
 Quick mode shrinks the scene and skips Dask (its cluster start-up alone is
@@ -20,7 +21,9 @@ several seconds).
 
 from __future__ import annotations
 
+import math
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -159,8 +162,8 @@ def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
 
 def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     """Cold builds as a user runs them: ``python -m bumptool build -j N`` in a fresh process each."""
-    materials, size = (2, 32) if quick else (10, 512)
-    scene = make_scene(tmp / "speed", materials=materials, size=size, previews="used", preview_size=128)
+    materials, size, preview = (2, 32, 32) if quick else (10, 1024, 256)
+    scene = make_scene(tmp / "speed", materials=materials, size=size, previews="used", preview_size=preview)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
 
     def cli(jobs: int, name: str) -> float:
@@ -171,12 +174,19 @@ def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
 
     if not quick:
         cli(1, "warm")  # fills numba's on-disk caches so neither timed run compiles
-    times = {jobs: cli(jobs, f"j{jobs}") for jobs in (1, 2)}
+    repeats = 1 if quick else 2  # the best of two, alternating -j 1 and -j 2, to damp a busy machine
+    times = {1: math.inf, 2: math.inf}
+    for rep in range(repeats):
+        for jobs in (1, 2):
+            shutil.rmtree(tmp / f"j{jobs}", ignore_errors=True)
+            shutil.rmtree(tmp / f"cache-j{jobs}", ignore_errors=True)
+            times[jobs] = min(times[jobs], cli(jobs, f"j{jobs}"))
     a, b = _outputs(tmp / "j1"), _outputs(tmp / "j2")
     differ = sum(1 for k in a.keys() | b.keys() if a.get(k) != b.get(k))
     rows = []
     for jobs in (1, 2):
-        rows.append({"series": "real build (CLI, cold process)", "setting": f"-j {jobs}, {materials} materials {size}px",
+        rows.append({"series": "real build (CLI, cold process)",
+                     "setting": f"-j {jobs}, {materials} materials {size}px, previews {preview}px",
                      "seconds": times[jobs], "error": float(differ), "error_unit": "files differing",
                      "speedup": times[1] / times[jobs]})
         if progress:
