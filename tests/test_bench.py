@@ -243,3 +243,15 @@ def test_bench_docs_fills_markers_and_keeps_prose(tmp_path, fakes, monkeypatch):
     tool.main([str(bench), "--docs", str(docs)])
     new = (docs / "benchmarks.md").read_text()
     assert new.count("<!-- bench:parallax -->") == 1 and "8 steps" not in new and "All 1 settings" in new
+
+
+def test_cli_usage_errors_are_one_line(cli, tmp_path, fakes):
+    """An unknown --only subject is a usage error (exit 2); an output that is a file fails with one line (exit 1)."""
+    r = cli("bench", "--only", "nope", "-o", tmp_path / "b")
+    assert r.code == 2 and "invalid choice" in r.err
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    r = cli("bench", "--quick", "-o", f)
+    assert r.code == 1 and r.err.strip().count("\n") == 0 and "not a folder" in r.err
+    r = cli("bench", "--help")
+    assert r.code == 0 and "bumptool bench --quick" in r.out
