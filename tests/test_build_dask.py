@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -11,6 +12,7 @@ from bumptool.errors import BumptoolError, UsageError
 from test_build_e2e import make_scene, outputs_of
 
 distributed = pytest.importorskip("distributed")
+DASK_TEST_TIMEOUT = 120.0
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +29,9 @@ def test_dask_build_is_byte_identical_to_local(cluster, tmp_path):
 
     scene = make_scene(tmp_path)
     local = build_scene(scene, out_dir=tmp_path / "local", jobs=1, cache_dir=tmp_path / "c1")
-    remote = build_scene(scene, out_dir=tmp_path / "dask", dask=cluster.scheduler_address, cache_dir=tmp_path / "c2")
+    with ThreadPoolExecutor(1) as pool:  # bounded: a hung cluster fails the test instead of hanging it
+        remote = pool.submit(build_scene, scene, out_dir=tmp_path / "dask", dask=cluster.scheduler_address,
+                             cache_dir=tmp_path / "c2").result(timeout=DASK_TEST_TIMEOUT)
     assert local["ok"] and remote["ok"], remote["failed"]
     assert remote["executor"].startswith("dask ") and len(remote["ran"]) == len(remote["steps"])
     with distributed.Client(cluster.scheduler_address, timeout=10) as client:
