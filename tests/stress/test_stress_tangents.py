@@ -65,7 +65,7 @@ def check_guarantees(res, normals, positions, faces) -> None:
 
 
 @st.composite
-def nasty_meshes(draw):
+def nasty_meshes(draw, *, with_scale=False):
     """A patch plus any of: zero-area triangles, collinear or identical UVs, a mirror island,
     a non-manifold fin, isolated vertices, zero normals; at a scale of 1e-6..1e6 and an offset up to 1e6."""
     nx, ny = draw(st.integers(2, 6)), draw(st.integers(2, 6))
@@ -105,6 +105,8 @@ def nasty_meshes(draw):
         uv = np.full_like(uv, 0.5)
     scale = draw(st.sampled_from([1e-6, 1.0, 1e6]))
     offset = draw(st.sampled_from([0.0, 1e3, 1e6]))
+    if with_scale:
+        return p * scale + offset, n, uv, f, scale, offset
     return p * scale + offset, n, uv, f
 
 
@@ -115,6 +117,23 @@ def test_guarantees_hold_on_pathological_meshes(mesh, weighting):
     p, n, uv, f = mesh
     res = compute_tangents(p, n, uv, f, weighting=weighting)
     check_guarantees(res, n, p, f)  # (T . N is not checked where N was zero: it falls back to the mesh's)
+
+
+@settings(max_examples=80, deadline=None)
+@given(mesh=nasty_meshes(with_scale=True), seed=st.integers(0, 10_000))
+def test_pathological_meshes_rotate_with_the_mesh(mesh, seed):
+    """On the pathological meshes too, a rigid transform rotates every non-fallback tangent and keeps signs and splits."""
+    p, n, uv, f, scale, offset = mesh
+    rng = np.random.default_rng(seed)
+    rot = random_rotation(rng)
+    base = compute_tangents(p, n, uv, f)
+    moved = compute_tangents(p @ rot.T + rng.normal(size=3) * scale, n @ rot.T, uv, f)
+    check_guarantees(moved, n @ rot.T, p, f)
+    np.testing.assert_array_equal(moved.signs, base.signs)
+    np.testing.assert_array_equal(moved.source, base.source)
+    keep = ~(base.fallback | moved.fallback)  # the fallback frame is tied to the axes by design
+    tol = 1e-7 + 1e-13 * (offset + np.abs(p).max()) / scale
+    assert np.abs(moved.tangents[keep] - base.tangents[keep] @ rot.T).max(initial=0.0) <= tol
 
 
 def random_rotation(rng) -> np.ndarray:
