@@ -127,8 +127,9 @@ def _draw(path: Path, panels: list[dict[str, Any]], *, title: str, footer: str) 
     FigureCanvasAgg(fig)
     import matplotlib
 
-    cmap = matplotlib.colormaps["tab10" if len(series) <= 10 else "tab20"]
-    colours = {s: cmap(i % cmap.N) for i, s in enumerate(series)}
+    names = ("tab10",) if len(series) <= 10 else ("tab20", "tab20b", "tab20c")
+    palette = [c for name in names for c in matplotlib.colormaps[name].colors]
+    colours = {s: palette[i % len(palette)] for i, s in enumerate(series)}
     markers = {s: _MARKERS[i % len(_MARKERS)] for i, s in enumerate(series)}
     for k, p in enumerate(panels):
         ax = fig.add_subplot(len(panels), 1, k + 1)
