@@ -25,18 +25,38 @@ TILE_RATIO_MAX = 3.0
 """A seam jump more than this many times the typical interior jump means 'does not tile'."""
 
 
+BLOCK_ROWS = 256
+"""Rows processed at a time, so a 4096^2 map needs a few row blocks of scratch, not image-sized copies."""
+
+
+def _blocks(n: int):
+    for r0 in range(0, n, BLOCK_ROWS):
+        yield r0, min(n, r0 + BLOCK_ROWS)
+
+
+def _rows_wrapped(x: np.ndarray, r0: int, r1: int, halo: int) -> np.ndarray:
+    """Rows r0 - halo .. r1 + halo - 1 of x, wrapping around, as float32."""
+    idx = np.arange(r0 - halo, r1 + halo) % x.shape[0]
+    return np.asarray(x[idx], dtype=np.float32)
+
+
 def describe_pixels(pixels: np.ndarray) -> dict:
     """Per-channel min / max / mean and NaN / inf counts of (H, W, C) pixels (NaN-tolerant)."""
-    px = np.asarray(pixels, dtype=np.float32)
-    finite = np.isfinite(px)
+    px = np.asarray(pixels)
     chans = []
+    nan = inf = 0
     for c in range(px.shape[2]):
-        vals = px[..., c][finite[..., c]]
-        chans.append({"min": float(vals.min()) if vals.size else None,
-                      "max": float(vals.max()) if vals.size else None,
-                      "mean": float(vals.mean(dtype=np.float64)) if vals.size else None})
-    return {"nan": int(np.count_nonzero(np.isnan(px))), "inf": int(np.count_nonzero(np.isinf(px))),
-            "channel_stats": chans}
+        ch = px[..., c]
+        nan += int(np.count_nonzero(np.isnan(ch)))
+        inf += int(np.count_nonzero(np.isinf(ch)))
+        finite = np.isfinite(ch)
+        has = bool(finite.any())
+        all_finite = bool(finite.all())
+        vals = ch if all_finite else ch[finite]
+        chans.append({"min": float(vals.min()) if has else None,
+                      "max": float(vals.max()) if has else None,
+                      "mean": float(vals.mean(dtype=np.float64)) if has else None})
+    return {"nan": nan, "inf": inf, "channel_stats": chans}
 
 
 def unit_tolerance(bits: int, is_float: bool) -> float:
@@ -47,23 +67,29 @@ def unit_tolerance(bits: int, is_float: bool) -> float:
 
 
 def looks_like_normal_map(pixels: np.ndarray) -> bool:
-    """True if (H, W, >=3) pixels decode to mostly near-unit vectors facing +Z."""
+    """True if (H, W, >=3) pixels decode to mostly near-unit vectors facing +Z (judged on <= ~1M texels)."""
     px = np.asarray(pixels)
-    if px.ndim != 3 or px.shape[2] < 3 or not np.all(np.isfinite(px[..., :3])):
+    if px.ndim != 3 or px.shape[2] < 3:
         return False
-    n = px[..., :3].astype(np.float32) * 2.0 - 1.0
+    step = max(1, int(np.sqrt(px.shape[0] * px.shape[1] / 1e6)))
+    n = np.asarray(px[::step, ::step, :3], dtype=np.float32) * 2.0 - 1.0
+    if not np.all(np.isfinite(n)):
+        return False
     length = np.linalg.norm(n, axis=-1)
     return bool(np.median(np.abs(length - 1.0)) < 0.05 and np.mean(n[..., 2] > 0) > 0.9)
 
 
 def non_unit_share(rgb: np.ndarray, *, tolerance: float) -> float:
     """Share of texels whose decoded vector rgb*2-1 has | |n| - 1 | > tolerance."""
-    n = np.asarray(rgb, dtype=np.float32)[..., :3] * 2.0 - 1.0
-    return float(np.mean(np.abs(np.linalg.norm(n, axis=-1) - 1.0) > tolerance))
+    bad = 0
+    for r0, r1 in _blocks(rgb.shape[0]):
+        n = np.asarray(rgb[r0:r1, :, :3], dtype=np.float32) * 2.0 - 1.0
+        bad += int(np.count_nonzero(np.abs(np.linalg.norm(n, axis=-1) - 1.0) > tolerance))
+    return bad / float(rgb.shape[0] * rgb.shape[1])
 
 
 def _slopes(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    nz = np.maximum(normals[..., 2].astype(np.float64), 1e-3)
+    nz = np.maximum(normals[..., 2], np.float32(1e-3))
     return -normals[..., 0] / nz, -normals[..., 1] / nz
 
 
@@ -71,12 +97,19 @@ def curl_energies(normals: np.ndarray) -> tuple[float, float]:
     """Mean squared curl of the slope field read as OpenGL and as DirectX: (E_opengl, E_directx).
 
     normals : (H, W, 3) decoded as OpenGL (green up). Central differences with wrap,
-    d/dy = -d/drow (v up). Per-texel units; only the ratio matters.
+    d/dy = -d/drow (v up). Per-texel units; only the ratio matters. Slopes p = -n_x/n_z,
+    q = -n_y/n_z (n_z clamped to >= 1e-3). Processed in row blocks (float32, sums in float64).
     """
-    p, q = _slopes(normals)
-    dp_dy = -(np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)) / 2.0
-    dq_dx = (np.roll(q, -1, axis=1) - np.roll(q, 1, axis=1)) / 2.0
-    return float(np.mean((dp_dy - dq_dx) ** 2)), float(np.mean((dp_dy + dq_dx) ** 2))
+    e_gl = e_dx = 0.0
+    for r0, r1 in _blocks(normals.shape[0]):
+        p, q = _slopes(_rows_wrapped(normals, r0, r1, 1))
+        dp_dy = (p[:-2] - p[2:]) * np.float32(0.5)  # row i-1 is up the image
+        qi = q[1:-1]
+        dq_dx = (np.roll(qi, -1, axis=1) - np.roll(qi, 1, axis=1)) * np.float32(0.5)
+        e_gl += float(np.sum(np.square(dp_dy - dq_dx), dtype=np.float64))
+        e_dx += float(np.sum(np.square(dp_dy + dq_dx), dtype=np.float64))
+    count = float(normals.shape[0] * normals.shape[1])
+    return e_gl / count, e_dx / count
 
 
 def guess_convention(normals: np.ndarray) -> dict:
@@ -95,23 +128,29 @@ def guess_convention(normals: np.ndarray) -> dict:
 def tiling(values: np.ndarray) -> dict:
     """Seam jump over typical interior jump, per axis, for (H, W) or (H, W, C) values.
 
-    Returns {"tiles": bool, "ratio_u": float, "ratio_v": float}; an axis shorter
-    than 3 texels counts as tiling (ratio 0).
+    Jumps are summed over channels; ratio = mean seam jump (last column -> first,
+    last row -> first) / mean jump between interior neighbours. Returns
+    {"tiles": bool, "ratio_u": float, "ratio_v": float}; an axis shorter than
+    3 texels counts as tiling (ratio 0).
     """
-    x = np.asarray(values, dtype=np.float64)
+    x = np.asarray(values)
     if x.ndim == 2:
         x = x[..., None]
+    rows, cols = x.shape[:2]
+    ju = jv = 0.0
+    for r0, r1 in _blocks(rows):
+        blk = np.asarray(x[r0:min(rows, r1 + 1)], dtype=np.float32)  # one extra row for the v jumps
+        ju += float(np.sum(np.abs(np.diff(blk[: r1 - r0], axis=1)), dtype=np.float64))
+        jv += float(np.sum(np.abs(np.diff(blk, axis=0)), dtype=np.float64))
 
-    def ratio(axis: int) -> float:
-        n = x.shape[axis]
+    def ratio(n: int, jumps: float, pairs: int, first, last) -> float:
         if n < 3:
             return 0.0
-        jumps = np.abs(np.diff(x, axis=axis)).sum(axis=-1)
-        seam = np.abs(np.take(x, 0, axis=axis) - np.take(x, n - 1, axis=axis)).sum(axis=-1)
-        typical = float(np.mean(jumps))
-        return float(np.mean(seam)) / max(typical, 1e-6)
+        seam = float(np.mean(np.abs(np.asarray(first, np.float64) - np.asarray(last, np.float64)).sum(axis=-1)))
+        return seam / max(jumps / pairs, 1e-6)
 
-    ru, rv = ratio(1), ratio(0)
+    ru = ratio(cols, ju, rows * (cols - 1), x[:, 0], x[:, -1])
+    rv = ratio(rows, jv, (rows - 1) * cols, x[0], x[-1])
     return {"tiles": bool(ru <= TILE_RATIO_MAX and rv <= TILE_RATIO_MAX), "ratio_u": round(ru, 3),
             "ratio_v": round(rv, 3)}
 
@@ -132,7 +171,9 @@ def normal_map_report(rgb: np.ndarray, *, bits: int, is_float: bool, convention:
     before the guess (the guess is about the file as stored, so use 'opengl').
     """
     tol = unit_tolerance(bits, is_float)
-    normals = decode_normals(rgb, convention=convention)
+    normals = np.empty(rgb.shape[:2] + (3,), dtype=np.float32)
+    for r0, r1 in _blocks(rgb.shape[0]):
+        normals[r0:r1] = decode_normals(rgb[r0:r1], convention=convention)
     return {"non_unit_share": non_unit_share(rgb, tolerance=tol), "unit_tolerance": round(tol, 5),
             "convention_guess": guess_convention(normals), "tiling": tiling(normals)}
 
@@ -149,9 +190,11 @@ def compare_with_height(rgb: np.ndarray, height: np.ndarray, *, depth: float, co
     if rgb.shape[:2] != height.shape:
         raise ValueError(f"sizes differ: normal {rgb.shape[1]}x{rgb.shape[0]}, height {height.shape[1]}x{height.shape[0]}")
     implied = height_to_normal(height, depth=depth, kernel=kernel or DEFAULT_KERNEL, edges=edges)
-    ang = angle_degrees(decode_normals(rgb, convention=convention), implied)
-    return {"mean_deg": round(float(ang.mean()), 4), "p95_deg": round(float(np.percentile(ang, 95)), 4),
-            "max_deg": round(float(ang.max()), 4)}
+    ang = np.empty(height.shape, dtype=np.float32)
+    for r0, r1 in _blocks(height.shape[0]):
+        ang[r0:r1] = angle_degrees(decode_normals(rgb[r0:r1], convention=convention), implied[r0:r1])
+    return {"mean_deg": round(float(ang.mean(dtype=np.float64)), 4),
+            "p95_deg": round(float(np.percentile(ang, 95)), 4), "max_deg": round(float(ang.max()), 4)}
 
 
 def inspect_file(path: str, *, height: str | None = None, depth: float | None = None,

@@ -90,3 +90,25 @@ def test_describe_and_detect():
     assert d["nan"] == 1 and d["inf"] == 0 and d["channel_stats"][0]["max"] == 2.0
     assert not looks_like_normal_map(np.random.default_rng(0).random((8, 8, 3)))
     assert looks_like_normal_map(quantised(height_to_normal(smooth_periodic()), 8))
+
+
+def test_row_blocks_equal_whole_array():
+    """Row-block processing (600 rows > one block) gives the whole-array results: curl, tiling, non-unit share."""
+    from bumptool import inspection
+
+    rng = np.random.default_rng(9)
+    n = decode_normals(rng.random((600, 40, 3)).astype(np.float32))
+    p, q = -n[..., 0] / np.maximum(n[..., 2], 1e-3), -n[..., 1] / np.maximum(n[..., 2], 1e-3)
+    dp_dy = (np.roll(p, 1, axis=0) - np.roll(p, -1, axis=0)) / 2
+    dq_dx = (np.roll(q, -1, axis=1) - np.roll(q, 1, axis=1)) / 2
+    want = (np.mean((dp_dy - dq_dx) ** 2), np.mean((dp_dy + dq_dx) ** 2))
+    assert inspection.BLOCK_ROWS < 600
+    np.testing.assert_allclose(inspection.curl_energies(n), want, rtol=1e-5)
+    x = n.astype(np.float64)
+    ru = np.abs(x[:, 0] - x[:, -1]).sum(-1).mean() / np.abs(np.diff(x, axis=1)).sum(-1).mean()
+    rv = np.abs(x[0] - x[-1]).sum(-1).mean() / np.abs(np.diff(x, axis=0)).sum(-1).mean()
+    t = inspection.tiling(n)
+    assert t["ratio_u"] == pytest.approx(ru, abs=2e-3) and t["ratio_v"] == pytest.approx(rv, abs=2e-3)
+    rgb = rng.random((600, 40, 3))
+    length = np.linalg.norm(rgb * 2 - 1, axis=-1)
+    assert inspection.non_unit_share(rgb, tolerance=0.1) == pytest.approx(np.mean(np.abs(length - 1) > 0.1))
