@@ -32,6 +32,7 @@ demo: setup
 bench: setup
 	$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[bench]'
 	$(PY) -m bumptool bench -o bench-out
+	$(PY) scripts/bench_docs.py bench-out
 
 bench-quick: setup
 	$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[bench]'
