@@ -137,6 +137,15 @@ def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, par
     return out
 
 
+def _output(out, shape, dtype) -> np.ndarray:
+    if out is None:
+        return np.empty(shape + (3,), dtype=dtype)
+    if out.shape[:2] != shape or out.ndim != 3 or out.shape[2] < 3 or out.dtype != dtype \
+            or not out.flags.c_contiguous:
+        raise ValueError(f"out must be C-contiguous {shape + (3,)}+ {np.dtype(dtype)}, got {out.shape} {out.dtype}")
+    return out
+
+
 def height_to_normal(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel: str = DEFAULT_KERNEL,
                      edges: str = "wrap", invert: bool = False, parallel: bool = True) -> np.ndarray:
     """Unit tangent-space normals (OpenGL, +Y up the image) of a heightfield.
@@ -163,11 +172,14 @@ def height_to_normal(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel
 
 def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFAULT_DEPTH,
                            kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
-                           convention: str = "opengl", parallel: bool = True) -> np.ndarray:
+                           convention: str = "opengl", parallel: bool = True,
+                           out: np.ndarray | None = None) -> np.ndarray:
     """Like :func:`height_to_normal`, encoded in the same pass as integer RGB codes.
 
     bits : 8 -> uint8, 16 -> uint16. Codes are round(n * m/2 + m/2), m = 2**bits - 1
     (rounding, never truncation); ``convention='directx'`` negates green before encoding.
+    out : optional C-contiguous (H, W, C >= 3) array of that dtype; channels 0-2 are
+        written, the others left alone (e.g. a packed texture's alpha). Returned.
 
     Returns (H, W, 3) uint8 or uint16, equal to ``quantize(encode_normals(n))`` up to
     ties (one code at most, where n * m/2 + m/2 is within float32 rounding of .5;
@@ -176,21 +188,22 @@ def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFA
     if bits not in (8, 16):
         raise ValueError(f"bits must be 8 or 16 for integer codes, got {bits}")
     h = _check(height, depth, kernel, edges)
-    out = np.empty(h.shape + (3,), dtype=np.uint8 if bits == 8 else np.uint16)
+    out = _output(out, h.shape, np.uint8 if bits == 8 else np.uint16)
     return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
                     convention=convention, maxv=float((1 << bits) - 1), parallel=parallel)
 
 
 def height_to_normal_rgb(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel: str = DEFAULT_KERNEL,
                          edges: str = "wrap", invert: bool = False, convention: str = "opengl",
-                         parallel: bool = True) -> np.ndarray:
+                         parallel: bool = True, out: np.ndarray | None = None) -> np.ndarray:
     """Like :func:`height_to_normal`, encoded in the same pass as float RGB = n * 0.5 + 0.5.
 
     For float outputs (EXR, 32-bit TIFF): (H, W, 3) float32 in [0, 1], equal to
     ``encode_normals(height_to_normal(...), convention=convention)`` without the
     intermediate array. ``convention='directx'`` stores -n_y in green.
+    ``out`` as in :func:`height_to_normal_codes` (float32).
     """
     h = _check(height, depth, kernel, edges)
-    out = np.empty(h.shape + (3,), dtype=np.float32)
+    out = _output(out, h.shape, np.float32)
     return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
                     convention=convention, maxv=-1.0, parallel=parallel)

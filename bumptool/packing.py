@@ -23,7 +23,7 @@ def quantize_codes(values: np.ndarray, bits: int) -> np.ndarray:
         raise ValueError(f"bits must be 8 or 16, got {bits}")
     maxv = (1 << bits) - 1
     x = np.clip(np.asarray(values, dtype=np.float64), 0.0, 1.0) * maxv
-    return np.rint(x).astype(np.uint8 if bits == 8 else np.uint16)
+    return np.rint(x, out=x).astype(np.uint8 if bits == 8 else np.uint16)
 
 
 def alpha_from_height(height: np.ndarray, *, alpha: str = "depth") -> np.ndarray:
@@ -53,6 +53,38 @@ def pack_rgba(rgb_codes: np.ndarray, alpha_codes: np.ndarray) -> np.ndarray:
     out[..., :3] = rgb
     out[..., 3] = a
     return out
+
+
+def fill_alpha(out: np.ndarray, height: np.ndarray, *, alpha: str = "depth") -> np.ndarray:
+    """Write the packed alpha of ``height`` into ``out[..., 3]``, row block by row block.
+
+    out : (H, W, 4) uint8 / uint16 (codes, rounded) or float32 (values in [0, 1]).
+    Scratch memory is a few row blocks, not image-sized copies. Returns ``out``.
+    """
+    check_alpha_mode(alpha)
+    for r0 in range(0, out.shape[0], _BLOCK):
+        a = alpha_from_height(height[r0:r0 + _BLOCK], alpha=alpha)
+        out[r0:r0 + _BLOCK, :, 3] = a if out.dtype.kind == "f" else quantize_codes(a, _bits_of(out))
+    return out
+
+
+def fill_rgb(out: np.ndarray, rgb: np.ndarray) -> np.ndarray:
+    """Write encoded RGB values in [0, 1] (H, W, >=3) into ``out[..., :3]``, re-encoded to out's bits.
+
+    Integer ``out``: codes = round(value * (2**bits - 1)), so an 8-bit code c becomes 257 c at
+    16 bits and a 16-bit code read back is itself. Float ``out``: copied. Row blocks. Returns ``out``.
+    """
+    for r0 in range(0, out.shape[0], _BLOCK):
+        v = rgb[r0:r0 + _BLOCK, :, :3]
+        out[r0:r0 + _BLOCK, :, :3] = v if out.dtype.kind == "f" else quantize_codes(v, _bits_of(out))
+    return out
+
+
+_BLOCK = 256
+
+
+def _bits_of(out: np.ndarray) -> int:
+    return 8 if out.dtype == np.uint8 else 16
 
 
 def resize_bilinear(image: np.ndarray, shape: tuple[int, int], *, edges: str = "wrap") -> np.ndarray:

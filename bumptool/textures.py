@@ -147,7 +147,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     "convention", "normal_from": "height" | path, "resized": bool}.
     """
     from bumptool.images import output_bits, read_image, write_image
-    from bumptool.packing import alpha_from_height, pack_rgba, quantize_codes, resize_bilinear
+    from bumptool.packing import fill_alpha, fill_rgb, resize_bilinear
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
     _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
@@ -196,29 +196,31 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
         if w:
             warnings.append(w)
     with stage("normal"):
+        dtype = {8: np.uint8, 16: np.uint16}.get(bits_out, np.float32)
+        pixels = np.empty(h.shape + (4,), dtype=dtype)  # filled in place: no separate RGB and A images
         if nimage is not None:
-            rgb = nimage.pixels[..., :3]
-            rgb = quantize_codes(rgb, bits_out) if bits_out in (8, 16) else rgb.astype(np.float32)
+            fill_rgb(pixels, nimage.pixels)
+            nimage = None  # free the decoded normal map before writing
         elif bits_out in (8, 16):
-            rgb = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
-                                         convention=convention)
+            height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
+                                   convention=convention, out=pixels)
         else:
-            rgb = height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, convention=convention)
-        a = alpha_from_height(h, alpha=alpha)
-        a = quantize_codes(a, bits_out) if bits_out in (8, 16) else a.astype(np.float32)
-        pixels = pack_rgba(rgb, a)
+            height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, convention=convention, out=pixels)
+        fill_alpha(pixels, h, alpha=alpha)
+    size = [int(pixels.shape[1]), int(pixels.shape[0])]
+    del h, himage
     meta = _normal_metadata("packed", depth=depth, convention=convention, kernel=kernel, edges=edges,
                             invert=invert, source=height_path)
     meta["alpha"] = alpha
-    if nimage is not None:
+    if normal_path is not None:
         meta["normal_source"] = Path(normal_path).name
     with stage("write"):
         write_image(out_path, pixels, bits=bits_out, metadata=meta)
     return {
         "inputs": inputs, "outputs": [out_path], "warnings": warnings, "seconds": stage.seconds,
-        "size": [int(pixels.shape[1]), int(pixels.shape[0])], "bits_out": bits_out, "alpha": alpha,
+        "size": size, "bits_out": bits_out, "alpha": alpha,
         "depth": float(depth), "convention": convention, "kernel": kernel, "edges": edges,
-        "normal_from": "height" if nimage is None else normal_path, "resized": resized,
+        "normal_from": "height" if normal_path is None else normal_path, "resized": resized,
     }
 
 

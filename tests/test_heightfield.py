@@ -303,3 +303,16 @@ def test_float_rgb_matches_encode(convention, rng):
     want = encode_normals(height_to_normal(h, kernel="scharr", edges="mirror"), convention=convention)
     assert got.dtype == np.float32
     np.testing.assert_allclose(got, want, atol=1e-7)
+
+
+def test_out_parameter_fills_rgb_only(rng):
+    """out=(H, W, 4) gets the same RGB codes as a fresh array and its 4th channel is untouched; bad out is refused."""
+    h = rng.random((40, 30)).astype(np.float32)
+    out = np.full((40, 30, 4), 7, np.uint16)
+    assert height_to_normal_codes(h, bits=16, out=out) is out
+    np.testing.assert_array_equal(out[..., :3], height_to_normal_codes(h, bits=16))
+    assert np.all(out[..., 3] == 7)
+    with pytest.raises(ValueError):
+        height_to_normal_codes(h, bits=16, out=np.zeros((40, 30, 4), np.uint8))
+    with pytest.raises(ValueError):
+        height_to_normal_codes(h, bits=8, out=np.zeros((30, 40, 3), np.uint8))
