@@ -71,7 +71,7 @@ def banding_warning(image, *, depth: float, path: str) -> str | None:
         return None
     return (f"{path}: {image.bits}-bit height at depth {depth:g} on a {image.width}-texel width: one code "
             f"step tilts the normal by {step:.2f} degrees (over {BANDING_WARN_DEGREES:g}), expect banding; "
-            f"use a 16-bit or float height")
+            f"use a {'16-bit or ' if image.bits < 16 else ''}float height")
 
 
 def _normal_metadata(kind, *, depth, convention, kernel, edges, invert, source):
