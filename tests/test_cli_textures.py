@@ -135,10 +135,14 @@ def test_unwritable_output_folder(cli, tmp_path, height):
         (tmp_path / "ro").chmod(0o755)
 
 
-def test_missing_output_folder(cli, tmp_path, height):
-    """A missing output folder is exit 1 naming the output."""
-    out = tmp_path / "nope" / "n.png"
-    assert_one_line_error(cli("normal", height, "-o", out), 1, out)
+def test_missing_output_folder_is_created(cli, tmp_path, height):
+    """A missing output folder is created; one that cannot be (its parent is a file) is exit 1 naming the output."""
+    out = tmp_path / "new" / "deeper" / "n.png"
+    assert cli("normal", height, "-o", out).code == 0 and out.exists()
+    (tmp_path / "file").write_text("x")
+    bad = tmp_path / "file" / "sub" / "n.png"
+    assert_one_line_error(cli("normal", height, "-o", bad), 1, bad)
+    assert_one_line_error(cli("pack", height, "-o", bad), 1, bad)
 
 
 def test_mismatched_pack_sizes(cli, tmp_path, height):

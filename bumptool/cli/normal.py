@@ -48,6 +48,20 @@ def resolve_depth(args: argparse.Namespace) -> float:
     return DEFAULT_DEPTH if args.depth is None else args.depth
 
 
+def ensure_folder(output: str) -> None:
+    """Create the output's folder if it is missing (templates such as 'out/{stem}_n.png' need it)."""
+    from pathlib import Path
+
+    from bumptool.errors import BumptoolError
+
+    folder = Path(output).parent
+    if str(folder) and not folder.exists():
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise BumptoolError(f"cannot create the output folder {folder}: {e.strerror or e}", output) from None
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
     parser.add_argument("-o", "--output", metavar="NORMAL",
@@ -67,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     depth = resolve_depth(args)
 
     def work(inp: str, out: str, report) -> None:
+        ensure_folder(out)
         res = make_normal_map(inp, out, depth=depth, kernel=args.kernel, edges=args.edges, invert=args.invert,
                               convention=args.convention, bits=args.bits, channel=args.channel)
         report.options["depth"] = depth
