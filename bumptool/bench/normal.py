@@ -147,7 +147,7 @@ def speed_rows(n: int, *, kernels, repeats: int, progress=None) -> list[dict]:
             rows.append({"series": f"core {threads} thread{'s' if threads > 1 else ''}",
                          "setting": f"{kernel} {n}^2", "seconds": float(best), "error": float(agree),
                          "error_unit": "codes", "mpix_per_s": n * n / best / 1e6, "threads": threads,
-                         "cpu_seconds": float(best_cpu), "mpix_per_cpu_s": n * n / best_cpu / 1e6,
+                         "cpu_seconds": float(best_cpu), "mpix_per_cpu_s": n * n / max(best_cpu, 1e-6) / 1e6,
                          "kernel": kernel, "size": n})
             if progress:
                 progress()
@@ -172,7 +172,7 @@ def numpy_row(n: int, *, progress=None) -> dict:
     if progress:
         progress()
     return {"series": "numpy (naive)", "setting": f"central {n}^2", "seconds": seconds, "error": float(agree),
-            "error_unit": "codes", "mpix_per_s": n * n / seconds / 1e6, "mpix_per_cpu_s": n * n / cpu / 1e6,
+            "error_unit": "codes", "mpix_per_s": n * n / seconds / 1e6, "mpix_per_cpu_s": n * n / max(cpu, 1e-6) / 1e6,
             "threads": 1, "kernel": "central (numpy)", "size": n}
 
 
