@@ -55,13 +55,6 @@ def _check_options(path, *, depth, kernel, edges, convention, bits):
         raise UsageError(f"--bits must be 8, 16 or 32, got {bits}", path)
 
 
-def _read_height_checked(height_path, channel):
-    from bumptool.images import read_height
-
-    h, image = read_height(height_path, channel=channel)
-    return h, image
-
-
 def banding_warning(image, *, depth: float, path: str) -> str | None:
     """The 8-bit banding warning for an integer height read from ``path``, or None."""
     if image.is_float:
@@ -93,7 +86,7 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
     Returns {"inputs", "outputs", "warnings", "seconds", "size": [W, H], "bits_in", "bits_out",
     "depth", "kernel", "edges", "convention", "banding_step_deg"}.
     """
-    from bumptool.images import output_bits, write_image
+    from bumptool.images import output_bits, read_height, write_image
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
     _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
@@ -102,7 +95,7 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
     stage = _Stages()
     warnings: list[str] = []
     with stage("read"):
-        h, image = _read_height_checked(height_path, channel)
+        h, image = read_height(height_path, channel=channel)
     w = banding_warning(image, depth=depth, path=height_path)
     if w:
         warnings.append(w)
@@ -146,7 +139,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     Returns {"inputs", "outputs", "warnings", "seconds", "size", "bits_out", "alpha", "depth",
     "convention", "normal_from": "height" | path, "resized": bool}.
     """
-    from bumptool.images import output_bits, read_image, write_image
+    from bumptool.images import output_bits, read_height, read_image, write_image
     from bumptool.packing import fill_alpha, fill_rgb, resize_bilinear
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
@@ -162,7 +155,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     inputs = [height_path]
     resized = False
     with stage("read"):
-        h, himage = _read_height_checked(height_path, channel)
+        h, himage = read_height(height_path, channel=channel)
         nimage = None
         if normal_path is not None:
             normal_path = os.fspath(normal_path)
