@@ -42,9 +42,9 @@ KERNELS = tuple(_TAPS)
 """Derivative kernels: 3x3 central, sobel, scharr, prewitt; 5-tap central4 (4th order); 5x5 sobel5."""
 
 DEFAULT_KERNEL = "sobel"
-"""Chosen from the accuracy table in docs/accuracy.md: within 10% of the best 3-tap kernel on
-16-bit and float heights (all far below 8-bit output quantisation, 0.17 deg) and 40% less
-error than central differences on 8-bit heights."""
+"""Chosen from the accuracy table in docs/accuracy.md: on 16-bit and float heights its mean error
+is at most 0.0015 deg above the best 3-tap kernel's (all far below 8-bit output quantisation,
+0.17 deg), and on 8-bit heights it has 40% less error than central differences."""
 
 EDGE_MODES = ("wrap", "clamp", "mirror")
 """wrap = tile (default); clamp = repeat the edge texel; mirror = GL_MIRRORED_REPEAT."""
