@@ -143,3 +143,16 @@ def test_failed_write_leaves_nothing(tmp_path):
     with pytest.raises(BumptoolError):
         write_image(tmp_path / "nope" / "x.png", np.zeros((2, 2)))
     assert list(tmp_path.rglob("*")) == []
+
+
+def test_jpeg_reads_as_height(tmp_path):
+    """JPEG is readable (not writable): an 8-bit gray JPEG of a flat 0.5 reads back as about 0.5."""
+    import OpenImageIO as oiio
+
+    path = tmp_path / "h.jpg"
+    buf = oiio.ImageBuf(oiio.ImageSpec(16, 16, 1, oiio.UINT8))
+    oiio.ImageBufAlgo.fill(buf, (0.5,))
+    assert buf.write(str(path))
+    h, img = read_height(path)
+    assert img.bits == 8 and h.shape == (16, 16)
+    np.testing.assert_allclose(h, 0.5, atol=2 / 255)
