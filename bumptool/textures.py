@@ -55,6 +55,13 @@ def _check_options(path, *, depth, kernel, edges, convention, bits):
         raise UsageError(f"--bits must be 8, 16 or 32, got {bits}", path)
 
 
+def _integer_output(path: str, bits: int) -> bool:
+    """True if ``path`` at ``bits`` stores integer codes (PNG, TIFF, TGA at 8/16); EXR 16 is half float."""
+    from bumptool.images import format_for_path
+
+    return bits in (8, 16) and format_for_path(path) != "openexr"
+
+
 def banding_warning(image, *, depth: float, path: str) -> str | None:
     """The 8-bit banding warning for an integer height read from ``path``, or None."""
     if image.is_float:
@@ -100,7 +107,7 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
     if w:
         warnings.append(w)
     with stage("normal"):
-        if bits_out in (8, 16):
+        if _integer_output(out_path, bits_out):
             pixels = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
                                             invert=invert, convention=convention)
         else:
@@ -189,12 +196,12 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
         if w:
             warnings.append(w)
     with stage("normal"):
-        dtype = {8: np.uint8, 16: np.uint16}.get(bits_out, np.float32)
+        dtype = {8: np.uint8, 16: np.uint16}[bits_out] if _integer_output(out_path, bits_out) else np.float32
         pixels = np.empty(h.shape + (4,), dtype=dtype)  # filled in place: no separate RGB and A images
         if nimage is not None:
             fill_rgb(pixels, nimage.pixels)
             nimage = None  # free the decoded normal map before writing
-        elif bits_out in (8, 16):
+        elif dtype != np.float32:
             height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
                                    convention=convention, out=pixels)
         else:

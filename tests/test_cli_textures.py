@@ -330,3 +330,17 @@ def test_channel_and_invert(cli, tmp_path):
     np.testing.assert_array_equal(outs["green"], outs["gray"])
     assert np.abs(outs["inverted"] - outs["gray"]).max() <= 1  # 1 - g re-quantised: at most one code
     assert not np.array_equal(outs["luma"], outs["gray"])  # luma = 0.7152 g: a flatter map
+
+
+def test_half_float_exr(cli, tmp_path, height):
+    """--bits 16 with .exr writes half floats holding the encoded normal (not integer codes cast to half)."""
+    from bumptool.images import read_image
+
+    for command in ("normal", "pack"):
+        out = tmp_path / f"{command}.exr"
+        assert cli(command, height, "-o", out, "--bits", "16").code == 0
+        img = read_image(out)
+        assert img.is_float and img.bits == 16
+        assert 0.0 <= img.pixels.min() and img.pixels.max() <= 1.0
+        n = img.pixels[..., :3] * 2 - 1
+        np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=2e-3)
