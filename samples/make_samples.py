@@ -120,6 +120,7 @@ def paint(n: int = 256, rng: np.random.Generator | None = None) -> np.ndarray:
 
 
 def main(argv: list[str]) -> int:
+    """Write every sample into argv[0] (default samples/textures) and list the sizes."""
     out = Path(argv[0]) if argv else Path(__file__).resolve().parent / "textures"
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(SEED)

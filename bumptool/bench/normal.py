@@ -71,11 +71,13 @@ FIELDS = {"sines": sines, "bumps": bumps}
 
 
 def analytic_normal(hu: np.ndarray, hv: np.ndarray, depth: float) -> np.ndarray:
+    """normalize(-S h_u, -S h_v, 1), (n, n, 3) float64 (square texture: y = v)."""
     n = np.stack([-depth * hu, -depth * hv, np.ones_like(hu)], axis=-1)
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
 def angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle in degrees between unit vectors (..., 3), via atan2 (accurate near 0)."""
     cross = np.linalg.norm(np.cross(a, b), axis=-1)
     return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
 

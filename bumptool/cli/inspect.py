@@ -14,6 +14,7 @@ bumptool inspect out/bricks_height_normal.png --height samples/textures/bricks_h
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """FILE, --height, --depth, --convention, --normal."""
     parser.add_argument("file", metavar="FILE", help="image to inspect")
     parser.add_argument("--height", metavar="H", default=None,
                         help="height map to compare a normal map with (angle mean and p95)")
@@ -47,6 +48,7 @@ def _print_human(path: str, r: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Print :func:`bumptool.inspection.inspect_file`'s findings (text, or one JSON object with --json)."""
     from bumptool.cli.common import Report, emit_json, options_of, print_warnings
     from bumptool.inspection import inspect_file
 

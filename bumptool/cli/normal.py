@@ -63,6 +63,7 @@ def ensure_folder(output: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """HEIGHT..., -o, --bits, the relief options and -j."""
     parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
     parser.add_argument("-o", "--output", metavar="NORMAL",
                         help="output file, or a template with {stem} {name} {ext} {dir} in batch mode "
@@ -74,6 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Make one normal map, or a batch (globs / template), through :func:`bumptool.textures.make_normal_map`."""
     from pathlib import Path
 
     from bumptool.textures import make_normal_map

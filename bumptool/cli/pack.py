@@ -15,6 +15,7 @@ bumptool pack bricks_height.png --normal bricks_normal.png --alpha height -o bri
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """HEIGHT..., -o, --normal, --alpha, --bits, --resize, the relief options and -j."""
     parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
     parser.add_argument("-o", "--output", metavar="PACKED",
                         help="output file, or a template with {stem} in batch mode (default: {dir}/{stem}_packed.png)")
@@ -31,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Make one packed texture, or a batch, through :func:`bumptool.textures.make_packed`."""
     from pathlib import Path
 
     from bumptool.cli.common import is_batch
