@@ -32,13 +32,13 @@ FIXED_DATETIME = "1970:01:01 00:00:00"
 
 PNG_COMPRESSION_LEVEL = 1
 """zlib level for PNG output. Measured (docs/benchmarks.md, io): on a 4096^2 16-bit normal map
-level 1 writes about 2.8x faster than level 6 for a 1.4x larger file on smooth content, and the
+level 1 writes 2.9-3.7x faster than level 6 for a 1.4x larger file on smooth content, and the
 same size on detailed content (16-bit low bits do not compress); level 9 took 5.6x level 6's
 time for a 0.6 % larger file."""
 
 PNG_FILTER = 32
 """libpng row filter for PNG output (``png:filter``: 8 none, 16 sub, 32 up, 64 avg, 128 paeth,
-248 = try all per row). On 16-bit normal maps "up" was 1.5-2.1x faster than 248, with 12-17 %
+248 = try all per row). On 16-bit normal maps "up" was 1.6-2.4x faster than 248, with 12-17 %
 smaller files on smooth content and 1.5 % larger ones on noisy content; docs/benchmarks.md (io)."""
 
 CHANNELS = ("r", "g", "b", "a", "luma")
