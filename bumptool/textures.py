@@ -55,6 +55,14 @@ def _check_options(path, *, depth, kernel, edges, convention, bits):
         raise UsageError(f"--bits must be 8, 16 or 32, got {bits}", path)
 
 
+def _check_not_input(out_path: str, inputs: list[str]) -> None:
+    """UsageError if the output would overwrite one of the inputs (e.g. a template like '{dir}/{name}')."""
+    target = Path(out_path).resolve()
+    for p in inputs:
+        if p is not None and Path(p).resolve() == target:
+            raise UsageError("the output would overwrite this input; choose another -o", out_path)
+
+
 def _integer_output(path: str, bits: int) -> bool:
     """True if ``path`` at ``bits`` stores integer codes (PNG, TIFF, TGA at 8/16); EXR 16 is half float."""
     from bumptool.images import format_for_path
@@ -97,6 +105,7 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
     _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
+    _check_not_input(out_path, [height_path])
     convention = check_convention(convention)
     bits_out = output_bits(out_path, bits)
     stage = _Stages()
@@ -151,6 +160,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
     _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
+    _check_not_input(out_path, [height_path, normal_path])
     convention = check_convention(convention)
     try:
         alpha = check_alpha_mode(alpha)

@@ -344,3 +344,14 @@ def test_half_float_exr(cli, tmp_path, height):
         assert 0.0 <= img.pixels.min() and img.pixels.max() <= 1.0
         n = img.pixels[..., :3] * 2 - 1
         np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=2e-3)
+
+
+def test_output_must_not_overwrite_input(cli, tmp_path, height):
+    """-o naming the input (or pack's --normal) is a usage error and leaves the input untouched."""
+    before = height.read_bytes()
+    res = cli("normal", height, "-o", height)
+    assert_one_line_error(res, 2, height)
+    n = tmp_path / "n.png"
+    assert cli("normal", height, "-o", n).code == 0
+    assert_one_line_error(cli("pack", height, "--normal", n, "-o", n), 2, n)
+    assert height.read_bytes() == before
