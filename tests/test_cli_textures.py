@@ -355,3 +355,25 @@ def test_output_must_not_overwrite_input(cli, tmp_path, height):
     assert cli("normal", height, "-o", n).code == 0
     assert_one_line_error(cli("pack", height, "--normal", n, "-o", n), 2, n)
     assert height.read_bytes() == before
+
+
+SAMPLES = Path(__file__).resolve().parents[1] / "samples" / "textures"
+
+
+def test_samples_are_small_tileable_and_consistent(cli, tmp_path):
+    """Every sample is < 1 MiB and tiles; their normal maps tile and read as OpenGL; metal_normal is OpenGL."""
+    from bumptool.inspection import inspect_file
+
+    names = ["bricks_height.png", "bricks_color.png", "rivets_height.png", "sine_height.png",
+             "metal_normal.png", "paint_color.png"]
+    for name in names:
+        path = SAMPLES / name
+        assert path.stat().st_size < 1 << 20, name
+        assert inspect_file(str(path))["tiling"]["tiles"], name
+    metal = inspect_file(str(SAMPLES / "metal_normal.png"))
+    assert metal["normal_map"] and metal["convention_guess"]["convention"] == "opengl"
+    res = cli("normal", str(SAMPLES / "*_height.png"), "-o", str(tmp_path / "{stem}_n.png"), "--json")
+    assert res.code == 0
+    for stem in ("bricks_height", "rivets_height", "sine_height"):
+        r = inspect_file(str(tmp_path / f"{stem}_n.png"))
+        assert r["convention_guess"]["convention"] == "opengl" and r["tiling"]["tiles"], stem
