@@ -142,7 +142,7 @@ from bumptool.images import read_image, write_image
 from bumptool.textures import make_normal_map
 tiny = sys.argv[2] + ".tiny.png"
 write_image(tiny, np.zeros((16, 16), np.float32), bits=16)
-make_normal_map(tiny, tiny)  # load every library on a tiny image: the baseline is the warm process
+make_normal_map(tiny, tiny + ".n.png")  # load every library on a tiny image: the baseline is the warm process
 base = hwm_kib()
 make_normal_map(sys.argv[1], sys.argv[2])
 peak = hwm_kib()
@@ -161,8 +161,11 @@ def memory_row(src: Path, dst: Path, n: int) -> dict:
     import sys
 
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, str(src), str(dst)], check=True,
-                         capture_output=True, text=True).stdout
+    proc = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, str(src), str(dst)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"memory probe failed: {proc.stderr.strip().splitlines()[-1:]}")
+    out = proc.stdout
     seconds = time.perf_counter() - t0
     m = json.loads(out.strip().splitlines()[-1])
     copies = (m["peak_kib"] - m["base_kib"]) * 1024 / (n * n * 4)
