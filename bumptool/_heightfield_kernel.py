@@ -8,13 +8,16 @@ diff_x``. Each output row first accumulates the K input rows it needs into two
 row buffers (``s`` = rows smoothed, ``d`` = rows differenced), padded by R
 texels on each side using the column edge table; the horizontal taps then run
 over those buffers, taps outermost so the inner loops vectorise; a last loop
-normalises and encodes. Measured on the 2-core dev machine, 4096^2 to uint16,
-one thread: about 150 Mpix/s with the taps innermost and np.floor rounding,
-about 200 with this layout and truncation of (x + 0.5) (x >= 0, so it rounds). Memory: four row-sized float32 buffers per chunk of rows, no
-padded copy of the image. Every texel is computed independently, so the result
-does not depend on the number of threads (no reductions). Tried and rejected:
-an index-table gather per tap (2-3x slower: the indirect loads do not
-vectorise), and a padded float32 copy (one more image-sized buffer, no faster).
+normalises and encodes. Memory: four row-sized float32 buffers per chunk of
+rows, no padded copy of the image. Every texel is computed independently, so
+the result does not depend on the number of threads (no reductions).
+
+Measured during development (4096^2 to uint16, one thread, idle 2-core
+machine, a plain timing loop): the first version, with the horizontal taps
+innermost and ``np.floor(x + 0.5)`` rounding, ran at about 115 Mpix/s; taps
+outermost gave about 150; truncating ``x + 0.5`` instead of ``np.floor`` (x >= 0,
+so it still rounds) about 200. The bench subject measures the final code at
+147-174 Mpix/s on one thread (docs/benchmarks.md).
 """
 
 from __future__ import annotations
