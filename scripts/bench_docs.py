@@ -65,10 +65,12 @@ _REQUIRED = ("series", "setting", "seconds", "error", "error_unit")
 
 
 def begin_marker(subject: str) -> str:
+    """The line that opens a subject's generated block."""
     return f"<!-- bench:{subject} -->"
 
 
 def end_marker(subject: str) -> str:
+    """The line that closes a subject's generated block."""
     return f"<!-- /bench:{subject} -->"
 
 
@@ -243,6 +245,7 @@ def replace_block(text: str, subject: str, body: list[str], heading: str | None)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Regenerate every subject's blocks from BENCH_DIR; 1 if there is no bench JSON at all."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("bench_dir", nargs="?", default="bench-out", help="folder of <subject>.json (default: bench-out)")
     parser.add_argument("--docs", default=str(ROOT / "docs"), help="docs folder (default: the repository's docs/)")

@@ -21,6 +21,7 @@ DEFAULT_OUTPUT = "bench-out"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """-o DIR, --quick, --only SUBJECT..., --no-plots."""
     parser.add_argument("-o", "--output", metavar="DIR", default=DEFAULT_OUTPUT,
                         help=f"folder for <subject>.json and the plots (default: {DEFAULT_OUTPUT})")
     parser.add_argument("--quick", action="store_true",
@@ -42,6 +43,7 @@ class _RowProgress:
         self.draw()
 
     def __call__(self) -> None:
+        """One more row done (thread-safe)."""
         with self.lock:
             self.done += 1
             self.draw()
@@ -77,6 +79,7 @@ def _expected_rows(out_dir: Path, subject: str, quick: bool) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the subjects, print the table (or one JSON report); exit 1 if a subject failed or an --only one is missing."""
     from bumptool.bench import runner
     from bumptool.cli.common import Report, emit_json, options_of
     from bumptool.errors import BumptoolError
