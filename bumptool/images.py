@@ -275,7 +275,8 @@ def quantize(pixels: np.ndarray, bits: int) -> np.ndarray:
 
 def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None = None,
                 metadata: dict[str, object] | None = None, make_dirs: bool = False,
-                compression_level: int | None = None, png_filter: int | None = None) -> int:
+                compression_level: int | None = None, png_filter: int | None = None,
+                colorspace: str = "raw") -> int:
     """Write (H, W) or (H, W, C) pixels to ``path`` atomically as raw (linear) data.
 
     pixels : float in [0, 1] (quantised with rounding for integer formats), or
@@ -283,6 +284,8 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     bits : 8, 16 or 32 (float); default is the format's (PNG/TIFF 16, EXR 32 float, TGA 8).
         For EXR, 16 means half.
     metadata : values stored as ``bumptool:<key>`` attributes and as JSON in ImageDescription.
+    colorspace : "raw" (default: data textures, never colour-converted) or "srgb" for
+        colour textures such as base colour; only the tag changes, never the values.
     compression_level, png_filter : PNG only; override :data:`PNG_COMPRESSION_LEVEL` / :data:`PNG_FILTER`.
 
     Returns the bits written. Raises BumptoolError if the file cannot be written.
@@ -314,7 +317,9 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     if c in (2, 4):
         spec.alpha_channel = c - 1
     spec.attribute("oiio:UnassociatedAlpha", 1)
-    spec.attribute("oiio:ColorSpace", "Raw")
+    if colorspace not in ("raw", "srgb"):
+        raise ValueError(f"colorspace must be 'raw' or 'srgb', got {colorspace!r}")
+    spec.attribute("oiio:ColorSpace", "Raw" if colorspace == "raw" else "sRGB")
     spec.attribute("DateTime", FIXED_DATETIME)
     spec.attribute("Software", f"bumptool {__version__}")
     if fmt == "png":
@@ -322,7 +327,7 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
         spec.attribute("png:filter", PNG_FILTER if png_filter is None else png_filter)
     elif fmt in ("tiff", "openexr"):
         spec.attribute("compression", "zip")
-    meta = {"colorspace": "raw", **(metadata or {})}
+    meta = {"colorspace": colorspace, **(metadata or {})}
     for key, value in meta.items():
         spec.attribute(_META_PREFIX + key, str(value))
     spec.attribute("ImageDescription", _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True))

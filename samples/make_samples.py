@@ -126,13 +126,13 @@ def main(argv: list[str]) -> int:
     rng = np.random.default_rng(SEED)
     bh, bc = bricks(512, rng)
     write_image(out / "bricks_height.png", bh, bits=16)
-    write_image(out / "bricks_color.png", bc, bits=8)
+    write_image(out / "bricks_color.png", bc, bits=8, colorspace="srgb")
     write_image(out / "rivets_height.png", rivets(256), bits=8)
     write_image(out / "sine_height.png", sine_field(256), bits=16)
     metal = height_to_normal(hammered_metal(256), depth=0.02)
     write_image(out / "metal_normal.png", encode_normals(metal), bits=8,
                 metadata={"kind": "normal", "depth": "0.02", "convention": "opengl"})
-    write_image(out / "paint_color.png", paint(256), bits=8)
+    write_image(out / "paint_color.png", paint(256), bits=8, colorspace="srgb")
     for p in sorted(out.glob("*.png")):
         print(f"{p}  {p.stat().st_size / 1024:.0f} KiB")
     return 0

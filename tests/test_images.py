@@ -156,3 +156,19 @@ def test_jpeg_reads_as_height(tmp_path):
     h, img = read_height(path)
     assert img.bits == 8 and h.shape == (16, 16)
     np.testing.assert_allclose(h, 0.5, atol=2 / 255)
+
+
+def test_colour_textures_can_be_tagged_srgb(tmp_path):
+    """colorspace='srgb' tags a colour texture (PNG sRGB chunk, bumptool:colorspace) without changing values."""
+    import numpy as np
+
+    from bumptool.images import read_image, write_image
+
+    px = np.linspace(0, 1, 4 * 5 * 3, dtype=np.float32).reshape(4, 5, 3)
+    write_image(tmp_path / "c.png", px, bits=8, colorspace="srgb")
+    write_image(tmp_path / "d.png", px, bits=8)
+    assert b"sRGB" in (tmp_path / "c.png").read_bytes()[:256]
+    assert b"sRGB" not in (tmp_path / "d.png").read_bytes()[:256]
+    a, b = read_image(tmp_path / "c.png"), read_image(tmp_path / "d.png")
+    assert a.metadata["colorspace"] == "srgb" and b.metadata["colorspace"] == "raw"
+    assert np.array_equal(a.pixels, b.pixels)
