@@ -88,9 +88,11 @@ def machine_line(record: dict) -> str:
     before, after = record.get("load_before"), record.get("load_after")
     if before:
         cores = m.get("usable_cores") or m.get("cores") or 1
-        text += f" Load average {before[0]:.2f} before, {after[0]:.2f} after" if after else f" Load {before[0]:.2f}"
-        text += (f": the machine was busy ({max(before[0], (after or before)[0]):.1f} on {cores} cores), "
-                 "so the times are pessimistic." if max(before[0], (after or before)[0]) > 0.5 * cores else ".")
+        low = min(before[0], (after or before)[0])
+        text += (f" 1-minute load average {before[0]:.2f} before, {after[0]:.2f} after (it counts the bench's own "
+                 f"threads, up to {cores} here)" if after else f" Load {before[0]:.2f}")
+        text += (f": other work was running ({low:.1f} on {cores} cores even at the quieter end), "
+                 "so the times are pessimistic." if low > cores else "; within what the bench itself accounts for.")
     return text
 
 
