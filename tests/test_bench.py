@@ -73,7 +73,7 @@ def _rows_ok(*, quick, progress=None):
 
 @pytest.fixture
 def fakes(monkeypatch):
-    """Four fake subjects: one good, one with a NaN, one raising, one missing."""
+    """Five fake subjects: one good, one with a NaN, one raising, one calling sys.exit, one missing."""
     _fake(monkeypatch, "fake_ok", _rows_ok)
     _fake(monkeypatch, "fake_nan", lambda *, quick, progress=None: [
         {"series": "a", "setting": "x", "seconds": 0.1, "error": float("nan"), "error_unit": "deg"}])
@@ -82,7 +82,12 @@ def fakes(monkeypatch):
         raise RuntimeError("kaput")
 
     _fake(monkeypatch, "fake_boom", boom)
-    monkeypatch.setattr(runner, "SUBJECTS", ("fake_ok", "fake_nan", "fake_boom", "fake_missing"))
+
+    def leave(*, quick, progress=None):
+        raise SystemExit(3)
+
+    _fake(monkeypatch, "fake_exit", leave)
+    monkeypatch.setattr(runner, "SUBJECTS", ("fake_ok", "fake_nan", "fake_boom", "fake_exit", "fake_missing"))
 
 
 def test_quick_smoke_every_implemented_subject(cli, tmp_path):
@@ -127,6 +132,7 @@ def test_runner_isolates_bad_subjects(cli, tmp_path, fakes):
     assert "not finite" in nan["problems"][0]
     boom = _strict_json(out / "fake_boom.json")
     assert boom["status"] == "failed" and "RuntimeError: kaput" in boom["error"]
+    assert _strict_json(out / "fake_exit.json")["error"] == "SystemExit: 3"  # a subject's sys.exit is contained
     assert not (out / "fake_missing.json").exists()
     assert "fake_missing: skipped" in r.err
     assert "fake_boom: RuntimeError: kaput" in r.err

@@ -183,7 +183,7 @@ def run_subject(subject: str, *, quick: bool, progress: Callable[[], None] | Non
             record["warnings"].append(f"module declares SUBJECT = {declared!r}, expected {subject!r}")
         record["plots"] = list(getattr(module, "PLOTS", []) or [])
         rows = module.sweep(quick=bool(quick), progress=progress)
-    except Exception as e:  # noqa: BLE001 - one broken subject must not stop the others
+    except (Exception, SystemExit) as e:  # noqa: BLE001 - one broken subject must not stop the others
         record["seconds"] = round(time.perf_counter() - t0, 3)
         record["status"] = "failed"
         record["error"] = f"{type(e).__name__}: {e}"
