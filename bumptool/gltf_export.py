@@ -3,8 +3,9 @@
 Only what the scene needs goes in: UVs only when a texture uses them (and
 unwrapped only when they are needed and missing), TANGENT only with a normal
 texture, identical images once. A glTF/GLB input keeps its own base-colour
-and normal textures unless others are given ("fix my asset": tangents are
-recomputed, everything else carried over).
+and normal textures unless others are given, and its own tangents when
+they are good ("fix my asset": bad tangents are recomputed, with the
+reason in the warnings; everything else is carried over).
 """
 
 from __future__ import annotations
@@ -178,9 +179,27 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
     return (mat if mat.has_textures else None), relief, warnings
 
 
+def tangent_decision(mesh, *, stored: bool, unwrapped: bool, recompute: bool, check) -> tuple[bool, str]:
+    """Whether to keep ``mesh.tangents`` and why (one line): the rule shared by ``gltf`` and ``tangents``.
+
+    Kept only when the input had tangents (``stored``), no unwrap replaced
+    its UVs, recomputation is not forced, and ``check(mesh)`` (normally
+    :func:`bumptool.tangents.tangents_are_good`) says they are good.
+    """
+    if not stored:
+        return False, "the mesh has no stored tangents"
+    if unwrapped:
+        return False, "the unwrap replaced the UVs, so the stored tangents no longer apply"
+    if recompute:
+        return False, "--recompute-tangents"
+    ok, why = check(mesh)
+    return ok, why
+
+
 def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=None, base_color=None,
                 depth=None, alpha="depth", technique=None, unwrap="auto", weighting="angle",
-                bitangents=False, clean=False, crease_angle=None, unwrap_options: dict | None = None) -> dict:
+                bitangents=False, clean=False, crease_angle=None, unwrap_options: dict | None = None,
+                recompute_tangents=False) -> dict:
     """Write ``mesh_path`` (any mesh format, or a :class:`~bumptool.meshes.Mesh`) as glTF 2.0.
 
     unwrap : "auto" = only when a texture needs UVs and the mesh has none;
@@ -188,13 +207,21 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
     weighting : tangent weighting, see :func:`bumptool.tangents.compute_tangents`.
     depth : relief scale in UV units; None = the packed/normal file's
         ``bumptool:depth``, else 0.05.
+    recompute_tangents : recompute even when the mesh's stored tangents are
+        good. Without it, stored tangents (glTF TANGENT, PLY tx ty tz tw) that
+        pass :func:`bumptool.tangents.tangents_are_good` are written as they
+        are ("kept"); bad ones are recomputed with a warning saying why; an
+        unwrap always recomputes (the UVs changed).
 
     Returns a JSON-safe dict: outputs, warnings, unwrapped (bool), tangents
-    ("computed" | "kept" | "none"), uvs_written, vertices_in, vertices_out,
-    faces, images, relief (the extras record), tangent_stats, unwrap (report).
+    ("computed" | "kept" | "none"), tangents_reason (why), uvs_written,
+    vertices_in, vertices_out, faces, images, relief (the extras record),
+    tangent_stats, unwrap (report).
     """
+    import dataclasses
+
     from bumptool.meshes import Mesh, load_mesh
-    from bumptool.tangents import mesh_with_tangents
+    from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
     if unwrap not in UNWRAP_MODES:
         raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {UNWRAP_MODES}")
@@ -214,6 +241,7 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         if kept:
             results["textures_kept"] = kept
     needs_uv = material is not None
+    had_tangents = mesh.tangents is not None
     if unwrap == "force" or (unwrap == "auto" and needs_uv and mesh.uvs is None):
         from bumptool.unwrap import unwrap_mesh
 
@@ -225,14 +253,23 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
     if mesh.uvs is not None and not needs_uv:
         warnings.append("no texture uses the UVs, so they are left out")
     if material is not None and material.normal is not None or bitangents:
-        if mesh.tangents is not None:
+        keep, why = tangent_decision(mesh, stored=had_tangents, unwrapped=results["unwrapped"],
+                                     recompute=recompute_tangents, check=tangents_are_good)
+        if keep:
             results["tangents"] = "kept"
+            results["tangents_reason"] = why
         elif mesh.uvs is not None:
+            if had_tangents and not recompute_tangents and not results["unwrapped"]:
+                warnings.append(f"{src}: the stored tangents were recomputed: {why}")
             mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
             results["tangents"] = "computed"
+            results["tangents_reason"] = why
             results["tangent_stats"] = stats
         else:
             warnings.append("--bitangents needs UVs; none written")
+            mesh = dataclasses.replace(mesh, tangents=None)
+    elif mesh.tangents is not None:
+        mesh = dataclasses.replace(mesh, tangents=None)  # not written: no normal texture uses them
     outputs = write_gltf(mesh, out_path, material=material, bitangents=bitangents)
     results.update(outputs=outputs, warnings=warnings, vertices_out=mesh.vertex_count, faces=mesh.face_count,
                    uvs_written=bool(needs_uv), relief=relief,

@@ -126,7 +126,9 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
     """``bumptool unwrap``: load, unwrap with xatlas (unless the mesh has UVs and not ``force``), write.
 
     A .glb/.gltf output gets a small checker base-colour texture so the UVs
-    are used (and visible in a viewer). Returns a JSON-safe dict: outputs,
+    are used (and visible in a viewer). When the unwrap is skipped, good
+    stored tangents travel on (PLY output keeps them); bad ones are left out
+    with a warning. An unwrap drops them. Returns a JSON-safe dict: outputs,
     warnings, skipped (bool), unwrap (the report of
     :func:`bumptool.unwrap.unwrap_mesh`, or None), vertices_in/out, faces.
     """
@@ -146,6 +148,13 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
             warnings.append(f"{report['flipped']} UV triangles are flipped (mirrored)")
         if report["degenerate_faces"]:
             warnings.append(f"{report['degenerate_faces']} faces could not be charted (degenerate) and got zero-area UVs")
+    if mesh.tangents is not None:  # only the skip path keeps them (unwrap_mesh drops them)
+        from bumptool.tangents import tangents_are_good
+
+        ok, why = tangents_are_good(mesh)
+        if not ok:
+            mesh.tangents = None
+            warnings.append(f"{mesh_path}: the stored tangents are left out: {why}")
     material = None
     if Path(out_path).suffix.lower() in (".glb", ".gltf"):
         material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
@@ -157,8 +166,15 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
 
 def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: bool = False,
                   unwrap: bool = False, normal_map=None, clean: bool = False,
-                  crease_angle: float | None = None, unwrap_options: dict | None = None) -> dict[str, Any]:
+                  crease_angle: float | None = None, unwrap_options: dict | None = None,
+                  recompute_tangents: bool = False) -> dict[str, Any]:
     """``bumptool tangents``: load, (unwrap,) compute tangents, write .glb/.gltf/.ply/.obj.
+
+    Stored tangents (glTF TANGENT, PLY tx ty tz tw) that pass
+    :func:`bumptool.tangents.tangents_are_good` are kept as they are unless
+    ``recompute_tangents`` (or an unwrap changed the UVs); bad ones are
+    recomputed with a warning saying why. ``tangents`` in the result is
+    "kept" or "computed", ``tangents_reason`` says why.
 
     A mesh without UVs is an error suggesting ``bumptool unwrap`` unless
     ``unwrap``. glTF output always carries TANGENT; ``normal_map`` adds the
@@ -166,13 +182,14 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     and normal textures; without any, a flat normal texture is referenced).
     Returns outputs, warnings, stats.
     """
-    from bumptool.gltf_export import build_material
+    from bumptool.gltf_export import build_material, tangent_decision
     from bumptool.meshes import load_mesh
-    from bumptool.tangents import mesh_with_tangents
+    from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     warnings: list[str] = []
     vertices_in = mesh.vertex_count
+    had_tangents = mesh.tangents is not None
     unwrap_report = None
     if mesh.uvs is None:
         if not unwrap:
@@ -180,7 +197,14 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
         from bumptool.unwrap import unwrap_mesh
 
         mesh, unwrap_report = unwrap_mesh(mesh, **(unwrap_options or {}))
-    mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
+    stored = had_tangents
+    keep, why = tangent_decision(mesh, stored=stored, unwrapped=unwrap_report is not None,
+                                 recompute=recompute_tangents, check=tangents_are_good)
+    stats = None
+    if not keep:
+        if stored and not recompute_tangents and unwrap_report is None:
+            warnings.append(f"{mesh_path}: the stored tangents were recomputed: {why}")
+        mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
     ext = Path(out_path).suffix.lower()
     material = None
     if ext in (".glb", ".gltf"):
@@ -201,12 +225,13 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
             material.name = str(mesh.material["name"])
     elif ext == ".obj":
         warnings.append("OBJ cannot store tangents; only positions, UVs and normals were written (use .glb or .ply)")
-    if stats["degenerate_faces"]:
+    if stats and stats["degenerate_faces"]:
         warnings.append(f"{stats['degenerate_faces']} triangles with degenerate UVs or zero area contributed nothing")
-    if stats["fallback_vertices"]:
+    if stats and stats["fallback_vertices"]:
         warnings.append(f"{stats['fallback_vertices']} vertices had no usable UV direction and got a fallback tangent")
     outputs = write_mesh(mesh, out_path, material=material, bitangents=bitangents, force_tangents=True)
-    return {"outputs": outputs, "warnings": warnings, "tangent_stats": stats, "unwrapped": unwrap_report is not None,
+    return {"outputs": outputs, "warnings": warnings, "tangents": "kept" if keep else "computed",
+            "tangents_reason": why, "tangent_stats": stats, "unwrapped": unwrap_report is not None,
             "unwrap": unwrap_report, "vertices_in": vertices_in, "vertices_out": mesh.vertex_count,
             "faces": mesh.face_count, "weighting": weighting, "clean": mesh.notes.get("clean"),
             "normals": mesh.notes.get("normals")}

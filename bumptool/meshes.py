@@ -2,7 +2,9 @@
 
 Files are read with trimesh **without** its silent processing (``process=False``:
 no merging, no reordering). UVs, normals and material names that the file has
-are kept; a glTF/GLB scene is flattened with its node transforms applied.
+are kept, and so are stored tangents (glTF TANGENT, PLY tx ty tz tw; read by
+:mod:`bumptool.stored_tangents`); a glTF/GLB scene is flattened with its node
+transforms applied.
 Every problem raises :class:`~bumptool.errors.BumptoolError` naming the file.
 
 Design notes
@@ -25,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from bumptool.errors import BumptoolError
+from bumptool.stored_tangents import gltf_tangents, ply_tangents, transform_tangents
 from bumptool.vertex_normals import vertex_normals
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -76,13 +79,16 @@ def _format_of(path: Path) -> str:
     return ext[1:]
 
 
-def _raw_normals(path: Path, fmt: str) -> dict[str, np.ndarray]:
-    """Vertex normals stored in the file, by geometry name (trimesh drops them)."""
+def _raw_attributes(path: Path, fmt: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[str]]:
+    """Vertex normals and glTF tangents stored in the file, by geometry name (trimesh drops them).
+
+    Returns (normals by name, tangents by name, problems reading the tangents).
+    """
     import trimesh
     from trimesh.exchange.load import mesh_loaders
 
     if fmt not in ("obj", "ply", "gltf", "glb"):
-        return {}
+        return {}, {}, []
     with open(path, "rb") as fo:
         raw = mesh_loaders[fmt](fo, file_type=fmt, resolver=trimesh.resolvers.FilePathResolver(str(path)))
     geoms = raw.get("geometry") if isinstance(raw, dict) and "geometry" in raw else {"": raw}
@@ -90,7 +96,11 @@ def _raw_normals(path: Path, fmt: str) -> dict[str, np.ndarray]:
     for name, kw in geoms.items():
         if isinstance(kw, dict) and kw.get("vertex_normals") is not None:
             out[name] = np.asarray(kw["vertex_normals"], dtype=np.float64)
-    return out
+    tangents: dict[str, np.ndarray] = {}
+    problems: list[str] = []
+    if fmt in ("gltf", "glb"):
+        tangents, problems = gltf_tangents(path, geoms)
+    return out, tangents, problems
 
 
 def _uv_of(geom) -> np.ndarray | None:
@@ -124,14 +134,15 @@ def _read(path: Path, fmt: str) -> Mesh:
 
     try:
         loaded = trimesh.load(str(path), file_type=fmt, process=False, maintain_order=True)
-        normals_by_name = _raw_normals(path, fmt)
+        normals_by_name, tangents_by_name, tangent_problems = _raw_attributes(path, fmt)
     except BumptoolError:
         raise
     except Exception as e:  # noqa: BLE001 - any parser failure is a bad file
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise BumptoolError(f"cannot read as {fmt.upper()}: {msg}", path) from None
 
-    pieces = []  # (positions, faces, normals|None, uvs|None, material)
+    pieces = []  # (positions, faces, normals|None, uvs|None, material, tangents|None)
+    mirrored = 0
     if isinstance(loaded, trimesh.Scene):
         for node in loaded.graph.nodes_geometry:
             matrix, gname = loaded.graph[node]
@@ -141,27 +152,43 @@ def _read(path: Path, fmt: str) -> Mesh:
             matrix = np.asarray(matrix, dtype=np.float64)
             v = np.asarray(geom.vertices, dtype=np.float64)
             pos = v @ matrix[:3, :3].T + matrix[:3, 3]
+            faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
+            if np.linalg.det(matrix[:3, :3]) < 0:
+                # glTF: a mirroring node makes the primitive's front faces clockwise; bumptool's
+                # faces are counter-clockwise = front, so the winding is reversed here
+                faces = faces[:, [0, 2, 1]]
+                mirrored += 1
             nrm = normals_by_name.get(gname)
             if nrm is not None and nrm.shape == v.shape:
                 nrm = nrm @ np.linalg.inv(matrix[:3, :3])  # inverse transpose, row vectors
             else:
                 nrm = None
-            pieces.append((pos, np.asarray(geom.faces, dtype=np.int64), nrm, _uv_of(geom), _material_of(geom)))
+            tan = tangents_by_name.get(gname)
+            if tan is not None and len(tan) == len(v):
+                tan = transform_tangents(tan, matrix[:3, :3])
+            else:
+                tan = None
+            pieces.append((pos, faces, nrm, _uv_of(geom), _material_of(geom), tan))
     elif hasattr(loaded, "faces"):
         nrm = next(iter(normals_by_name.values()), None) if len(normals_by_name) == 1 else None
         v = np.asarray(loaded.vertices, dtype=np.float64)
         if nrm is not None and nrm.shape != v.shape:
             nrm = None
-        pieces.append((v, np.asarray(loaded.faces, dtype=np.int64), nrm, _uv_of(loaded), _material_of(loaded)))
+        tan = None
+        if fmt == "ply":
+            tan = ply_tangents(loaded)
+        pieces.append((v, np.asarray(loaded.faces, dtype=np.int64), nrm, _uv_of(loaded), _material_of(loaded), tan))
     else:
         raise BumptoolError(f"mesh has no faces (the file holds a {type(loaded).__name__})", path)
     if not pieces:
         raise BumptoolError("mesh has no faces", path)
 
     notes: dict[str, Any] = {"parts": len(pieces)}
+    if mirrored:
+        notes["mirrored_nodes"] = mirrored
     offset = 0
     pos_l, face_l, part_l = [], [], []
-    for k, (p, f, _, _, _) in enumerate(pieces):
+    for k, (p, f, *_rest) in enumerate(pieces):
         f = f.reshape(-1, 3) if f.size else np.zeros((0, 3), np.int64)
         pos_l.append(p.reshape(-1, 3))
         face_l.append(f + offset)
@@ -177,8 +204,15 @@ def _read(path: Path, fmt: str) -> Mesh:
     if all(pc[2] is not None for pc in pieces):
         normals = np.concatenate([pc[2] for pc in pieces])
         notes["normals"] = "file"
+    has_t = [pc[5] is not None for pc in pieces]
+    tangents = np.concatenate([pc[5] for pc in pieces]) if all(has_t) else None
+    if tangents is not None:
+        notes["file_tangents"] = "read"
+    elif any(has_t) or tangent_problems:
+        notes["file_tangents"] = "; ".join(tangent_problems + (
+            ["only some parts have tangents; the mesh is treated as having none"] if any(has_t) else []))
     material = next((pc[4] for pc in pieces if pc[4]), {})
-    return Mesh(positions, faces, normals, uvs, None, os.fspath(path), material,
+    return Mesh(positions, faces, normals, uvs, tangents, os.fspath(path), material,
                 np.concatenate(part_l) if len(pieces) > 1 else None, notes)
 
 
@@ -186,7 +220,9 @@ def validate_mesh(mesh: Mesh, path: str | os.PathLike | None = None) -> None:
     """Raise BumptoolError naming ``path`` if the mesh cannot be used.
 
     Checks: at least one face, finite positions (and UVs/normals), indices in
-    range, array shapes consistent.
+    range, array shapes consistent. Stored tangents are only counted: whether
+    they are usable (finite, unit, ...) is decided where they would be used,
+    by :func:`bumptool.tangents.tangents_are_good`.
     """
     path = path if path is not None else (mesh.source or None)
     pos, faces = mesh.positions, mesh.faces
@@ -209,7 +245,7 @@ def validate_mesh(mesh: Mesh, path: str | os.PathLike | None = None) -> None:
             continue
         if len(arr) != len(pos):
             raise BumptoolError(f"{name} count {len(arr)} differs from vertex count {len(pos)}", path)
-        if not np.isfinite(arr).all():
+        if name != "tangents" and not np.isfinite(arr).all():
             raise BumptoolError(f"{name} contain non-finite values (NaN or inf)", path)
 
 
@@ -267,6 +303,8 @@ def clean_mesh(mesh: Mesh, *, merge_distance: float = DEFAULT_MERGE_DISTANCE) ->
     if mesh.normals is not None and len(faces):
         normals = vertex_normals(pos, faces)
     notes = dict(mesh.notes, clean=counts)
+    if mesh.tangents is not None:
+        notes["file_tangents"] = "dropped: --clean re-indexes the vertices"
     out = Mesh(pos, faces, normals, uvs, None, mesh.source, mesh.material, None, notes)
     return out, counts
 
@@ -288,7 +326,15 @@ def load_mesh(path: str | os.PathLike, *, clean: bool = False, crease_angle: flo
     Returns
     -------
     Mesh with normals always set (``notes["normals"]`` is "file" or
-    "computed"), UVs in v-up, tangents None (bumptool recomputes them).
+    "computed"), UVs in v-up, and the file's own tangents when it has them
+    (glTF ``TANGENT`` of every primitive, PLY ``tx ty tz tw``), else None.
+    Tangents are gathered like positions (same vertex order, node
+    transforms applied to xyz, w flipped under a mirroring node) and
+    returned **as stored**, possibly unusable: callers decide with
+    :func:`bumptool.tangents.tangents_are_good`. ``notes["file_tangents"]``
+    says "read", or why the file's tangents were not taken. A glTF node
+    with a negative determinant has its faces' winding reversed (the spec
+    makes its front faces clockwise).
 
     Raises
     ------
@@ -336,5 +382,6 @@ def with_computed_normals(mesh: Mesh, *, crease_angle: float | None = None) -> M
     faces = corner_vertex.reshape(-1, 3)
     uvs = None if mesh.uvs is None else mesh.uvs[src]
     notes = dict(mesh.notes, normals="computed", crease_splits=int(len(src) - len(mesh.positions)))
-    return Mesh(mesh.positions[src], faces, normals, uvs, None, mesh.source, mesh.material,
+    tangents = None if mesh.tangents is None else mesh.tangents[src]
+    return Mesh(mesh.positions[src], faces, normals, uvs, tangents, mesh.source, mesh.material,
                 mesh.parts, notes)

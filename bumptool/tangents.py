@@ -207,3 +207,142 @@ def mesh_with_tangents(mesh, *, weighting: str = DEFAULT_WEIGHTING):
     out = Mesh(mesh.positions[src], res.faces, normals, mesh.uvs[src], tangents4, mesh.source,
                mesh.material, mesh.parts, dict(mesh.notes, tangents=res.stats))
     return out, res.stats
+
+
+GOOD_UNIT_TOL = 1e-3
+"""Stored tangents must have | |T| - 1 | <= GOOD_UNIT_TOL on every vertex (glTF requires unit xyz;
+float32 storage of a unit vector is off by ~1e-7)."""
+GOOD_ORTHO_TOL = 1e-2
+"""|T . N| <= GOOD_ORTHO_TOL (T within 0.57 degrees of the tangent plane), N the mesh's unit normal."""
+GOOD_DIRECTION_COS = 0.5
+"""T must be within 60 degrees of the mean of its corners' dP/du (projected on the tangent plane),
+where that mean is defined (its length >= 0.5: the corners roughly agree)."""
+GOOD_MAX_BAD_FRACTION = 1e-3
+"""At most this fraction of the vertices may fail the perpendicularity, winding or direction tests
+(the 99.9% of the MikkTSpace agreement goal); non-finite, non-unit or w not +-1 fail on any vertex."""
+
+
+def check_tangents(positions, normals, uvs, faces, tangents) -> dict:
+    """Test stored tangents against the mesh: JSON-safe counts of each kind of failure.
+
+    positions : (N, 3) float; normals : (N, 3) float (normalised here);
+    uvs : (N, 2) float, v up; faces : (F, 3) int, counter-clockwise = front;
+    tangents : (N, 4) float, xyz + w under bumptool's contract
+    (bitangent = cross(N, T) * w along +v, up the image).
+
+    Returns ``{"vertices", "non_finite", "bad_sign", "non_unit", "not_perpendicular",
+    "wrong_winding", "wrong_direction", "checked", "max_length_error", "max_dot"}``:
+
+    * ``wrong_winding``: vertices with a valid corner (same guards as
+      :func:`compute_tangents`: UV determinant and 3D area not degenerate,
+      numbers finite) whose triangle's UV area sign differs from w, i.e. the
+      frame of that triangle would be mirrored;
+    * ``wrong_direction``: vertices whose T is more than 60 degrees
+      (:data:`GOOD_DIRECTION_COS`) from the mean direction of their corners'
+      dP/du projected on the tangent plane, where that mean is well defined;
+    * ``checked``: vertices with at least one valid corner.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    uv = np.asarray(uvs, dtype=np.float64)[:, :2]
+    tan = np.asarray(tangents, dtype=np.float64)
+    n_vert = len(p)
+    nrm = _unit_rows(np.where(np.isfinite(normals), normals, 0.0))[0]
+    finite = np.isfinite(tan).all(axis=1)
+    t = np.where(finite[:, None], tan, 0.0)
+    length = np.sqrt(np.einsum("ij,ij->i", t[:, :3], t[:, :3]))
+    t_unit = t[:, :3] / np.where(length > 0, length, 1.0)[:, None]
+    w = t[:, 3]
+    dot = np.abs(np.einsum("ij,ij->i", t_unit, nrm))
+    out = {"vertices": int(n_vert), "non_finite": int((~finite).sum()),
+           "bad_sign": int((finite & (np.abs(w) != 1.0)).sum()),
+           "non_unit": int((finite & (np.abs(length - 1.0) > GOOD_UNIT_TOL)).sum()),
+           "not_perpendicular": int((finite & (dot > GOOD_ORTHO_TOL)).sum()),
+           "max_length_error": float(np.abs(length - 1.0)[finite].max(initial=0.0)),
+           "max_dot": float(dot[finite].max(initial=0.0))}
+
+    # per corner: the triangle's UV winding and dP/du (eqs. 12-15), with compute_tangents' guards
+    centre = p[np.isfinite(p).all(axis=1)].mean(axis=0) if np.isfinite(p).any() else np.zeros(3)
+    p0, p1, p2 = (p[faces[:, k]] - centre for k in range(3))
+    u0, u1, u2 = (uv[faces[:, k]] for k in range(3))
+    d1, d2, s1, s2 = p1 - p0, p2 - p0, u1 - u0, u2 - u0
+    det = s1[:, 0] * s2[:, 1] - s2[:, 0] * s1[:, 1]
+    uv_extent = np.max(np.abs(np.concatenate([s1, s2, u2 - u1], axis=1)), axis=1)
+    edge = np.max(np.stack([np.einsum("ij,ij->i", e, e) for e in (d1, d2, p2 - p1)], axis=1), axis=1)
+    area2 = np.linalg.norm(np.cross(d1, d2), axis=1)
+    with np.errstate(invalid="ignore", over="ignore"):
+        ok = (np.abs(det) > UV_DET_EPS * uv_extent ** 2) & (area2 > AREA_EPS * edge) & np.isfinite(det) \
+            & np.isfinite(area2) & np.isfinite(d1).all(axis=1) & np.isfinite(d2).all(axis=1)
+    dpdu = (s2[:, 1:2] * d1 - s1[:, 1:2] * d2) * np.sign(det)[:, None]
+    corner_v = faces.reshape(-1)
+    corner_ok = np.repeat(ok, 3)
+    corner_sign = np.repeat(np.sign(det), 3)
+    corner_t = np.repeat(np.where(ok[:, None], dpdu, 0.0), 3, axis=0)
+    n_c = nrm[corner_v]
+    corner_t = _unit_rows(corner_t - n_c * np.einsum("ij,ij->i", n_c, corner_t)[:, None])[0]
+    valid = np.bincount(corner_v, weights=corner_ok, minlength=n_vert)
+    mismatch = np.bincount(corner_v, weights=corner_ok & (corner_sign != w[corner_v]), minlength=n_vert)
+    mean = np.stack([np.bincount(corner_v, weights=corner_t[:, k] * corner_ok, minlength=n_vert)
+                     for k in range(3)], axis=1) / np.maximum(valid, 1)[:, None]
+    mean_len = np.linalg.norm(mean, axis=1)
+    defined = (valid > 0) & (mean_len >= 0.5)
+    cos = np.einsum("ij,ij->i", t_unit, mean) / np.where(mean_len > 0, mean_len, 1.0)
+    out["checked"] = int((valid > 0).sum())
+    out["wrong_winding"] = int((finite & (mismatch > 0)).sum())
+    out["wrong_direction"] = int((finite & defined & (cos < GOOD_DIRECTION_COS)).sum())
+    return out
+
+
+def tangents_are_good(mesh, *, max_bad_fraction: float = GOOD_MAX_BAD_FRACTION) -> tuple[bool, str]:
+    """Decide whether a mesh's stored tangents can be used as they are: ``(ok, reason)``.
+
+    mesh : a :class:`~bumptool.meshes.Mesh` (positions, faces, normals, uvs
+        v up, tangents (N, 4)); normals None are computed angle-weighted.
+
+    Good means, under bumptool's handedness contract (docs/tangents.md):
+    every tangent finite, | |T| - 1 | <= :data:`GOOD_UNIT_TOL` and w exactly
+    +1 or -1 (what glTF requires, so kept tangents validate); and on all but
+    ``max_bad_fraction`` of the vertices (default 0.1%), |T . N| <=
+    :data:`GOOD_ORTHO_TOL`, w equal to the sign of the UV area of every
+    valid triangle around the vertex (a mirrored chart with the wrong w
+    shades mirrored), and T within 60 degrees of the corners' dP/du
+    (:func:`check_tangents`). No tangents, no UVs, or no triangle with a
+    usable UV mapping is "not good". ``reason`` is one line saying why
+    (with counts), for reports and warnings.
+    """
+    tan = getattr(mesh, "tangents", None)
+    if tan is None:
+        return False, "the mesh has no tangents"
+    if mesh.uvs is None:
+        return False, "the mesh has no UVs, so its tangents cannot be checked or used"
+    n = len(mesh.positions)
+    if np.shape(tan) != (n, 4):
+        return False, f"tangents must be ({n}, 4), got {np.shape(tan)}"
+    normals = mesh.normals
+    if normals is None:
+        from bumptool.vertex_normals import vertex_normals
+
+        normals = vertex_normals(mesh.positions, mesh.faces)
+    c = check_tangents(mesh.positions, normals, mesh.uvs, mesh.faces, tan)
+    problems = []
+    if c["non_finite"]:
+        problems.append(f"{c['non_finite']} of {n} tangents are not finite (NaN or inf)")
+    if c["bad_sign"]:
+        problems.append(f"w is not +1 or -1 on {c['bad_sign']} vertices")
+    if c["non_unit"]:
+        problems.append(f"|T| is not 1 on {c['non_unit']} vertices (off by up to {c['max_length_error']:.3g})")
+    limit = int(np.floor(max_bad_fraction * n))
+    soft = [("not_perpendicular", f"T is not perpendicular to N (|T.N| up to {c['max_dot']:.3g})"),
+            ("wrong_winding", "w disagrees with the UV winding (mirrored shading)"),
+            ("wrong_direction", "T does not follow dP/du")]
+    for key, what in soft:
+        if c[key] > limit:
+            problems.append(f"{what} on {c[key]} of {n} vertices")
+    if c["checked"] == 0:
+        problems.append("no triangle has a usable UV mapping to check them against")
+    if problems:
+        return False, "; ".join(problems)
+    worst = max(c[k] for k, _ in soft)
+    where = f"all {n} vertices" if worst == 0 else f"all but at most {worst} of {n} vertices"
+    return True, (f"finite, unit, w = +-1, perpendicular to N and agreeing with the UV winding and dP/du "
+                  f"on {where}")

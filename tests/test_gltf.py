@@ -192,12 +192,12 @@ def test_mirror_end_to_end_shading(tmp_path, textures):
 
 @pytest.mark.parametrize("ext", [".glb", ".gltf"])
 def test_fix_my_asset_keeps_textures(tmp_path, textures, ext):
-    """A .glb/.gltf in gets tangents and keeps its own normal and base-colour textures."""
+    """A .glb/.gltf in keeps its own (good) tangents and its own normal and base-colour textures."""
     first = tmp_path / f"first{ext}"
     export_gltf("samples/meshes/crate.glb", first, normal_map=textures["normal"], base_color=textures["height"])
     fixed = tmp_path / "fixed.glb"
     res = export_gltf(first, fixed)
-    assert res["tangents"] == "computed" and res.get("textures_kept") == ["base_color", "normal"]
+    assert res["tangents"] == "kept" and res.get("textures_kept") == ["base_color", "normal"]
     assert_valid_gltf(fixed)
     d1, b1 = read_gltf(first)
     d2, b2 = read_gltf(fixed)

@@ -12,7 +12,8 @@ Rules (docs/scene.md):
   with ``"none"``;
 * a glTF (``meshes/<mesh>.glb``) per mesh; inside it an unwrap only when a
   textured material sits on a mesh without UVs, and tangents only when the
-  material has a normal map and the mesh lacks tangents;
+  material has a normal map and the mesh lacks good tangents (its own good
+  ones are kept);
 * nothing for a file that no material uses (the plan only reads what the scene names).
 
 Steps are listed in dependency order (a step's dependencies come before it).
@@ -101,7 +102,8 @@ def make_plan(scene: Scene, out_dir: Path, *, previews: str | None = None,
 
     previews : 'used' | 'all' | 'none'; None takes the scene's ``[defaults] previews``.
     probe : path -> {"uvs": bool, "tangents": bool} for a mesh file (see
-        :mod:`bumptool.build.probe`); a probe failure fails only that mesh's step.
+        :mod:`bumptool.build.probe`; "tangents" = the file has good tangents, kept
+        unless an unwrap replaces the UVs); a probe failure fails only that mesh's step.
     Raises SceneError for duplicate outputs or cycles (an input that the build writes).
     """
     mode = previews or scene.defaults.previews
@@ -235,9 +237,13 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
     options: dict[str, Any] = {"unwrap": unwrap}
     if m.technique in NORMAL_MAP_TECHNIQUES:
         if info.get("tangents") and unwrap == "never":
-            step.notes["tangents"] = f"kept: {src} has tangents"
+            step.notes["tangents"] = f"kept: {src} has good tangents"
+            plan.skip(f"tangents of mesh {mesh.name!r}", f"{src}'s own tangents are good and kept")
         elif info.get("tangents"):
             step.notes["tangents"] = f"computed: material {m.name!r} has a normal map and the unwrap replaces {src}'s UVs"
+        elif info.get("tangents_stored"):
+            step.notes["tangents"] = (f"computed: material {m.name!r} has a normal map and {src}'s tangents "
+                                      f"are not usable ({info['tangents_reason']})")
         else:
             step.notes["tangents"] = f"computed: material {m.name!r} has a normal map and {src} has no tangents"
         options["weighting"] = mesh.weighting

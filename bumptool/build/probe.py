@@ -1,4 +1,4 @@
-"""What the plan needs to know about a mesh file: does it have UVs, does it have tangents.
+"""What the plan needs to know about a mesh file: does it have UVs, does it have good tangents.
 
 The answer comes from the mesh engineer's :func:`bumptool.meshes.load_mesh`
 (the same reader the glTF export uses, so plan and export agree). The runner
@@ -11,13 +11,20 @@ from __future__ import annotations
 import os
 
 
-def mesh_info(path: str | os.PathLike) -> dict[str, bool]:
-    """{"uvs": bool, "tangents": bool, "vertices": int, "faces": int} for a mesh file.
+def mesh_info(path: str | os.PathLike) -> dict:
+    """{"uvs", "tangents", "tangents_stored": bool, "tangents_reason": str, "vertices", "faces": int} for a mesh file.
 
+    ``tangents`` is True only when the file stores tangents that
+    :func:`bumptool.tangents.tangents_are_good` accepts, the same test the
+    glTF export applies before it keeps them; ``tangents_stored`` says whether
+    the file has any, ``tangents_reason`` why they are (not) good.
     Raises BumptoolError naming the file if it cannot be read (see load_mesh).
     """
     from bumptool.meshes import load_mesh
+    from bumptool.tangents import tangents_are_good
 
     mesh = load_mesh(path)
-    return {"uvs": mesh.uvs is not None, "tangents": mesh.tangents is not None,
+    good, why = tangents_are_good(mesh)
+    return {"uvs": mesh.uvs is not None, "tangents": bool(good), "tangents_stored": mesh.tangents is not None,
+            "tangents_reason": why,
             "vertices": int(len(mesh.positions)), "faces": int(len(mesh.faces))}

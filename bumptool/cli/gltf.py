@@ -13,7 +13,7 @@ from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
 EXAMPLE = """\
 bumptool gltf samples/meshes/wall.obj -o wall.glb --height bricks_height.png --base-color bricks_color.png
-bumptool gltf asset.glb -o fixed.glb          # recompute tangents, keep the textures"""
+bumptool gltf asset.glb -o fixed.glb          # fix my asset: bad tangents recomputed, good ones and textures kept"""
 
 TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 
@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="auto: only when a texture needs UVs and there are none (default); force; never")
     parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING, help="tangent weighting")
     parser.add_argument("--bitangents", action="store_true", help="also write _BITANGENT = cross(N, T) * w")
+    parser.add_argument("--recompute-tangents", action="store_true",
+                        help="recompute tangents even when the input's own (glTF TANGENT, PLY tx ty tz tw) are good; "
+                             "bad ones are always recomputed, and the report says why")
     add_unwrap_options(parser)
     add_load_options(parser)
     add_batch_options(parser)
@@ -55,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                               base_color=args.base_color, depth=args.depth, alpha=args.alpha,
                               technique=args.technique, unwrap=args.unwrap, weighting=args.weighting,
                               bitangents=args.bitangents, clean=args.clean, crease_angle=args.crease_angle,
-                              unwrap_options=options)
+                              unwrap_options=options, recompute_tangents=args.recompute_tangents)
         fill_report(report, res)
 
     return run_files(args, "gltf", args.inputs, args.output, work,

@@ -24,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also write B = cross(N, T) * w (glTF attribute _BITANGENT, PLY bx by bz)")
     parser.add_argument("--unwrap", action="store_true", help="unwrap with xatlas first if the mesh has no UVs")
     parser.add_argument("--normal-map", metavar="PNG", help="normal texture to reference (glTF output)")
+    parser.add_argument("--recompute-tangents", action="store_true",
+                        help="recompute tangents even when the input's own (glTF TANGENT, PLY tx ty tz tw) are good; "
+                             "bad ones are always recomputed, and the report says why")
     add_unwrap_options(parser)
     add_load_options(parser)
     add_batch_options(parser)
@@ -40,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         with report.stage("tangents"):
             res = tangents_file(inp, out, weighting=args.weighting, bitangents=args.bitangents, unwrap=args.unwrap,
                                 normal_map=args.normal_map, clean=args.clean, crease_angle=args.crease_angle,
-                                unwrap_options=options)
+                                unwrap_options=options, recompute_tangents=args.recompute_tangents)
         fill_report(report, res)
 
     return run_files(args, "tangents", args.inputs, args.output, work,

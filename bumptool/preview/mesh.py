@@ -130,90 +130,40 @@ def _attributes(tri, b0, b1, faces, iz, pos, uvs, nrm, tan, light, uv_out, view_
 def prepare_mesh(mesh_path):
     """Load a mesh for the preview: (Mesh with normals and (N, 4) tangents, tangents source, warnings).
 
-    Tangents come from the file when it has them (glTF TANGENT, see :func:`gltf_tangents`),
-    else from :func:`bumptool.tangents.mesh_with_tangents` (source "computed").
+    Tangents come from the file when :func:`bumptool.meshes.load_mesh` found
+    any (glTF TANGENT, PLY tx ty tz tw) and they are finite with w != 0: the
+    preview shades with them as stored (w taken as its sign), as a viewer
+    would, so a file with the wrong handedness previews mirrored; if
+    :func:`bumptool.tangents.tangents_are_good` rejects them, a warning says
+    why. Otherwise they are computed by
+    :func:`bumptool.tangents.mesh_with_tangents` (source "computed").
 
     BumptoolError naming the file if it has no UVs.
     """
     from bumptool.errors import BumptoolError
     from bumptool.meshes import load_mesh
+    from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
     mesh = load_mesh(mesh_path)
     if mesh.uvs is None:
         raise BumptoolError("mesh has no UVs (run `bumptool unwrap` first)", mesh_path)
     warnings: list[str] = []
-    if mesh.tangents is None and str(mesh_path).lower().endswith((".glb", ".gltf")):
-        mesh.tangents = gltf_tangents(mesh_path, mesh)
-    if mesh.tangents is not None:
-        return mesh, "file", warnings
-    from bumptool.tangents import mesh_with_tangents
-
+    tan = mesh.tangents
+    if tan is not None:
+        good, why = tangents_are_good(mesh)
+        if np.isfinite(tan).all() and np.all(tan[:, 3] != 0):
+            if not good:
+                warnings.append(f"{mesh_path}: previewed with the file's tangents as stored, but they are not "
+                                f"good: {why}")
+            mesh.tangents = np.concatenate([tan[:, :3], np.sign(tan[:, 3:4])], axis=1)
+            return mesh, "file", warnings
+        warnings.append(f"{mesh_path}: the file's tangents cannot be used ({why}); recomputed")
+        mesh.tangents = None
     mesh, stats = mesh_with_tangents(mesh)
     if stats.get("fallback_vertices"):
         warnings.append(f"{stats['fallback_vertices']} vertices have no usable UV direction; "
                         "their tangents are arbitrary (perpendicular to the normal)")
     return mesh, "computed", warnings
-
-
-_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
-
-
-def _accessor(gltf, blobs, index):
-    acc = gltf.accessors[index]
-    view = gltf.bufferViews[acc.bufferView]
-    dtype = np.dtype(_COMPONENTS[acc.componentType])
-    width = _WIDTH[acc.type]
-    start = (view.byteOffset or 0) + (acc.byteOffset or 0)
-    stride = view.byteStride or dtype.itemsize * width
-    raw = np.frombuffer(blobs[view.buffer], dtype=np.uint8)
-    rows = np.lib.stride_tricks.as_strided(raw[start:], shape=(acc.count, dtype.itemsize * width),
-                                           strides=(stride, 1))
-    return np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width).astype(np.float64)
-
-
-def gltf_tangents(path, mesh):
-    """The file's TANGENT attributes as (N, 4) float64, or None.
-
-    They are used only when every primitive has TANGENT and the file's POSITIONs,
-    concatenated in order, are exactly ``mesh.positions`` (no node transforms,
-    no reordering): otherwise the tangents are recomputed. glTF's w convention
-    (bitangent = cross(N, T) * w, up the image) is bumptool's.
-    """
-    import base64
-    from pathlib import Path
-
-    try:
-        import pygltflib
-
-        gltf = pygltflib.GLTF2().load(str(path))
-        blobs = []
-        for buf in gltf.buffers:
-            if buf.uri is None:
-                blobs.append(gltf.binary_blob())
-            elif buf.uri.startswith("data:"):
-                blobs.append(base64.b64decode(buf.uri.split(",", 1)[1]))
-            else:
-                blobs.append((Path(path).parent / buf.uri).read_bytes())
-        tangents, positions = [], []
-        for m in gltf.meshes:
-            for prim in m.primitives:
-                if prim.attributes.TANGENT is None:
-                    return None
-                tangents.append(_accessor(gltf, blobs, prim.attributes.TANGENT))
-                positions.append(_accessor(gltf, blobs, prim.attributes.POSITION))
-    except Exception:  # noqa: BLE001 - any trouble reading them: recompute instead
-        return None
-    if not tangents:
-        return None
-    tan = np.concatenate(tangents)
-    pos = np.concatenate(positions)
-    if pos.shape != mesh.positions.shape or not np.allclose(pos, mesh.positions, rtol=0, atol=1e-6):
-        return None
-    if not np.all(np.isfinite(tan)) or not np.all(np.abs(tan[:, 3]) > 0):
-        return None
-    tan[:, 3] = np.sign(tan[:, 3])
-    return tan
 
 
 def frame_distance(radius: float, *, fov: float, aspect: float) -> float:
