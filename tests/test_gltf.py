@@ -278,3 +278,156 @@ def test_mirror_preview_symmetric(tmp_path, textures, break_w):
     img = np.array([np.asarray(r) for r in rows], float).reshape(h, w, -1)[..., :3]
     asym = np.abs(img - img[:, ::-1]).max()
     assert (asym > 20) if break_w else (asym <= 1)
+
+
+# ---------------------------------------------------------------- stored tangents kept or fixed
+
+def _tangent_view(path):
+    """(raw bytes of the TANGENT accessor, its float32 (N, 4) values) of a file written by bumptool."""
+    doc, blob = read_gltf(path)
+    acc = doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"]]
+    view = doc["bufferViews"][acc["bufferView"]]
+    start = view["byteOffset"] + acc.get("byteOffset", 0)
+    raw = bytes(blob[start:start + acc["count"] * 16])
+    return raw, np.frombuffer(raw, np.float32).reshape(-1, 4), start
+
+
+def _assert_mirror_halves_shade_alike(path):
+    """The mirrored strip read back from ``path``: both halves shade the same under the mirrored light."""
+    doc, blob = read_gltf(path)
+    attrs = doc["meshes"][0]["primitives"][0]["attributes"]
+    p, n, t = (accessor(doc, blob, attrs[k]).astype(float) for k in ("POSITION", "NORMAL", "TANGENT"))
+    n_ts = np.array([-0.2, 0.3, np.sqrt(1 - 0.13)])
+    b = np.cross(n, t[:, :3]) * t[:, 3:]
+    world = n_ts[0] * t[:, :3] + n_ts[1] * b + n_ts[2] * n
+    light = np.array([0.7, 0.3, 0.648])
+    for i in range(len(p)):
+        j = np.flatnonzero(np.all(np.abs(p - p[i] * [-1, 1, 1]) < 1e-6, axis=1))
+        if abs(p[i, 0]) < 1e-9:
+            j = j[t[j, 3] != t[i, 3]]
+        assert len(j) == 1
+        assert np.abs(world[j] @ (light * [-1, 1, 1]) - world[i] @ light).max() < 1e-5
+    assert (b[:, 1] > 0.999).all()
+
+
+@pytest.fixture
+def tangents_glb(tmp_path, cli, textures):
+    """`bumptool tangents` of the mirrored strip (OBJ) with a normal map: a GLB with good TANGENTs."""
+    from bumptool.mesh_files import write_obj
+
+    obj = tmp_path / "mirror.obj"
+    write_obj(mirrored_quad_mesh(), obj)
+    out = tmp_path / "t.glb"
+    r = cli("tangents", obj, "-o", out, "--normal-map", textures["normal"], "--json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["results"]["tangents"] == "computed"
+    assert_valid_gltf(out)
+    return out
+
+
+def test_roundtrip_keeps_tangents_byte_for_byte(tmp_path, cli, tangents_glb):
+    """`tangents` -> `gltf out.glb`: TANGENT bytes unchanged, "kept" with the reason, valid, mirror shades alike."""
+    out = tmp_path / "out.glb"
+    r = cli("gltf", tangents_glb, "-o", out, "--json")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["results"]["tangents"] == "kept" and "agreeing with the UV winding" in rep["results"]["tangents_reason"]
+    assert rep["warnings"] == []
+    assert _tangent_view(out)[0] == _tangent_view(tangents_glb)[0]
+    assert_valid_gltf(out)
+    _assert_mirror_halves_shade_alike(out)
+    # --recompute-tangents recomputes (same maths, so the same frames to float32 rounding)
+    again = tmp_path / "again.glb"
+    r = cli("gltf", tangents_glb, "-o", again, "--recompute-tangents", "--json")
+    assert r.code == 0 and json.loads(r.out)["results"]["tangents"] == "computed"
+    assert np.abs(_tangent_view(again)[1] - _tangent_view(tangents_glb)[1]).max() < 1e-6
+    assert_valid_gltf(again)
+
+
+@pytest.mark.parametrize("kind,phrase", [("wrong w on the mirrored half", "UV winding"),
+                                         ("non-unit", "|T| is not 1"), ("NaN", "not finite")])
+def test_corrupted_tangents_recomputed_and_said_why(tmp_path, cli, tangents_glb, kind, phrase):
+    """Fix my asset: a GLB with damaged TANGENTs gets them recomputed, a warning says why, the result validates
+    and shades both mirrored halves alike."""
+    raw, t, start = _tangent_view(tangents_glb)
+    t = t.copy()
+    if kind == "wrong w on the mirrored half":
+        assert (t[:, 3] < 0).sum() > 10
+        t[t[:, 3] < 0, 3] = 1.0
+    elif kind == "non-unit":
+        t[::2, :3] *= 1.5
+    else:
+        t[3, :] = np.nan
+    data = bytearray(tangents_glb.read_bytes())
+    off = 28 + struct.unpack_from("<I", data, 12)[0]  # start of the BIN chunk's data
+    data[off + start:off + start + len(raw)] = t.tobytes()
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(bytes(data))
+    fixed = tmp_path / "fixed.glb"
+    r = cli("gltf", bad, "-o", fixed, "--json")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["results"]["tangents"] == "computed"
+    assert any("recomputed" in w and phrase in w for w in rep["warnings"]), rep["warnings"]
+    assert phrase in rep["results"]["tangents_reason"]
+    assert_valid_gltf(fixed)
+    assert np.abs(_tangent_view(fixed)[1] - _tangent_view(tangents_glb)[1]).max() < 1e-6
+    _assert_mirror_halves_shade_alike(fixed)
+    # `bumptool tangents` applies the same rule
+    r = cli("tangents", bad, "-o", tmp_path / "t2.glb", "--json")
+    assert r.code == 0 and json.loads(r.out)["results"]["tangents"] == "computed"
+    assert_valid_gltf(tmp_path / "t2.glb")
+
+
+def test_unwrap_never_keeps_tangents(tmp_path, tangents_glb, textures):
+    """A forced unwrap replaces the UVs, so even good stored tangents are recomputed."""
+    out = tmp_path / "u.glb"
+    res = export_gltf(tangents_glb, out, unwrap="force", normal_map=textures["normal"])
+    assert res["unwrapped"] and res["tangents"] == "computed" and "unwrap" in res["tangents_reason"]
+    assert_valid_gltf(out)
+
+
+def test_tangents_command_keeps_good_ones(tmp_path, cli, tangents_glb):
+    """`bumptool tangents` of a file with good tangents keeps them (bytes) unless --recompute-tangents."""
+    out = tmp_path / "k.glb"
+    r = cli("tangents", tangents_glb, "-o", out, "--json")
+    assert r.code == 0 and json.loads(r.out)["results"]["tangents"] == "kept"
+    assert _tangent_view(out)[0] == _tangent_view(tangents_glb)[0]
+    assert_valid_gltf(out)
+    r = cli("tangents", tangents_glb, "-o", tmp_path / "r.glb", "--recompute-tangents", "--json")
+    assert json.loads(r.out)["results"]["tangents"] == "computed"
+
+
+def test_build_skips_tangents_for_good_ones(tmp_path, tangents_glb, textures):
+    """A scene mesh with good tangents: the plan says kept (not needed), the export keeps them, no mismatch;
+    a mesh with damaged ones is planned and exported as computed, with the reason."""
+    import shutil
+
+    from bumptool.build import build_scene
+
+    shutil.copy(textures["normal"], tmp_path / "metal_n.png")
+    raw, t, start = _tangent_view(tangents_glb)
+    data = bytearray(tangents_glb.read_bytes())
+    off = 28 + struct.unpack_from("<I", data, 12)[0]
+    t = t.copy()
+    t[t[:, 3] < 0, 3] = 1.0
+    data[off + start:off + start + len(raw)] = t.tobytes()
+    (tmp_path / "bad.glb").write_bytes(bytes(data))
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[defaults]\npreviews = "none"\n\n[materials.metal]\nnormal = "metal_n.png"\ntechnique = "normal"\n\n'
+                     '[meshes.good]\nsource = "t.glb"\nmaterial = "metal"\n\n'
+                     '[meshes.bad]\nsource = "bad.glb"\nmaterial = "metal"\n')
+    r = build_scene(scene, jobs=1)
+    assert r["ok"]
+    steps = {s["id"]: s for s in r["steps"]}
+    assert steps["gltf:good"]["notes"]["tangents"].startswith("kept")
+    assert steps["gltf:good"]["results"]["tangents"] == "kept"
+    assert any(n["what"] == "tangents of mesh 'good'" for n in r["not_needed"])
+    assert steps["gltf:bad"]["notes"]["tangents"].startswith("computed") and "UV winding" in \
+        steps["gltf:bad"]["notes"]["tangents"]
+    assert steps["gltf:bad"]["results"]["tangents"] == "computed"
+    assert not any("planned tangents" in w for s in steps.values() for w in s.get("warnings", []))
+    out = tmp_path / "out" / "meshes"
+    assert _tangent_view(out / "good.glb")[0] == raw
+    for name in ("good.glb", "bad.glb"):
+        assert_valid_gltf(out / name)

@@ -216,3 +216,106 @@ def test_gltf_node_transform_applied(tmp_path):
     want = m.normals @ np.linalg.inv(rot)
     want /= np.linalg.norm(want, axis=1, keepdims=True)
     assert np.allclose(back.normals, want, atol=1e-6)
+
+
+# ---------------------------------------------------------------- stored tangents
+
+def _mirrored_strip_mesh():
+    """u = |x| mirrored at x = 0 on a bumpy strip, normals computed, tangents by mesh_with_tangents (seam split)."""
+    from bumptool.tangents import mesh_with_tangents
+
+    xs, ys = np.linspace(-1, 1, 9), np.linspace(0, 1, 5)
+    X, Y = np.meshgrid(xs, ys)
+    pos = np.column_stack([X.ravel(), Y.ravel(), 0.1 * np.sin(3 * X.ravel()) * np.cos(2 * Y.ravel())])
+    idx = np.arange(X.size).reshape(X.shape)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
+    uv = np.column_stack([np.abs(pos[:, 0]), pos[:, 1]])
+    mesh, _ = mesh_with_tangents(Mesh(pos, faces, vertex_normals(pos, faces), uv, source="strip.obj"))
+    return mesh
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf", ".ply"])
+def test_stored_tangents_read_in_vertex_order(tmp_path, ext):
+    """glTF TANGENT and PLY tx ty tz tw come back exactly as written (float32), in the mesh's vertex order."""
+    mesh = _mirrored_strip_mesh()
+    out = tmp_path / f"s{ext}"
+    write_mesh(mesh, out, force_tangents=True)
+    back = load_mesh(out)
+    assert back.notes.get("file_tangents") == "read"
+    assert np.array_equal(back.positions, mesh.positions.astype(np.float32).astype(np.float64))
+    assert np.array_equal(back.tangents, mesh.tangents.astype(np.float32).astype(np.float64))
+    assert (back.tangents[:, 3] == -1).any() and (back.tangents[:, 3] == 1).any()
+
+
+def test_files_without_tangents_have_none(tmp_path):
+    """OBJ, a glTF without TANGENT and a PLY without tx..tw load with tangents None."""
+    for src in ("samples/meshes/crate.glb", "samples/meshes/wall.obj", "samples/meshes/rock.ply"):
+        assert load_mesh(src).tangents is None
+
+
+def _two_node_gltf(tmp_path, mesh, matrices, *, tangent_on_second=True):
+    """A .gltf whose mesh has two primitives (the same arrays), one node per 4x4 matrix, textured so UVs load."""
+    import copy
+    import json
+
+    from bumptool.gltf import MaterialSpec, build_gltf, save_gltf
+    from bumptool.mesh_files import checker_texture
+
+    doc, blob = build_gltf(mesh.positions, mesh.faces, normals=mesh.normals, uvs=mesh.uvs, tangents=mesh.tangents,
+                           force_tangents=True, material=MaterialSpec(base_color=checker_texture()))
+    second = copy.deepcopy(doc["meshes"][0]["primitives"][0])
+    if not tangent_on_second:
+        del second["attributes"]["TANGENT"]
+    doc["meshes"][0]["primitives"].append(second)
+    doc["nodes"] = [{"mesh": 0, "matrix": [float(x) for x in np.asarray(m).T.ravel()]} for m in matrices]
+    doc["scenes"] = [{"nodes": list(range(len(matrices)))}]
+    out = tmp_path / "two.gltf"
+    save_gltf(out, json.loads(json.dumps(doc)), blob)
+    return out
+
+
+def test_tangents_under_node_transforms_and_mirroring(tmp_path):
+    """Nodes (rotation + scale, and a mirror): xyz follow the transform, w flips under det < 0 with the
+    faces' winding, and the stored frames equal tangents recomputed from the transformed mesh."""
+    from bumptool.tangents import mesh_with_tangents, tangents_are_good
+
+    mesh = _mirrored_strip_mesh()
+    c, s = np.cos(0.4), np.sin(0.4)
+    rot = np.eye(4)
+    rot[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) * 2.0
+    mirror = np.diag([-1.0, 1.0, 1.0, 1.0])
+    mirror[:3, 3] = (5, 0, 0)
+    back = load_mesh(_two_node_gltf(tmp_path, mesh, [rot, mirror]))
+    assert back.tangents is not None and back.notes["file_tangents"] == "read"
+    assert back.notes.get("mirrored_nodes") == 2  # two primitives under the mirroring node
+    n = mesh.vertex_count
+    assert back.vertex_count == 4 * n
+    p32 = mesh.positions.astype(np.float32).astype(np.float64)
+    t32 = mesh.tangents.astype(np.float32).astype(np.float64)
+    seen = []
+    for k in range(4):  # blocks come in trimesh's node order: identify each block's node by its positions
+        block = slice(k * n, (k + 1) * n)
+        m = next(m for m in (rot, mirror) if np.allclose(back.positions[block], p32 @ m[:3, :3].T + m[:3, 3]))
+        seen.append(m is mirror)
+        want = t32[:, :3] @ m[:3, :3].T
+        want *= (np.linalg.norm(t32[:, :3], axis=1) / np.linalg.norm(want, axis=1))[:, None]
+        assert np.allclose(back.tangents[block, :3], want, atol=1e-12)
+        assert np.array_equal(back.tangents[block, 3], t32[:, 3] * np.sign(np.linalg.det(m[:3, :3])))
+        faces = back.faces[k * mesh.face_count:(k + 1) * mesh.face_count] - k * n
+        assert np.array_equal(faces, mesh.faces[:, [0, 2, 1]] if m is mirror else mesh.faces)
+    assert sorted(seen) == [False, False, True, True]
+    ok, why = tangents_are_good(back)
+    assert ok, why
+    fresh, _ = mesh_with_tangents(Mesh(back.positions, back.faces, back.normals, back.uvs))
+    assert fresh.vertex_count == back.vertex_count  # already split at the mirror: nothing to split
+    assert np.array_equal(fresh.tangents[:, 3], back.tangents[:, 3])
+    assert np.abs(fresh.tangents[:, :3] - back.tangents[:, :3]).max() < 1e-5
+
+
+def test_tangents_on_some_primitives_only_are_dropped(tmp_path):
+    """A mesh whose second primitive lacks TANGENT has no tangents, and the notes say why."""
+    mesh = _mirrored_strip_mesh()
+    out = _two_node_gltf(tmp_path, mesh, [np.eye(4)], tangent_on_second=False)
+    back = load_mesh(out)
+    assert back.tangents is None and "only some parts" in back.notes["file_tangents"]

@@ -283,3 +283,145 @@ def test_huge_offset_unit_mesh():
     a = compute_tangents(pos, nrm, uv, faces)
     b = compute_tangents(pos + 1e6, nrm, uv, faces)
     assert np.abs(a.tangents - b.tangents).max() < 1e-8
+
+
+# ---------------------------------------------------------------- stored tangents: tangents_are_good
+
+def _mesh(pos, nrm, uv, faces, tangents=None):
+    from bumptool.meshes import Mesh
+
+    return Mesh(np.asarray(pos, float), np.asarray(faces, np.int64), np.asarray(nrm, float), np.asarray(uv, float),
+                tangents)
+
+
+def _split_mesh(pos, nrm, uv, faces):
+    """The mesh re-indexed by compute_tangents (mirror seams split) with its tangents (N', 4)."""
+    res = compute_tangents(pos, nrm, uv, faces)
+    s = res.source
+    return _mesh(pos[s], nrm[s], uv[s], res.faces, np.column_stack([res.tangents, res.signs]))
+
+
+def naive_winding_mismatches(mesh):
+    """Slow reference: vertices with a non-degenerate triangle whose UV area sign differs from w."""
+    bad = set()
+    for f in mesh.faces:
+        (s0, t0), (s1, t1), (s2, t2) = mesh.uvs[f]
+        det = (s1 - s0) * (t2 - t0) - (s2 - s0) * (t1 - t0)
+        ext = max(abs(s1 - s0), abs(t1 - t0), abs(s2 - s0), abs(t2 - t0), abs(s2 - s1), abs(t2 - t1))
+        p0, p1, p2 = mesh.positions[f]
+        area = np.linalg.norm(np.cross(p1 - p0, p2 - p0))
+        longest = max(np.dot(e, e) for e in (p1 - p0, p2 - p0, p2 - p1))
+        if abs(det) <= 1e-12 * ext * ext or area <= 1e-8 * longest:
+            continue
+        for v in f:
+            if math.copysign(1.0, det) != mesh.tangents[v, 3]:
+                bad.add(int(v))
+    return len(bad)
+
+
+def test_check_tangents_winding_matches_slow_reference(rng):
+    """check_tangents' wrong_winding count equals a per-face loop's on random meshes with random w."""
+    from bumptool.tangents import check_tangents
+
+    for _ in range(5):
+        pos, uv, faces, _ = grid_surface(torus, 9, 6)
+        uv = uv + 0.05 * rng.standard_normal(uv.shape)
+        nrm = vertex_normals(pos, faces)
+        m = _split_mesh(pos, nrm, uv, faces)
+        m.tangents[:, 3] = np.where(rng.random(len(m.tangents)) < 0.2, -m.tangents[:, 3], m.tangents[:, 3])
+        c = check_tangents(m.positions, m.normals, m.uvs, m.faces, m.tangents)
+        assert c["wrong_winding"] == naive_winding_mismatches(m) > 0
+
+
+def test_good_tangents_accepted_ours_and_mikktspace():
+    """Our own tangents and MikkTSpace's (an independent implementation) pass on mirrored and xatlas meshes."""
+    import trimesh
+
+    from bumptool.meshes import Mesh
+    from bumptool.tangents import tangents_are_good
+    from bumptool.unwrap import unwrap_mesh
+    from oracles import mikktspace_tangents
+
+    pos, nrm, uv, faces = mirrored_strip(8)
+    pos = pos + np.column_stack([0 * pos[:, :2], 0.05 * np.sin(3 * pos[:, 0]) * np.cos(2 * pos[:, 1])])
+    strip = _split_mesh(pos, vertex_normals(pos, faces), uv, faces)
+    ico = trimesh.creation.icosphere(subdivisions=2)
+    p = np.asarray(ico.vertices) * (1 + 0.05 * np.random.default_rng(5).standard_normal((len(ico.vertices), 1)))
+    f = np.asarray(ico.faces, np.int64)
+    atlas, _ = unwrap_mesh(Mesh(p, f, vertex_normals(p, f)))
+    for m in (strip, _split_mesh(atlas.positions, atlas.normals, atlas.uvs, atlas.faces)):
+        ok, why = tangents_are_good(m)
+        assert ok, why
+        mk = mikktspace_tangents(m.positions, m.normals, m.uvs, m.faces)  # per corner, float32
+        t = np.zeros((m.vertex_count, 4))
+        t[m.faces.reshape(-1)] = mk
+        t[:, :3] /= np.linalg.norm(t[:, :3], axis=1, keepdims=True)
+        ok, why = tangents_are_good(_mesh(m.positions, m.normals, m.uvs, m.faces, t))
+        assert ok, why
+
+
+def _corrupt(kind, m):
+    t = m.tangents.copy()
+    mirrored = t[:, 3] < 0
+    if kind == "wrong w on the mirrored half":
+        t[mirrored, 3] = 1.0
+    elif kind == "non-unit":
+        t[::3, :3] *= 1.5
+    elif kind == "NaN":
+        t[4, 0] = np.nan
+    elif kind == "w not +-1":
+        t[:, 3] *= 0.5
+    elif kind == "negated":
+        t[:, :3] *= -1.0
+    elif kind == "out of the tangent plane":
+        t[:, :3] = t[:, :3] + 0.2 * m.normals
+        t[:, :3] /= np.linalg.norm(t[:, :3], axis=1, keepdims=True)
+    m.tangents = t
+    return m
+
+
+@pytest.mark.parametrize("kind,phrase", [
+    ("wrong w on the mirrored half", "UV winding"), ("non-unit", "|T| is not 1"), ("NaN", "not finite"),
+    ("w not +-1", "w is not +1 or -1"), ("negated", "dP/du"), ("out of the tangent plane", "perpendicular")])
+def test_bad_tangents_rejected_with_reason(kind, phrase):
+    """Each kind of damage is caught, and the reason names it."""
+    from bumptool.tangents import tangents_are_good
+
+    pos, nrm, uv, faces = mirrored_strip(8)
+    m = _corrupt(kind, _split_mesh(pos, nrm, uv, faces))
+    ok, why = tangents_are_good(m)
+    assert not ok and phrase in why, why
+
+
+def test_nearly_all_vertices_rule():
+    """Up to GOOD_MAX_BAD_FRACTION of the vertices may disagree with the UV winding; one more is rejected."""
+    from bumptool.tangents import GOOD_MAX_BAD_FRACTION, tangents_are_good
+
+    pos, uv, faces, _ = grid_surface(torus, 64, 32)
+    m = _split_mesh(pos, vertex_normals(pos, faces), uv, faces)
+    allowed = int(math.floor(GOOD_MAX_BAD_FRACTION * m.vertex_count))
+    assert allowed >= 1
+    t = m.tangents.copy()
+    t[:allowed, 3] *= -1
+    m.tangents = t
+    ok, why = tangents_are_good(m)
+    assert ok and f"all but at most {allowed}" in why, why
+    t = t.copy()
+    t[allowed, 3] *= -1
+    m.tangents = t
+    assert not tangents_are_good(m)[0]
+
+
+def test_no_tangents_or_uvs_is_not_good():
+    """No tangents, no UVs, or all-degenerate UVs: never 'good'."""
+    from bumptool.tangents import tangents_are_good
+
+    pos, nrm, uv, faces = mirrored_strip(2)
+    m = _split_mesh(pos, nrm, uv, faces)
+    assert tangents_are_good(_mesh(pos, nrm, uv, faces)) == (False, "the mesh has no tangents")
+    m2 = _mesh(m.positions, m.normals, m.uvs, m.faces, m.tangents)
+    m2.uvs = None
+    assert not tangents_are_good(m2)[0]
+    m3 = _mesh(m.positions, m.normals, np.zeros_like(m.uvs), m.faces, m.tangents)
+    ok, why = tangents_are_good(m3)
+    assert not ok and "no triangle" in why
