@@ -261,30 +261,22 @@ def check_tangents(positions, normals, uvs, faces, tangents) -> dict:
            "max_length_error": float(np.abs(length - 1.0)[finite].max(initial=0.0)),
            "max_dot": float(dot[finite].max(initial=0.0))}
 
-    # per corner: the triangle's UV winding and dP/du (eqs. 12-15), with compute_tangents' guards
+    # per corner: the triangle's UV winding and unit dP/du in the vertex's tangent plane (eqs. 12-17),
+    # from the same compiled pass and guards as compute_tangents
+    from bumptool import _tangent_kernels as kern
+
+    faces = np.ascontiguousarray(faces)
     centre = p[np.isfinite(p).all(axis=1)].mean(axis=0) if np.isfinite(p).any() else np.zeros(3)
-    p0, p1, p2 = (p[faces[:, k]] - centre for k in range(3))
-    u0, u1, u2 = (uv[faces[:, k]] for k in range(3))
-    d1, d2, s1, s2 = p1 - p0, p2 - p0, u1 - u0, u2 - u0
-    det = s1[:, 0] * s2[:, 1] - s2[:, 0] * s1[:, 1]
-    uv_extent = np.max(np.abs(np.concatenate([s1, s2, u2 - u1], axis=1)), axis=1)
-    edge = np.max(np.stack([np.einsum("ij,ij->i", e, e) for e in (d1, d2, p2 - p1)], axis=1), axis=1)
-    area2 = np.linalg.norm(np.cross(d1, d2), axis=1)
-    with np.errstate(invalid="ignore", over="ignore"):
-        ok = (np.abs(det) > UV_DET_EPS * uv_extent ** 2) & (area2 > AREA_EPS * edge) & np.isfinite(det) \
-            & np.isfinite(area2) & np.isfinite(d1).all(axis=1) & np.isfinite(d2).all(axis=1)
-    dpdu = (s2[:, 1:2] * d1 - s1[:, 1:2] * d2) * np.sign(det)[:, None]
+    t_corner, weight, s_corner, corner_ok, face_ok = kern.empty_corner_arrays(len(faces))
+    kern.corner_terms(np.ascontiguousarray(p - centre), np.ascontiguousarray(uv), faces, np.ascontiguousarray(nrm),
+                      False, UV_DET_EPS, AREA_EPS, t_corner, weight, s_corner, corner_ok, face_ok)
     corner_v = faces.reshape(-1)
-    corner_ok = np.repeat(ok, 3)
-    corner_sign = np.repeat(np.sign(det), 3)
-    corner_t = np.repeat(np.where(ok[:, None], dpdu, 0.0), 3, axis=0)
-    n_c = nrm[corner_v]
-    corner_t = _unit_rows(corner_t - n_c * np.einsum("ij,ij->i", n_c, corner_t)[:, None])[0]
-    valid = np.bincount(corner_v, weights=corner_ok, minlength=n_vert)
-    mismatch = np.bincount(corner_v, weights=corner_ok & (corner_sign != w[corner_v]), minlength=n_vert)
-    mean = np.stack([np.bincount(corner_v, weights=corner_t[:, k] * corner_ok, minlength=n_vert)
-                     for k in range(3)], axis=1) / np.maximum(valid, 1)[:, None]
-    mean_len = np.linalg.norm(mean, axis=1)
+    sums = np.zeros((n_vert, 3))
+    valid = np.zeros(n_vert)
+    kern.accumulate(corner_v, corner_ok.astype(np.float64), t_corner, n_vert, sums, valid)
+    mismatch = np.bincount(corner_v, weights=corner_ok & (s_corner != w[corner_v]), minlength=n_vert)
+    mean = sums / np.maximum(valid, 1)[:, None]
+    mean_len = np.sqrt(np.einsum("ij,ij->i", mean, mean))
     defined = (valid > 0) & (mean_len >= 0.5)
     cos = np.einsum("ij,ij->i", t_unit, mean) / np.where(mean_len > 0, mean_len, 1.0)
     out["checked"] = int((valid > 0).sum())

@@ -301,9 +301,11 @@ def _split_mesh(pos, nrm, uv, faces):
     return _mesh(pos[s], nrm[s], uv[s], res.faces, np.column_stack([res.tangents, res.signs]))
 
 
-def naive_winding_mismatches(mesh):
-    """Slow reference: vertices with a non-degenerate triangle whose UV area sign differs from w."""
-    bad = set()
+def naive_check(mesh):
+    """Slow reference: (wrong_winding, wrong_direction) vertex counts by a loop over faces and corners."""
+    n = mesh.vertex_count
+    nrm = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
+    bad, sums, count = set(), np.zeros((n, 3)), np.zeros(n)
     for f in mesh.faces:
         (s0, t0), (s1, t1), (s2, t2) = mesh.uvs[f]
         det = (s1 - s0) * (t2 - t0) - (s2 - s0) * (t1 - t0)
@@ -313,14 +315,26 @@ def naive_winding_mismatches(mesh):
         longest = max(np.dot(e, e) for e in (p1 - p0, p2 - p0, p2 - p1))
         if abs(det) <= 1e-12 * ext * ext or area <= 1e-8 * longest:
             continue
+        dpdu = ((t2 - t0) * (p1 - p0) - (t1 - t0) * (p2 - p0)) * math.copysign(1.0, det)
         for v in f:
+            g = dpdu - nrm[v] * np.dot(nrm[v], dpdu)
+            sums[v] += g / np.linalg.norm(g)
+            count[v] += 1
             if math.copysign(1.0, det) != mesh.tangents[v, 3]:
                 bad.add(int(v))
-    return len(bad)
+    wrong_dir = 0
+    for v in range(n):
+        if count[v] == 0:
+            continue
+        mean = sums[v] / count[v]
+        t = mesh.tangents[v, :3] / np.linalg.norm(mesh.tangents[v, :3])
+        if np.linalg.norm(mean) >= 0.5 and np.dot(t, mean) / np.linalg.norm(mean) < 0.5:
+            wrong_dir += 1
+    return len(bad), wrong_dir
 
 
-def test_check_tangents_winding_matches_slow_reference(rng):
-    """check_tangents' wrong_winding count equals a per-face loop's on random meshes with random w."""
+def test_check_tangents_matches_slow_reference(rng):
+    """check_tangents' winding and direction counts equal a per-face loop's on random meshes with damage."""
     from bumptool.tangents import check_tangents
 
     for _ in range(5):
@@ -328,9 +342,14 @@ def test_check_tangents_winding_matches_slow_reference(rng):
         uv = uv + 0.05 * rng.standard_normal(uv.shape)
         nrm = vertex_normals(pos, faces)
         m = _split_mesh(pos, nrm, uv, faces)
-        m.tangents[:, 3] = np.where(rng.random(len(m.tangents)) < 0.2, -m.tangents[:, 3], m.tangents[:, 3])
+        t = m.tangents
+        t[:, 3] = np.where(rng.random(len(t)) < 0.2, -t[:, 3], t[:, 3])
+        turn = rng.random(len(t)) < 0.2  # a quarter turn in the tangent plane, or a half turn
+        t[turn, :3] = np.cross(m.normals[turn], t[turn, :3]) * rng.choice([1.0, -1.0], (turn.sum(), 1))
+        t[rng.random(len(t)) < 0.1, :3] *= -1
         c = check_tangents(m.positions, m.normals, m.uvs, m.faces, m.tangents)
-        assert c["wrong_winding"] == naive_winding_mismatches(m) > 0
+        winding, direction = naive_check(m)
+        assert c["wrong_winding"] == winding > 0 and c["wrong_direction"] == direction > 0
 
 
 def test_good_tangents_accepted_ours_and_mikktspace():
