@@ -45,7 +45,9 @@ class Mesh:
     uvs : (N, 2) float64 in bumptool's v-up convention (glTF files are
         converted on load: v = 1 - v_gltf), or None.
     tangents : (N, 4) float64, xyz unit + w = +-1 with bitangent =
-        cross(N, T) * w pointing along +v (up the image), or None.
+        cross(N, T) * w pointing along +v (up the image), or None. Read
+        from a file they are as stored and may be unusable: test them with
+        :func:`bumptool.tangents.tangents_are_good` before use.
     source : the file it came from ("" for a procedural mesh).
     material : JSON-safe description of the file's material (name, base colour).
     parts : (F,) int32 part id per face (one per object/primitive), or None.

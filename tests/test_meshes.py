@@ -319,3 +319,22 @@ def test_tangents_on_some_primitives_only_are_dropped(tmp_path):
     out = _two_node_gltf(tmp_path, mesh, [np.eye(4)], tangent_on_second=False)
     back = load_mesh(out)
     assert back.tangents is None and "only some parts" in back.notes["file_tangents"]
+
+
+def test_unwrap_skip_carries_good_tangents_and_drops_bad(tmp_path):
+    """`unwrap` of a mesh that has UVs: good stored tangents reach a PLY output; NaN ones are left out, with a warning."""
+    import math
+
+    from bumptool.mesh_files import unwrap_file
+
+    mesh = _mirrored_strip_mesh()
+    src = tmp_path / "s.ply"
+    write_mesh(mesh, src)
+    res = unwrap_file(src, tmp_path / "u.ply")
+    assert res["skipped"] and np.array_equal(load_mesh(tmp_path / "u.ply").tangents, load_mesh(src).tangents)
+    mesh.tangents[2, 1] = math.nan
+    write_mesh(mesh, src)
+    assert not np.isfinite(load_mesh(src).tangents).all()  # loading keeps them as stored
+    res = unwrap_file(src, tmp_path / "u2.glb")
+    assert any("left out" in w and "not finite" in w for w in res["warnings"])
+    assert load_mesh(tmp_path / "u2.glb").tangents is None
