@@ -10,9 +10,14 @@ from __future__ import annotations
 
 import os
 
+PROBE_VERSION = 2
+"""Bumped when the answer's meaning changes (2: ``tangents`` = good stored tangents, ``tangents_stored`` added).
+Answers remembered from another version should be probed again."""
+
 
 def mesh_info(path: str | os.PathLike) -> dict:
-    """{"uvs", "tangents", "tangents_stored": bool, "tangents_reason": str, "vertices", "faces": int} for a mesh file.
+    """{"uvs", "tangents", "tangents_stored": bool, "tangents_reason": str, "vertices", "faces",
+    "probe_version": int} for a mesh file.
 
     ``tangents`` is True only when the file stores tangents that
     :func:`bumptool.tangents.tangents_are_good` accepts, the same test the
@@ -26,5 +31,5 @@ def mesh_info(path: str | os.PathLike) -> dict:
     mesh = load_mesh(path)
     good, why = tangents_are_good(mesh)
     return {"uvs": mesh.uvs is not None, "tangents": bool(good), "tangents_stored": mesh.tangents is not None,
-            "tangents_reason": why,
+            "tangents_reason": why, "probe_version": PROBE_VERSION,
             "vertices": int(len(mesh.positions)), "faces": int(len(mesh.faces))}
