@@ -88,13 +88,13 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     def cached_probe(path: Path) -> dict:
         sha = fps.digest(path)
         info = state.probes.get(sha)
-        if info is None:
-            if probe is None:
-                from bumptool.build.probe import mesh_info
+        if probe is None:
+            from bumptool.build.probe import PROBE_VERSION, mesh_info
 
-                info = mesh_info(path)
-            else:
-                info = probe(path)
+            if info is None or info.get("probe_version") != PROBE_VERSION:
+                info = mesh_info(path)  # no answer yet, or one from an older probe
+        elif info is None:
+            info = probe(path)
         used_probes[sha] = info
         return info
 
