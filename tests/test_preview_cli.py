@@ -192,3 +192,14 @@ def test_out_of_range_depth_is_clipped_with_a_warning(cli, tmp_path):
     write_image(tmp_path / "h.exr", h, bits=32)
     res = cli("preview", "--height", tmp_path / "h.exr", "-o", tmp_path / "o", "--size", "16", "--technique", "pom")
     assert res.code == 0 and "bumptool: warning: 4 depth values outside [0, 1] were clipped" in res.err
+
+
+def test_output_folder_that_cannot_be_made_is_one_line(cli, tmp_path):
+    """An -o folder that cannot be created (its parent is a file) is one error line naming it, exit 1."""
+    pack = _pack(tmp_path / "p.png")
+    (tmp_path / "afile").write_text("x")
+    out = tmp_path / "afile" / "sub"
+    res = cli("preview", pack, "-o", out, "--size", "16", "--technique", "flat")
+    lines = res.err.strip().splitlines()
+    assert res.code == 1 and len(lines) == 1, res.err
+    assert lines[0].startswith(f"bumptool: error: {out}: ") and "internal error" not in lines[0]

@@ -305,7 +305,10 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
         gbuf = square_gbuffer(width, height_px, fov=fov, tilt=tilt, distance=distance, light=light)
         scene = {"kind": "square", "tilt": tilt, "distance": distance}
     made_dir = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BumptoolError(f"cannot create the output folder: {e.strerror or e}", out) from None
     compile_s = warm_up()
     scene.update({"size": [width, height_px], "fov": fov, "light": list(light)})
     if not gbuf.mask.any():
