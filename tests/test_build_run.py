@@ -397,3 +397,12 @@ def test_restored_preview_folder_holds_only_its_files(scene):
     r = build(scene, previews="used")
     assert "preview:bricks" in by_status(r, "restored")
     assert sorted(p.name for p in (scene.parent / "out/previews/bricks").iterdir()) == ["pom.png"]
+
+
+def test_output_folder_that_cannot_be_made_is_a_user_error(scene):
+    """An output folder that cannot be created (its parent is a file) is a BumptoolError naming it, not a crash."""
+    (scene.parent / "afile").write_text("x")
+    out = scene.parent / "afile" / "sub"
+    with pytest.raises(BumptoolError, match="cannot create the output folder") as e:
+        build(scene, out_dir=out)
+    assert e.value.path == str(out)

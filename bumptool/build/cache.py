@@ -225,13 +225,17 @@ def folder_lock(out_dir: Path):
     """Hold an exclusive lock on ``out_dir`` for one build (released by the OS even after SIGKILL)."""
     import fcntl
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / ".bumptool-lock", "a+") as f:
+    from bumptool.errors import BumptoolError
+
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        f = open(out_dir / ".bumptool-lock", "a+")
+    except OSError as e:  # read-only filesystem, a file in the path, no permission
+        raise BumptoolError(f"cannot create the output folder or its lock file: {e.strerror or e}", out_dir) from None
+    with f:
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            from bumptool.errors import BumptoolError
-
             raise BumptoolError("another build is writing to this output folder", out_dir) from None
         try:
             yield
