@@ -24,7 +24,7 @@ import numpy as np
 from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE,
-                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_LAYERS,
+                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_DEPTH, MAX_LAYERS,
                                        PARALLAX_TECHNIQUES, SHADINGS, TECHNIQUES)
 
 __all__ = ["render_preview", "load_textures", "default_diffuse", "parse_techniques", "parse_layers",
@@ -144,8 +144,8 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
             depth = DEFAULT_DEPTH
             warnings.append(f"unreadable bumptool:depth metadata {meta['depth']!r}; using {DEFAULT_DEPTH}")
     depth = float(depth)
-    if not (math.isfinite(depth) and depth > 0.0):
-        raise UsageError(f"--depth must be a positive number, got {depth}")
+    if not (math.isfinite(depth) and 0.0 < depth <= MAX_DEPTH):
+        raise UsageError(f"--depth must be in (0, {MAX_DEPTH:g}] (a fraction of the texture width), got {depth:g}")
     d = np.ascontiguousarray(d, np.float32)
     outside = int(np.count_nonzero((d < 0.0) | (d > 1.0)))
     if outside:

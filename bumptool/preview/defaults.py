@@ -16,6 +16,10 @@ MAX_LAYERS = 4096
 DEFAULT_TARGET_TEXELS = 0.5
 """Largest layer step, in texels, that ``layers='auto'`` allows."""
 SHADINGS = ("seed", "blinn-phong")
+MAX_DEPTH = 1.0
+"""Largest relief depth S the preview accepts: a relief as deep as the texture is wide. The exact
+reference walks every texel the ray crosses (about S * W * tan(theta) cells), so a deeper relief
+would make its cost, not its answer, run away."""
 
 DEFAULT_SIZE = 512
 DEFAULT_FOV = 45.0
