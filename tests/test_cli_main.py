@@ -61,3 +61,12 @@ def test_python_dash_m_works():
 def test_commands_listed():
     """The command table names the subcommands the README documents."""
     assert set(COMMANDS) >= {"normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview", "build", "bench"}
+
+
+def test_argparse_usage_errors_are_one_line(cli):
+    """A bad option value or a missing argument is exactly one stderr line (no usage block), exit 2."""
+    for argv in (["normal", "h.png", "--kernel", "magic"], ["normal"], ["preview", "p.png", "-o", "d", "--light", "1,2"],
+                 ["build"], ["inspect", "x.png", "--depth", "nan"]):
+        r = cli(*argv)
+        lines = r.err.strip().splitlines()
+        assert r.code == 2 and len(lines) == 1 and lines[0].startswith("bumptool: error: "), (argv, r.err)

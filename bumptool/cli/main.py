@@ -22,9 +22,8 @@ COMMANDS = ("normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview"
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line + exit 2, as argparse does, with our prefix
-        self.print_usage(sys.stderr)
-        self.exit(2, f"bumptool: error: {message}\n")
+    def error(self, message: str):  # one line (no usage block) + exit 2, with our prefix
+        self.exit(2, f"bumptool: error: {message} (see '{self.prog} --help')\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
