@@ -406,3 +406,19 @@ def test_output_folder_that_cannot_be_made_is_a_user_error(scene):
     with pytest.raises(BumptoolError, match="cannot create the output folder") as e:
         build(scene, out_dir=out)
     assert e.value.path == str(out)
+
+
+def test_report_lists_inputs_outputs_and_options(scene, cli):
+    """The build report (and `build --json`) names the inputs, the outputs and the options, as every command's does."""
+    r = build(scene)
+    assert r["inputs"][0] == str(scene.resolve())
+    assert str((scene.parent / "tex" / "bricks_h.png").resolve()) in r["inputs"]
+    assert not any("unused_h" in p for p in r["inputs"])  # nothing for a texture no material uses
+    assert "textures/bricks_packed.png" in r["outputs"] and "meshes/wall.glb" in r["outputs"]
+    text = "\n".join(line for line in scene.read_text().split("\n") if not line.startswith(("[meshes", "source", "material")))
+    only_materials = scene.parent / "materials.toml"
+    only_materials.write_text(text)
+    res = cli("build", only_materials, "--dry-run", "--json", "-j", "1")
+    out = json.loads(res.out.strip().splitlines()[-1])
+    assert res.code == 0 and out["options"]["jobs"] == 1 and out["options"]["dry_run"] is True
+    assert all(k in out for k in ("inputs", "outputs", "seconds", "warnings"))

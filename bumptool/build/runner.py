@@ -332,6 +332,10 @@ def _report(plan: Plan, records: dict[str, dict], warnings: list[str], cache, ex
     return {
         "command": "build", "ok": not failed, "dry_run": dry_run, "summary": summary,
         "scene": str(plan.scene.path), "out_dir": str(plan.out_dir), "previews": plan.previews,
+        # as every command's --json: the files read (the scene first) and written (relative to out_dir)
+        "inputs": [str(plan.scene.path)] + sorted({str(p) for s in plan.steps for p in s.inputs.values()}
+                                                 - {str(plan.scene.path)}),
+        "outputs": [o for s in plan.steps for o in s.outputs],
         "cache": str(cache.folder) if cache is not None else None,
         "cache_writable": None if dry_run else cache.writable,
         "executor": getattr(ex, "name", None), "counts": counts, "ran": ran, "skipped": skipped,

@@ -67,6 +67,9 @@ def run(args: argparse.Namespace) -> int:
                 print(f"bumptool: error: {e.path}: {line}", file=sys.stderr)
         raise
     if args.json:
+        from bumptool.cli.common import options_of
+
+        report.setdefault("options", options_of(args))
         emit_json(report)
     elif args.dry_run:
         _print_plan(report)
