@@ -294,6 +294,8 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     path = os.fspath(path)
     fmt = format_for_path(path)
     bits = output_bits(path, bits)
+    if Path(path).is_dir():
+        raise BumptoolError("output is a folder, not a file", path)
     px = np.asarray(pixels)
     if px.ndim == 2:
         px = px[:, :, None]

@@ -377,3 +377,14 @@ def test_samples_are_small_tileable_and_consistent(cli, tmp_path):
     for stem in ("bricks_height", "rivets_height", "sine_height"):
         r = inspect_file(str(tmp_path / f"{stem}_n.png"))
         assert r["convention_guess"]["convention"] == "opengl" and r["tiling"]["tiles"], stem
+
+
+@pytest.mark.parametrize("command", ["normal", "pack"])
+def test_output_that_is_a_folder(cli, tmp_path, height, command):
+    """-o naming an existing folder is one error line naming it (not an internal error), and no temp file is left."""
+    out = tmp_path / "n.png"
+    out.mkdir()
+    res = cli(command, height, "-o", out)
+    assert_one_line_error(res, 1, out)
+    assert "internal error" not in res.err and out.is_dir() and not list(tmp_path.glob(".n.tmp-*"))
+
