@@ -388,3 +388,12 @@ def test_output_that_is_a_folder(cli, tmp_path, height, command):
     assert_one_line_error(res, 1, out)
     assert "internal error" not in res.err and out.is_dir() and not list(tmp_path.glob(".n.tmp-*"))
 
+
+@pytest.mark.parametrize("template", ["{stem}_{bad}.png", "{stem}_{0}.png"])
+def test_unknown_template_placeholder_is_usage_error(cli, tmp_path, height, template):
+    """An -o template with a placeholder bumptool does not know is a usage error naming it, not an internal error."""
+    res = cli("normal", height, "-o", tmp_path / template)
+    assert res.code == 2, res.err
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bumptool: error: ") and "placeholder" in lines[0], res.err
+    assert list(tmp_path.iterdir()) == [height]

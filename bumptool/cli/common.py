@@ -137,7 +137,11 @@ def expand_inputs(patterns: list[str]) -> list[str]:
 def output_for(template: str, input_path: str) -> str:
     """Fill an output template for one input: {stem}, {name}, {ext} (with dot), {dir}."""
     p = Path(input_path)
-    return template.format(stem=p.stem, name=p.name, ext=p.suffix, dir=str(p.parent))
+    try:
+        return template.format(stem=p.stem, name=p.name, ext=p.suffix, dir=str(p.parent))
+    except (KeyError, IndexError, ValueError) as e:
+        raise UsageError(f"-o template {template!r}: bad placeholder ({type(e).__name__}: {e}); "
+                         "use {stem} {name} {ext} {dir}") from None
 
 
 def is_batch(patterns: list[str], template: str | None) -> bool:
