@@ -57,3 +57,31 @@ def test_compiled_square_matches_numpy_reference():
         assert np.array_equal(g.mask, n.mask)
         for a, b in ((g.uv, n.uv), (g.view, n.view), (g.light, n.light)):
             assert np.abs(a[g.mask] - b[g.mask]).max() < 1e-12
+
+
+def test_non_square_texture_gets_a_rectangle_whose_parallax_is_straight():
+    """For a W x H texture the surface is W:H (longer side 2): texels stay square, and the exact hit of a
+    full-depth ray lies on the camera ray in 3-D, so a non-square texture is neither stretched nor shifted."""
+    from bumptool.preview.render import Textures, render_technique
+    from bumptool.preview.scene import square_gbuffer_numpy
+
+    for tw, th in ((64, 32), (32, 96)):
+        aspect = tw / th
+        a, b = (1.0, th / tw) if tw >= th else (tw / th, 1.0)  # half extents in model units
+        g = square_gbuffer(80, 80, tilt=0.0, aspect=aspect)
+        rows, cols = np.nonzero(g.mask.any(axis=1))[0], np.nonzero(g.mask.any(axis=0))[0]
+        assert abs((cols[-1] - cols[0] + 1) / (rows[-1] - rows[0] + 1) - aspect) < 0.1  # facing: W:H on screen
+        tilt, scale = 40.0, 0.05
+        g = square_gbuffer(48, 48, tilt=tilt, aspect=aspect)
+        n = square_gbuffer_numpy(48, 48, tilt=tilt, aspect=aspect)
+        assert np.array_equal(g.mask, n.mask) and np.abs(g.uv[g.mask] - n.uv[n.mask]).max() < 1e-12
+        depth = np.ones((th, tw), np.float32)  # every ray hits at depth k = 1
+        tex = Textures(depth, np.dstack([np.zeros_like(depth)] * 2 + [np.ones_like(depth)]),
+                       np.full((th, tw, 3), 0.5, np.float32), scale)
+        hit = render_technique("reference", g, tex).uv
+        m = model_matrix(tilt=tilt)
+        rays = camera_rays(48, 48)
+        for i, j in zip(*np.nonzero(g.mask)):
+            u, v = hit[i, j]
+            p = m[:3, :3] @ np.array([a * (2 * u - 1), b * (2 * v - 1), -scale * 2 * a]) + m[:3, 3]
+            assert np.allclose(np.cross(p / np.linalg.norm(p), rays[i, j]), 0.0, atol=1e-9), (tw, th, i, j)

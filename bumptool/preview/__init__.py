@@ -302,8 +302,12 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
         if not (-90.0 < tilt < 90.0):
             raise UsageError(f"--tilt must be in (-90, 90) degrees for the square, got {tilt}")
         distance = DEFAULT_DISTANCE if distance is None else distance
-        gbuf = square_gbuffer(width, height_px, fov=fov, tilt=tilt, distance=distance, light=light)
-        scene = {"kind": "square", "tilt": tilt, "distance": distance}
+        gbuf = square_gbuffer(width, height_px, fov=fov, tilt=tilt, distance=distance, light=light,
+                              aspect=tex.depth.shape[1] / tex.depth.shape[0])
+        from bumptool.preview.scene import half_extents
+
+        scene = {"kind": "square", "tilt": tilt, "distance": distance,
+                 "half_extents": list(half_extents(tex.depth.shape[1] / tex.depth.shape[0]))}
     made_dir = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -9,6 +9,9 @@ The default scene is a contract (docs/preview.md):
   ``y = (1 - 2(i+0.5)/H) * tan(fov/2)``.
 * The square: corners (+-1, +-1, 0) in model space, T = +X, B = +Y, N = +Z,
   ``uv = ((x+1)/2, (y+1)/2)``: v grows along +Y, so the image's top row is v = 1.
+  For a non-square W x H texture (``aspect = W/H``) it is the W:H rectangle with
+  the longer side 2, corners (+-a, +-b), ``uv = ((x/a+1)/2, (y/b+1)/2)``, so texels
+  stay square as the relief maths assumes (docs/conventions.md).
 * Model = Translate(0, 0, -distance) . RotateX(-tilt): tilt 0 faces the camera;
   a larger tilt turns the square's top edge away, like a floor.
 * A point light at ``light`` in world space. l and v are computed per pixel
@@ -77,7 +80,7 @@ def _to_tangent(out, i, j, rot, a0, a1, a2):
 
 
 @njit(cache=True, parallel=True)
-def _square_kernel(th, rot, centre, light, uv, view, lvec, mask):
+def _square_kernel(th, rot, centre, light, ha, hb, uv, view, lvec, mask):
     h, w = mask.shape
     aspect = w / h
     nc = centre[0] * rot[0, 2] + centre[1] * rot[1, 2] + centre[2] * rot[2, 2]  # centre . N
@@ -95,20 +98,28 @@ def _square_kernel(th, rot, centre, light, uv, view, lvec, mask):
             r0, r1, r2 = p0 - centre[0], p1 - centre[1], p2 - centre[2]
             lx = r0 * rot[0, 0] + r1 * rot[1, 0] + r2 * rot[2, 0]
             ly = r0 * rot[0, 1] + r1 * rot[1, 1] + r2 * rot[2, 1]
-            if not (s > 0.0 and abs(lx) <= 1.0 and abs(ly) <= 1.0):
+            if not (s > 0.0 and abs(lx) <= ha and abs(ly) <= hb):
                 continue
             mask[i, j] = True
-            uv[i, j, 0] = (lx + 1.0) * 0.5
-            uv[i, j, 1] = (ly + 1.0) * 0.5
+            uv[i, j, 0] = (lx / ha + 1.0) * 0.5
+            uv[i, j, 1] = (ly / hb + 1.0) * 0.5
             e0, e1, e2 = -p0, -p1, -p2
             l0, l1, l2 = light[0] - p0, light[1] - p1, light[2] - p2
             _to_tangent(view, i, j, rot, e0, e1, e2)
             _to_tangent(lvec, i, j, rot, l0, l1, l2)
 
 
+def half_extents(aspect: float) -> tuple[float, float]:
+    """Half width and half height, in model units, of the surface for a texture of ``aspect`` = W/H (longer side 2)."""
+    return (1.0, 1.0 / aspect) if aspect >= 1.0 else (aspect, 1.0)
+
+
 def square_gbuffer(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: float = DEFAULT_TILT,
-                   distance: float = DEFAULT_DISTANCE, light=DEFAULT_LIGHT) -> GBuffer:
+                   distance: float = DEFAULT_DISTANCE, light=DEFAULT_LIGHT, aspect: float = 1.0) -> GBuffer:
     """G-buffer of the default scene's square for a ``width`` x ``height`` image.
+
+    ``aspect`` is the texture's W/H: a non-square texture gets the W:H rectangle
+    (:func:`half_extents`), so its texels are square on screen as in the relief maths.
 
     Returns a :class:`~bumptool.preview.render.GBuffer`: per pixel the UV
     where the camera ray meets the square, and the unit tangent-space vectors
@@ -122,13 +133,14 @@ def square_gbuffer(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: f
     view[..., 2] = 1.0
     lvec = view.copy()
     mask = np.zeros((height, width), bool)
+    ha, hb = half_extents(aspect)
     _square_kernel(math.tan(math.radians(fov) / 2.0), np.ascontiguousarray(m[:3, :3]), np.ascontiguousarray(m[:3, 3]),
-                   np.asarray(light, dtype=np.float64), uv, view, lvec, mask)
+                   np.asarray(light, dtype=np.float64), ha, hb, uv, view, lvec, mask)
     return GBuffer(uv, view, lvec, mask)
 
 
 def square_gbuffer_numpy(width: int, height: int, *, fov: float = DEFAULT_FOV, tilt: float = DEFAULT_TILT,
-                         distance: float = DEFAULT_DISTANCE, light=DEFAULT_LIGHT) -> GBuffer:
+                         distance: float = DEFAULT_DISTANCE, light=DEFAULT_LIGHT, aspect: float = 1.0) -> GBuffer:
     """The same G-buffer as :func:`square_gbuffer`, written with whole-array numpy (slow reference)."""
     m = model_matrix(tilt=tilt, distance=distance)
     rot = m[:3, :3]
@@ -143,8 +155,9 @@ def square_gbuffer_numpy(width: int, height: int, *, fov: float = DEFAULT_FOV, t
     rel = (p - centre) @ np.column_stack([tw, bw])
     x = rel[..., 0]
     y = rel[..., 1]
-    mask = facing & np.isfinite(s) & (s > 0) & (np.abs(x) <= 1.0) & (np.abs(y) <= 1.0)
-    uv = (rel + 1.0) * 0.5
+    ha, hb = half_extents(aspect)
+    mask = facing & np.isfinite(s) & (s > 0) & (np.abs(x) <= ha) & (np.abs(y) <= hb)
+    uv = (rel / np.array([ha, hb]) + 1.0) * 0.5
     uv[~mask] = 0.5
     p[~mask] = centre
     view = tangent_space(-p, tw, bw, nw)
