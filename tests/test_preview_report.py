@@ -44,3 +44,15 @@ def test_font_glyphs_differ_and_sheet_has_labels():
     assert sheet.shape[2] == 4 and np.all(sheet[..., 3] == 1.0)
     label = sheet[:16, :100, 0]
     assert (label > 0.9).any()  # white text drawn on the dark background
+
+
+def test_sheet_labels_fit_their_cell():
+    """Tiles narrower than their label (a tall texture, a small --size) get cells wide enough that labels never overlap."""
+    from bumptool.preview.font import text_mask
+    from bumptool.preview.report import contact_sheet
+
+    img = np.ones((40, 10, 4), np.float32)
+    tiles = [("offset-limited", "err 12.34 tx", img), ("reference", "exact", img)]
+    sheet = contact_sheet(tiles, columns=4)
+    label_w = max(text_mask(t, scale=2).shape[1] for t in ("offset-limited", "err 12.34 tx"))
+    assert sheet.shape[1] >= 2 * (label_w + 4)

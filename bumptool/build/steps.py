@@ -28,7 +28,7 @@ from pathlib import Path
 
 from bumptool.fileio import TEMP_MARK
 
-ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 2}  # gltf 2: stored tangents kept when good; preview 2: W:H surface
+ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 2}  # gltf 2: stored tangents kept when good; preview 2: W:H surface, sheet cells fit labels
 """Per-kind algorithm versions; part of every step key."""
 
 PREVIEW_DROPPED = ("report.json",)

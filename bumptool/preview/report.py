@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from bumptool.preview.font import GLYPH_H, draw_text
+from bumptool.preview.font import GLYPH_H, draw_text, text_mask
 
 HEAT_MAX_TEXELS = 16.0
 """Heat maps run from 0 (black) to HEAT_MAX_TEXELS texels (white) on a log2(1 + e) scale."""
@@ -97,7 +97,8 @@ def contact_sheet(tiles: list[tuple[str, str, np.ndarray]], *, columns: int = 4,
     for title, sub, img in tiles:
         factor = max(1, math.ceil(img.shape[1] / tile))
         shrunk.append((title, sub, downscale(img, factor)))
-    cell_w = max(s[2].shape[1] for s in shrunk) + 8
+    label_w = max(text_mask(text, scale=scale).shape[1] for t in tiles for text in t[:2])
+    cell_w = max(max(s[2].shape[1] for s in shrunk) + 8, label_w + 16)  # labels never run into the next cell
     cell_h = max(s[2].shape[0] for s in shrunk) + label_h + 8
     rows = math.ceil(len(shrunk) / columns)
     cols = min(columns, len(shrunk))
