@@ -223,8 +223,8 @@ def inspect_file(path: str, *, height: str | None = None, depth: float | None = 
     is_normal = image.nchannels >= 3 and (force_normal or image.metadata.get("kind") in ("normal", "packed")
                                           or looks_like_normal_map(image.pixels))
     res["normal_map"] = bool(is_normal)
-    if not is_normal:
-        res["tiling"] = tiling(image.pixels)
+    if not is_normal:  # no tiling verdict from NaN/inf data (it would be NaN, which JSON cannot hold)
+        res["tiling"] = tiling(image.pixels) if res["nan"] == 0 and res["inf"] == 0 else None
     elif res["nan"] == 0 and res["inf"] == 0:
         res.update(normal_map_report(image.pixels[..., :3], bits=image.bits, is_float=image.is_float))
     if height is not None:

@@ -112,3 +112,18 @@ def test_row_blocks_equal_whole_array():
     rgb = rng.random((600, 40, 3))
     length = np.linalg.norm(rgb * 2 - 1, axis=-1)
     assert inspection.non_unit_share(rgb, tolerance=0.1) == pytest.approx(np.mean(np.abs(length - 1) > 0.1))
+
+
+def test_inspect_json_of_float_data_with_nan_is_strict_json(cli, tmp_path):
+    """`inspect --json` on an EXR holding NaN/inf counts them and stays valid JSON (no NaN tokens)."""
+    import json
+
+    from bumptool.images import write_image
+
+    h = np.linspace(0, 1, 64, dtype=np.float32).reshape(8, 8)
+    h[2, 3], h[5, 5] = np.nan, np.inf
+    write_image(tmp_path / "h.exr", h, bits=32)
+    res = cli("inspect", tmp_path / "h.exr", "--json")
+    assert res.code == 0
+    report = json.loads(res.out, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
+    assert report["results"]["nan"] == 1 and report["results"]["inf"] == 1
