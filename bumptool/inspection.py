@@ -193,8 +193,11 @@ def compare_with_height(rgb: np.ndarray, height: np.ndarray, *, depth: float, co
     ang = np.empty(height.shape, dtype=np.float32)
     for r0, r1 in _blocks(height.shape[0]):
         ang[r0:r1] = angle_degrees(decode_normals(rgb[r0:r1], convention=convention), implied[r0:r1])
-    return {"mean_deg": round(float(ang.mean(dtype=np.float64)), 4),
-            "p95_deg": round(float(np.percentile(ang, 95)), 4), "max_deg": round(float(ang.max()), 4)}
+    finite = ang[np.isfinite(ang)]  # NaN texels (float maps) are left out, not allowed to poison the stats
+    if finite.size == 0:
+        return {"mean_deg": None, "p95_deg": None, "max_deg": None}
+    return {"mean_deg": round(float(finite.mean(dtype=np.float64)), 4),
+            "p95_deg": round(float(np.percentile(finite, 95)), 4), "max_deg": round(float(finite.max()), 4)}
 
 
 def inspect_file(path: str, *, height: str | None = None, depth: float | None = None,

@@ -127,3 +127,12 @@ def test_inspect_json_of_float_data_with_nan_is_strict_json(cli, tmp_path):
     assert res.code == 0
     report = json.loads(res.out, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
     assert report["results"]["nan"] == 1 and report["results"]["inf"] == 1
+
+
+def test_compare_with_height_ignores_nan_texels():
+    """A normal map with a NaN texel compares on its finite texels: finite angles, strict-JSON-safe."""
+    h = np.full((16, 16), 0.5, np.float32)
+    rgb = encode_normals(height_to_normal(h, depth=0.05)).astype(np.float32)
+    rgb[3, 3, 0] = np.nan
+    r = compare_with_height(rgb, h, depth=0.05)
+    assert all(np.isfinite(r[k]) and r[k] < 0.01 for k in ("mean_deg", "p95_deg", "max_deg")), r

@@ -42,7 +42,9 @@ def _print_human(path: str, r: dict) -> None:
     if t:
         print(f"  tiles: {'yes' if t['tiles'] else 'no'} (seam/interior jump: u {t['ratio_u']}, v {t['ratio_v']})")
     c = r.get("compare")
-    if c:
+    if c and c["mean_deg"] is None:
+        print(f"  vs height {c['height']}: no finite texel to compare")
+    elif c:
         print(f"  vs height {c['height']} at depth {c['depth']:g}: mean {c['mean_deg']:.3f} deg, "
               f"p95 {c['p95_deg']:.3f} deg, max {c['max_deg']:.3f} deg")
 
