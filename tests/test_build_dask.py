@@ -70,3 +70,15 @@ def test_missing_dask_extra_names_pip_command(tmp_path, monkeypatch, cli):
         build_scene(scene, dask="tcp://127.0.0.1:8786")
     r = cli("build", scene, "--dask", "tcp://127.0.0.1:8786")
     assert r.code == 2 and "pip install 'bumptool[dask]'" in r.err
+
+
+def test_malformed_dask_address_is_one_line_usage_error(tmp_path):
+    """A --dask address that is not host:port is one stderr line (no 'Exception ignored' traceback), exit 2."""
+    import subprocess
+
+    scene = make_scene(tmp_path)
+    r = subprocess.run([sys.executable, "-m", "bumptool", "build", str(scene), "--dask", "notaurl"],
+                       capture_output=True, text=True, timeout=DASK_TEST_TIMEOUT)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("bumptool: error: notaurl: ") and "Traceback" not in r.stderr

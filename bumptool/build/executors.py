@@ -161,6 +161,14 @@ class DaskExecutor:
 
         self._wait = _wait  # distributed.wait() would need a global default client
         self.address = address
+        try:  # a malformed address: refuse it before Client, whose half-built object prints a traceback at exit
+            from distributed.comm.addressing import parse_address, parse_host_port
+
+            scheme, location = parse_address(address)
+            if scheme in ("tcp", "tls"):
+                parse_host_port(location)
+        except (ValueError, TypeError) as e:
+            raise UsageError(f"not a Dask scheduler address ({e}); expected e.g. tcp://scheduler:8786", address) from None
         try:
             self.client = distributed.Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as e:
