@@ -204,3 +204,20 @@ def test_output_folder_that_cannot_be_made_is_one_line(cli, tmp_path):
     lines = res.err.strip().splitlines()
     assert res.code == 1 and len(lines) == 1, res.err
     assert lines[0].startswith(f"bumptool: error: {out}: ") and "internal error" not in lines[0]
+
+
+def test_output_that_would_overwrite_an_input_is_refused(cli, tmp_path):
+    """-o naming the inputs' folder, where an input has a name the preview writes (pom.png, sheet.png), is a
+    usage error naming that input, and the input is untouched (as normal and pack refuse it)."""
+    pack = _pack(tmp_path / "pom.png")
+    before = pack.read_bytes()
+    res = cli("preview", pack, "-o", tmp_path, "--size", "16")
+    lines = res.err.strip().splitlines()
+    assert res.code == 2 and len(lines) == 1 and lines[0].startswith(f"bumptool: error: {pack}: "), res.err
+    assert pack.read_bytes() == before and not (tmp_path / "flat.png").exists()
+    other = _pack(tmp_path / "p.png")
+    write_image(tmp_path / "sheet.png", np.full((8, 8, 3), 0.5, np.float32), bits=8)
+    res = cli("preview", other, "--diffuse", tmp_path / "sheet.png", "-o", tmp_path, "--size", "16")
+    assert res.code == 2 and "sheet.png" in res.err
+    res = cli("preview", other, "-o", tmp_path, "--size", "16", "--technique", "flat")  # pom.png not written
+    assert res.code == 0 and pack.read_bytes() == before

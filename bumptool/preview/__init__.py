@@ -285,9 +285,14 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
         raise UsageError(f"--target-texels must be positive, got {target_texels}")
     if not (0.0 < fov < 180.0):
         raise UsageError(f"--fov must be in (0, 180) degrees, got {fov}")
+    out = Path(out_dir)
+    planned = {(out / f).resolve() for f in ["sheet.png", "report.json"] + [f"{n}.png" for n in names]
+               + [f"{n}_error.png" for n in names if n in PARALLAX_TECHNIQUES]}
+    for source in (packed, height, normal, diffuse, mesh):
+        if source is not None and Path(source).resolve() in planned:
+            raise UsageError("the preview would overwrite this input; choose another -o", source)
     tex, info, warnings = load_textures(packed=packed, height=height, normal=normal, diffuse=diffuse,
                                         depth=depth, alpha=alpha, convention=convention)
-    out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BumptoolError("output exists and is not a folder", out)
     light = tuple(float(x) for x in light)
