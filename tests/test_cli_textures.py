@@ -397,3 +397,23 @@ def test_unknown_template_placeholder_is_usage_error(cli, tmp_path, height, temp
     lines = res.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("bumptool: error: ") and "placeholder" in lines[0], res.err
     assert list(tmp_path.iterdir()) == [height]
+
+
+def test_interrupt_stops_a_batch(cli, tmp_path, height, monkeypatch):
+    """Ctrl-C in a batch (KeyboardInterrupt) exits 130 without starting the files still queued."""
+    import bumptool.textures as textures
+
+    for i in range(6):
+        (tmp_path / f"h{i}.png").write_bytes(height.read_bytes())
+    calls = []
+
+    def interrupted(inp, out, **kw):
+        calls.append(inp)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return textures_make(inp, out, **kw)
+
+    textures_make = textures.make_normal_map
+    monkeypatch.setattr(textures, "make_normal_map", interrupted)
+    res = cli("normal", str(tmp_path / "h*.png"), "-o", str(tmp_path / "out" / "{stem}_n.png"), "-j", "1")
+    assert res.code == 130 and len(calls) <= 2, (res.code, calls)

@@ -233,7 +233,8 @@ def run_files(args: argparse.Namespace, command: str, patterns: list[str], templ
                 traceback.print_exc()
         return report
 
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    try:
         futures = [pool.submit(one, i, o) for i, o in zip(inputs, outputs)]
         for fut in as_completed(futures):
             report = fut.result()
@@ -244,6 +245,10 @@ def run_files(args: argparse.Namespace, command: str, patterns: list[str], templ
                 if args.json:
                     emit_json(report.to_dict())
             progress.step()
+    except BaseException:  # Ctrl-C: start no queued file (the ones running finish their atomic write)
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     done = len(inputs) - len(failures)
     if failures:
         print(f"bumptool: {command}: {done} done, {len(failures)} failed:", file=sys.stderr)
