@@ -222,3 +222,9 @@ def test_random_scenes_fail_loudly_never_crash(tmp_path_factory):
 
     check()
     assert outcomes["ok"] > 5 and outcomes["error"] > 10, outcomes  # both paths were exercised
+
+
+def test_misspelt_top_level_table_has_its_line(folder):
+    """A misspelt table in a dotted header ([material.bricks]) is reported at its header's line, not line 0."""
+    msg = error_of(folder, GOOD.replace("[materials.bricks]", "[material.bricks]"))
+    assert "line 4: material: unknown key 'material'" in msg and "did you mean 'materials'" in msg

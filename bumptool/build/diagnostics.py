@@ -31,7 +31,8 @@ def key_lines(text: str) -> dict[tuple[str, ...], int]:
         if line.startswith("["):
             inner = line.strip("[]").split("]")[0] if not line.startswith("[[") else line[2:].split("]]")[0]
             table = _split_key(inner)
-            out.setdefault(table, number)
+            for i in range(1, len(table) + 1):  # [materials.x] also places 'materials' (for errors about it)
+                out.setdefault(table[:i], number)
             continue
         m = re.match(r'^((?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\')(?:\s*\.\s*(?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\'))*)\s*=', line)
         if m:
