@@ -228,3 +228,9 @@ def test_misspelt_top_level_table_has_its_line(folder):
     """A misspelt table in a dotted header ([material.bricks]) is reported at its header's line, not line 0."""
     msg = error_of(folder, GOOD.replace("[materials.bricks]", "[material.bricks]"))
     assert "line 4: material: unknown key 'material'" in msg and "did you mean 'materials'" in msg
+
+
+def test_wrong_case_technique_suggests_the_right_one(folder):
+    """technique = "POM" is refused (names are lower case) with a did-you-mean 'pom'."""
+    msg = error_of(folder, GOOD.replace('"pom"', '"POM"'))
+    assert "line 7: materials.bricks.technique" in msg and "did you mean 'pom'" in msg
