@@ -70,3 +70,30 @@ def test_argparse_usage_errors_are_one_line(cli):
         r = cli(*argv)
         lines = r.err.strip().splitlines()
         assert r.code == 2 and len(lines) == 1 and lines[0].startswith("bumptool: error: "), (argv, r.err)
+
+
+def test_sigterm_leaves_no_temp_file(cli, tmp_path, monkeypatch):
+    """SIGTERM (a CI cancel, `timeout`, `docker stop`) mid-write exits 143 and leaves no output and no temp file."""
+    import os
+    import signal
+    import time
+
+    import numpy as np
+
+    import bumptool.images as images
+    from bumptool.fileio import atomic_output
+
+    images.write_image(tmp_path / "h.png", np.full((8, 8), 0.5), bits=16)
+
+    def killed_while_writing(path, pixels, **kw):
+        with atomic_output(path) as tmp:
+            tmp.write_bytes(b"partial")
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler interrupts this
+
+    monkeypatch.setattr(images, "write_image", killed_while_writing)
+    before = signal.getsignal(signal.SIGTERM)
+    r = cli("normal", tmp_path / "h.png", "-o", tmp_path / "n.png")
+    assert r.code == 143 and r.err.strip() == "bumptool: terminated", r.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h.png"]
+    assert signal.getsignal(signal.SIGTERM) == before  # main() restores the handler it found

@@ -54,8 +54,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so atomic writes remove their temp files (exit 143)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run bumptool with ``argv`` (default: sys.argv[1:]) and return the exit code."""
+    """Run bumptool with ``argv`` (default: sys.argv[1:]) and return the exit code.
+
+    While it runs, SIGTERM raises :class:`Terminated` (exit 143, no temp file left);
+    the previous handler is restored on return.
+    """
+    import signal
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        previous = None
+    try:
+        return _main(argv)
+    except Terminated:
+        print("bumptool: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
