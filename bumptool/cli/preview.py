@@ -37,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--technique", default="all", metavar="LIST",
                    help="comma-separated techniques or 'all': " + ", ".join(TECHNIQUES))
     p.add_argument("--depth", type=finite_float, default=None, metavar="S",
-                   help="relief depth in UV units (default: the pack's metadata, else 0.05)")
+                   help="relief depth in UV units, in (0, 1] (default: the pack's metadata, else 0.05)")
     p.add_argument("--alpha", choices=("depth", "height"), default=None,
                    help="how PACKED's alpha is read (default: its metadata, else depth)")
     p.add_argument("--convention", choices=("opengl", "directx"), default=None,
