@@ -97,3 +97,15 @@ def test_sigterm_leaves_no_temp_file(cli, tmp_path, monkeypatch):
     assert r.code == 143 and r.err.strip() == "bumptool: terminated", r.err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.png"]
     assert signal.getsignal(signal.SIGTERM) == before  # main() restores the handler it found
+
+
+def test_json_failure_is_still_one_json_object(cli, tmp_path):
+    """With --json a failed single run still prints one JSON object (ok false, the error line), as batch mode does."""
+    for argv in (["normal", tmp_path / "missing.png", "-o", tmp_path / "n.png", "--json"],
+                 ["inspect", tmp_path / "missing.png", "--json"],
+                 ["preview", tmp_path / "missing.png", "-o", tmp_path / "pv", "--json"]):
+        r = cli(*argv)
+        assert r.code == 1 and len(r.err.strip().splitlines()) == 1
+        obj = json.loads(r.out)
+        assert obj["ok"] is False and "missing.png: file not found" in obj["error"]
+        assert all(k in obj for k in ("inputs", "outputs", "options", "seconds", "warnings"))

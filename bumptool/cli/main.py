@@ -98,6 +98,11 @@ def _main(argv: list[str] | None) -> int:
     except BumptoolError as e:
         if args.verbose:
             traceback.print_exc()
+        if getattr(args, "json", False):  # a pipeline parsing stdout still gets one object
+            from bumptool.cli.common import Report, emit_json, options_of
+
+            report = Report(command=args.command, options=options_of(args), ok=False, error=str(e))
+            emit_json(report.to_dict())
         print(f"bumptool: error: {e}", file=sys.stderr)
         return e.exit_code
     except KeyboardInterrupt:
