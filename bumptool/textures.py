@@ -160,6 +160,9 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
     _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
+    if not depth > 0:  # recorded for preview/build (which need S > 0); a negative S flips RGB but not alpha
+        raise UsageError(f"--depth must be > 0 for a pack, got {depth:g} (use --invert to read the input as depth)",
+                         height_path)
     _check_not_input(out_path, [height_path, normal_path])
     convention = check_convention(convention)
     try:

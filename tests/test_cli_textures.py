@@ -417,3 +417,13 @@ def test_interrupt_stops_a_batch(cli, tmp_path, height, monkeypatch):
     monkeypatch.setattr(textures, "make_normal_map", interrupted)
     res = cli("normal", str(tmp_path / "h*.png"), "-o", str(tmp_path / "out" / "{stem}_n.png"), "-j", "1")
     assert res.code == 130 and len(calls) <= 2, (res.code, calls)
+
+
+@pytest.mark.parametrize("depth", ["-0.05", "0"])
+def test_pack_refuses_a_depth_that_is_not_positive(cli, tmp_path, height, depth):
+    """A pack records its depth for preview and build, which need S > 0; a negative S would also flip the RGB
+    relief but not the alpha. So pack refuses S <= 0 (usage error, no file); --invert is the way to flip."""
+    out = tmp_path / "p.png"
+    res = cli("pack", height, "-o", out, "--depth", depth)
+    assert res.code == 2 and "--depth" in res.err and "--invert" in res.err, res.err
+    assert no_leftovers(tmp_path, str(out))
