@@ -234,3 +234,11 @@ def test_wrong_case_technique_suggests_the_right_one(folder):
     """technique = "POM" is refused (names are lower case) with a did-you-mean 'pom'."""
     msg = error_of(folder, GOOD.replace('"pom"', '"POM"'))
     assert "line 7: materials.bricks.technique" in msg and "did you mean 'pom'" in msg
+
+
+def test_depth_scale_over_one_texture_width_is_refused(folder):
+    """A relief deeper than the texture is wide is caught at its line, before any work (preview refuses it too)."""
+    msg = error_of(folder, GOOD.replace("depth = 0.05", "depth = 1e6"))
+    assert "line 2: defaults.depth:" in msg and "at most 1" in msg
+    msg = error_of(folder, GOOD.replace('technique = "pom"', 'technique = "pom"\ndepth = 2.5'))
+    assert "materials.bricks.depth:" in msg and "at most 1" in msg

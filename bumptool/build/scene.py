@@ -54,9 +54,10 @@ def _weightings() -> tuple[str, ...]:
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
-# key -> (kind, extra) ; kinds: float+, bool, str (choices), int+, path, depth (float+ or path)
+# key -> (kind, extra) ; kinds: float+, relief (a depth scale in (0, MAX_DEPTH]), bool,
+# str (choices), int+, path, depth (relief or path)
 _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
-    "depth": ("float+", None),
+    "depth": ("relief", None),
     "previews": ("previews", None),
     "preview_size": ("int+", None),
     "preview_tilt": ("float", None),
@@ -72,7 +73,7 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "technique": ("str", TECHNIQUES),
     "height": ("path", None),
     "depth": ("depth", None),
-    "depth_scale": ("float+", None),
+    "depth_scale": ("relief", None),
     "normal": ("path", None),
     "base_color": ("path", None),
     "kernel": ("str", _kernels),
@@ -184,10 +185,17 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
             return value
         return ck.error(key, f"expected true, false or one of {', '.join(PREVIEW_MODES)}, found {value!r}"
                         + (did_you_mean(value, PREVIEW_MODES) if isinstance(value, str) else ""))
+    if kind == "relief":
+        from bumptool.preview.defaults import MAX_DEPTH
+
+        value = _value(ck, root, key, value, "float+", None)
+        if value is not None and value > MAX_DEPTH:
+            return ck.error(key, f"a depth scale is a fraction of the texture width, at most {MAX_DEPTH:g}; found {value!r}")
+        return value
     if kind == "depth":
         if isinstance(value, str):
             return _value(ck, root, key, value, "path", None)
-        return _value(ck, root, key, value, "float+", None)
+        return _value(ck, root, key, value, "relief", None)
     if not isinstance(value, str):
         return ck.error(key, f"expected a string, found {value!r}")
     if kind == "path":
