@@ -427,3 +427,13 @@ def test_pack_refuses_a_depth_that_is_not_positive(cli, tmp_path, height, depth)
     res = cli("pack", height, "-o", out, "--depth", depth)
     assert res.code == 2 and "--depth" in res.err and "--invert" in res.err, res.err
     assert no_leftovers(tmp_path, str(out))
+
+
+def test_inspect_warns_about_options_it_ignores(cli, tmp_path, height):
+    """inspect --depth without --height says it is ignored instead of silently dropping it."""
+    normal = tmp_path / "n.png"
+    assert cli("normal", height, "-o", normal).code == 0
+    r = cli("inspect", normal, "--depth", "0.2")
+    assert r.code == 0
+    assert "only apply with --height" in r.err
+    assert "only apply with --height" not in cli("inspect", normal).err

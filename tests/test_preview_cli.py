@@ -132,6 +132,7 @@ def test_preview_through_pack(cli, tmp_path):
     (["--height", "P", "--alpha", "height", "-o", "OUT"], 2, "--alpha"),
     (["P", "-o", "OUT", "--depth", "-1"], 2, "--depth"),
     (["P", "-o", "OUT", "--depth", "1000", "--size", "16"], 2, "--depth"),  # the exact walk would run away
+    (["P", "-o", "OUT", "--size", "16384"], 2, "--size"),  # a 16384² G-buffer would need ~17 GB
 ])
 def test_user_errors_are_one_line(cli, tmp_path, argv, code, needle):
     """Bad input or options: one line on stderr naming the problem, the right exit code, no output folder."""

@@ -60,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
                            force_normal=args.normal)
     if args.height:
         report.inputs.append(args.height)
+    elif args.depth is not None or args.convention is not None:
+        report.warn("--depth and --convention only apply with --height H; ignored")
     report.results.update(res)
     if res["nan"] or res["inf"]:
         report.warn(f"{args.file}: {res['nan']} NaN and {res['inf']} inf values")

@@ -24,7 +24,7 @@ import numpy as np
 from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE,
-                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_DEPTH, MAX_LAYERS,
+                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_DEPTH, MAX_LAYERS, MAX_SIZE,
                                        PARALLAX_TECHNIQUES, SHADINGS, TECHNIQUES)
 
 __all__ = ["render_preview", "load_textures", "default_diffuse", "parse_techniques", "parse_layers",
@@ -279,8 +279,9 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
     if shading not in SHADINGS:
         raise UsageError(f"--shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
     width, height_px = _parse_size(size)
-    if not (1 <= width <= 16384 and 1 <= height_px <= 16384):
-        raise UsageError(f"--size: {width}x{height_px} is out of range (1..16384)")
+    if not (1 <= width <= MAX_SIZE and 1 <= height_px <= MAX_SIZE):
+        raise UsageError(f"--size: {width}x{height_px} is out of range (1..{MAX_SIZE}; the G-buffer takes "
+                         f"about 64 bytes a pixel)")
     if not (math.isfinite(target_texels) and target_texels > 0):
         raise UsageError(f"--target-texels must be positive, got {target_texels}")
     if not (0.0 < fov < 180.0):
