@@ -25,7 +25,7 @@ setup: $(STAMP) $(NPM_STAMP)
 test: setup
 	$(PY) -m pytest -n 2 -q
 
-demo: setup
+demo: $(STAMP)
 	$(PY) -m bumptool build samples/scene.toml -o out
 	@echo "previews: out/previews/<material>/<technique>.png (contact sheets: out/previews/*/sheet.png); report: out/build-report.json"
 
