@@ -2,19 +2,26 @@
 
 Rows (all procedural, rendered through the default square scene):
 
-* accuracy: each technique under the seed's layer rule and the ``auto`` rule,
-  at tilts 30/50/70/85 degrees, on three depth fields: ``smooth`` (low
+* accuracy (``kind: "accuracy"``): each technique under the seed's layer rule
+  and, for the layered ones (steep, relief, pom, pom-zink), the ``auto`` rule
+  too, at tilts 30/50/70/85 degrees, on three depth fields: ``smooth`` (low
   sines), ``bricks`` (running bond, bevelled, deep mortar) and ``spike``
   (isolated one-texel spikes on a floor). ``error`` = mean texel error against
-  the reference; also p99, max, over_1_texel, nan, fetches_per_px (mean and
-  max), ms_per_mpix (of the image), layers.
-* layers: steep / relief / pom / pom-zink with a fixed count of 4..256 layers
-  (``--layers N,N``) at 70 degrees on the bricks field: how the error falls.
+  the exact reference; also p95, p99, max, over_1_texel (share of pixels more
+  than one texel off), nan, fetches_per_px (mean and max), ms_per_mpix (kernel
+  time per megapixel of the image), layers (the rule).
+* layers (``kind: "layers"``, series ``<technique> layers``): every layered
+  technique with a fixed count of 4..256 layers (``--layers N,N``;
+  ``layers_n`` = N) on the same fields and tilts.
 * speed: every technique at 1024^2 (256^2 in quick mode) at the default tilt,
   bricks field, seed layers; ``seconds`` is the kernel's wall time.
 * mesh: ``--mesh`` on a 100k-triangle UV sphere at 1024^2 (8k at 256^2 in
   quick mode): ``seconds`` = rasterise + G-buffer (tangents precomputed);
   ``error`` = pom's mean texel error against the reference on that G-buffer.
+
+Sizes: a 512^2 depth texture and a 384^2 image (128^2 and 96^2 in quick
+mode, with two tilts, two fields and counts 4/16/64), so the full subject
+runs in well under two minutes on 2 cores.
 """
 
 from __future__ import annotations
@@ -25,10 +32,13 @@ SUBJECT = "parallax"
 PLOTS = [
     {"name": "tilt", "x": "tilt", "y": "error", "xlabel": "tilt (deg)", "ylabel": "mean error vs reference (texels)",
      "aggregate": "mean", "pareto": False, "logy": True},
-    {"name": "layers", "x": "layers_n", "y": "error", "xlabel": "layers", "ylabel": "mean error (texels)",
-     "aggregate": None, "pareto": False, "logx": True, "logy": True},
+    {"name": "layers", "x": "layers_n", "y": "error", "xlabel": "layers (--layers N,N)",
+     "ylabel": "mean error (texels), mean over fields and tilts", "aggregate": "mean", "pareto": False,
+     "logx": True, "logy": True},
 ]
 TILTS = (30.0, 50.0, 70.0, 85.0)
+LAYER_COUNTS = (4, 8, 16, 32, 64, 128, 256)
+"""Fixed layer counts of the layer sweep (``--layers N,N``)."""
 DEPTH = 0.05
 
 
@@ -87,7 +97,7 @@ def _row(series, setting, rendered, ref, gbuf, tex, **extra):
     row = {
         "series": series, "setting": setting, "seconds": rendered.seconds,
         "error": float(e["mean"]), "error_unit": "texels",
-        "p99": float(e["p99"]), "max": float(e["max"]), "over_1_texel": float(e["over_1_texel"]),
+        "p95": float(e["p95"]), "p99": float(e["p99"]), "max": float(e["max"]), "over_1_texel": float(e["over_1_texel"]),
         "nan": entry["nan"], "fetches_per_px": entry["fetches_per_pixel"]["mean"],
         "fetches_max": entry["fetches_per_pixel"]["max"], "ms_per_mpix": entry["ms_per_mpix"],
         "covered_pixels": entry["covered_pixels"],
@@ -97,7 +107,7 @@ def _row(series, setting, rendered, ref, gbuf, tex, **extra):
 
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """Accuracy (tilts x fields x techniques x layer rules), layer sweep and speed rows; see the module doc."""
+    """Accuracy (fields x tilts x techniques x rules, fixed counts 4..256), speed, mesh rows; see the module doc."""
     from bumptool.preview.render import render_technique, warm_up
     from bumptool.preview.scene import square_gbuffer
     from bumptool.preview.techniques import LAYERED_TECHNIQUES, TECHNIQUES
@@ -114,12 +124,14 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
         if progress:
             progress()
 
+    counts = (4, 16, 64) if quick else LAYER_COUNTS
     textures = {name: _textures(FIELDS[name](tex_n)) for name in fields}
     for field in fields:
         tex = textures[field]
         for tilt in tilts:
             gbuf = square_gbuffer(img, img, tilt=tilt)
             ref = render_technique("reference", gbuf, tex)
+            where = f"{field}, {tilt:g} deg"
             for name in TECHNIQUES:
                 if name == "reference":
                     continue
@@ -127,23 +139,19 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
                 for rule in rules:
                     r = render_technique(name, gbuf, tex, layers=rule)
                     series = name if rule == "seed" else f"{name} (auto)"
-                    done(_row(series, f"{field}, {tilt:g} deg, {tex_n}^2 tex, {img}^2 px", r, ref, gbuf, tex,
+                    done(_row(series, f"{where}, {tex_n}^2 tex, {img}^2 px", r, ref, gbuf, tex,
                               kind="accuracy", field=field, tilt=tilt, layers=rule, technique=name))
-            done({"series": "reference", "setting": f"{field}, {tilt:g} deg", "seconds": ref.seconds,
+            for name in LAYERED_TECHNIQUES:
+                for n in counts:
+                    r = render_technique(name, gbuf, tex, layers=(n, n))
+                    done(_row(f"{name} layers", f"{n} layers, {where}", r, ref, gbuf, tex, kind="layers",
+                              layers=f"{n},{n}", layers_n=n, technique=name, tilt=tilt, field=field))
+            done({"series": "reference", "setting": where, "seconds": ref.seconds,
                   "error": 0.0, "error_unit": "texels", "kind": "accuracy", "field": field, "tilt": tilt,
                   "technique": "reference", "fetches_per_px": float(ref.fetches[gbuf.mask].mean()),
                   "fetches_max": int(ref.fetches[gbuf.mask].max()),
                   "ms_per_mpix": ref.seconds * 1e3 / (img * img / 1e6)})
-    # layer sweep on the bricks field at 70 degrees
     tex = textures["bricks"]
-    gbuf = square_gbuffer(img, img, tilt=70.0)
-    ref = render_technique("reference", gbuf, tex)
-    counts = (4, 16, 64) if quick else (4, 8, 16, 32, 64, 128, 256)
-    for name in LAYERED_TECHNIQUES:
-        for n in counts:
-            r = render_technique(name, gbuf, tex, layers=(n, n))
-            done(_row(f"{name} layers", f"{n} layers, bricks, 70 deg", r, ref, gbuf, tex, kind="layers",
-                      layers_n=n, technique=name, tilt=70.0, field="bricks"))
     # speed at 1024^2 (the issue's targets), default tilt
     size = 256 if quick else 1024
     gbuf = square_gbuffer(size, size, tilt=50.0)
