@@ -33,8 +33,8 @@ PLOTS = [
     {"name": "tilt", "x": "tilt", "y": "error", "xlabel": "tilt (deg)", "ylabel": "mean error vs reference (texels)",
      "aggregate": "mean", "pareto": False, "logy": True},
     {"name": "layers", "x": "layers_n", "y": "error", "xlabel": "layers (--layers N,N)",
-     "ylabel": "mean error (texels), mean over fields and tilts", "aggregate": "mean", "pareto": False,
-     "logx": True, "logy": True},
+     "ylabel": "mean error (texels)", "aggregate": "mean", "pareto": False, "logx": True, "logy": True,
+     "title": "parallax: mean error against a fixed layer count, 3 fields x 4 tilts"},
 ]
 TILTS = (30.0, 50.0, 70.0, 85.0)
 LAYER_COUNTS = (4, 8, 16, 32, 64, 128, 256)
@@ -233,4 +233,47 @@ def speed_table(rows: list[dict], *, field: str = "bricks") -> str:
             m = [r for r in acc if r["series"] == s and r["tilt"] == t]
             cells.append(f"{m[0]['ms_per_mpix']:.0f}" if m else "-")
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _label(r: dict) -> str:
+    rule = r.get("layers", "seed")
+    return r["technique"] if rule == "seed" else f"{r['technique']} {rule}"
+
+
+def cheapest_table(rows: list[dict], *, mean: float = 0.5, p95: float = 1.0) -> str:
+    """Markdown table: per field and tilt, the fewest-fetch row with mean <= ``mean`` and p95 <= ``p95`` texels.
+
+    Considers every technique under every rule (seed, auto, fixed N,N); also
+    names the cheapest row meeting the target in ms per image megapixel.
+    """
+    cand = [r for r in rows if r.get("kind") in ("accuracy", "layers") and r.get("technique") != "reference"]
+    fields = [f for f in FIELDS if any(r.get("field") == f for r in cand)]
+    tilts = sorted({r["tilt"] for r in cand})
+    lines = [f"| field | tilt | fewest fetches (mean ≤ {mean:g}, p95 ≤ {p95:g} texel) | fastest (ms/Mpix) |",
+             "|---|---|---|---|"]
+    for f in fields:
+        for t in tilts:
+            ok = [r for r in cand if r["field"] == f and r["tilt"] == t and r["error"] <= mean and r["p95"] <= p95]
+            if not ok:
+                lines.append(f"| {f} | {t:g}° | none reaches it | - |")
+                continue
+            a = min(ok, key=lambda r: (r["fetches_per_px"], r["error"]))
+            b = min(ok, key=lambda r: (r["ms_per_mpix"], r["error"]))
+            lines.append(f"| {f} | {t:g}° | {_label(a)}: {a['fetches_per_px']:.1f} fetches, mean {a['error']:.3g}, "
+                         f"p95 {a['p95']:.2g} | {_label(b)}: {b['ms_per_mpix']:.0f} ms/Mpix |")
+    return "\n".join(lines)
+
+
+def convergence_table(rows: list[dict], *, technique: str = "pom", stat: str = "error") -> str:
+    """Markdown table: ``technique`` with fixed N,N layers, ``stat`` (mean error by default) per field/tilt and N."""
+    lay = [r for r in rows if r.get("kind") == "layers" and r.get("technique") == technique]
+    counts = sorted({r["layers_n"] for r in lay})
+    lines = ["| field, tilt | " + " | ".join(str(n) for n in counts) + " |", "|---|" + "---|" * len(counts)]
+    for f in FIELDS:
+        for t in sorted({r["tilt"] for r in lay}):
+            m = {r["layers_n"]: r for r in lay if r["field"] == f and r["tilt"] == t}
+            if m:
+                lines.append(f"| {f}, {t:g}° | " + " | ".join(f"{m[n][stat]:.3g}" if n in m else "-" for n in counts)
+                             + " |")
     return "\n".join(lines)
