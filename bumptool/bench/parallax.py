@@ -97,7 +97,8 @@ def _row(series, setting, rendered, ref, gbuf, tex, **extra):
     row = {
         "series": series, "setting": setting, "seconds": rendered.seconds,
         "error": float(e["mean"]), "error_unit": "texels",
-        "p95": float(e["p95"]), "p99": float(e["p99"]), "max": float(e["max"]), "over_1_texel": float(e["over_1_texel"]),
+        "p95": float(e["p95"]), "p99": float(e["p99"]), "max": float(e["max"]),
+        "over_1_texel": float(e["over_1_texel"]),
         "nan": entry["nan"], "fetches_per_px": entry["fetches_per_pixel"]["mean"],
         "fetches_max": entry["fetches_per_pixel"]["max"], "ms_per_mpix": entry["ms_per_mpix"],
         "covered_pixels": entry["covered_pixels"],

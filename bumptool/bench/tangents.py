@@ -53,7 +53,10 @@ _MIKK_JS = r"""
 const fs = require('fs');
 const A = process.argv.slice(1);
 const { generateTangents } = require(A[0]);
-const read = (p) => { const b = fs.readFileSync(p); return new Float32Array(b.buffer, b.byteOffset, b.byteLength / 4); };
+const read = (p) => {
+  const b = fs.readFileSync(p);
+  return new Float32Array(b.buffer, b.byteOffset, b.byteLength / 4);
+};
 const t = generateTangents(read(A[1]), read(A[2]), read(A[3]));
 fs.writeFileSync(A[4], Buffer.from(t.buffer, t.byteOffset, t.byteLength));
 """
