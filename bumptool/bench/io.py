@@ -1,6 +1,20 @@
-"""Benchmark subject ``io``: PNG zlib level trade-off, and end-to-end 16-bit PNG height -> PNG normal.
+"""Benchmark subject ``io``: file formats, PNG zlib level trade-off, and end-to-end 16-bit PNG height -> PNG normal.
 
 Rows:
+
+* series ``<height|normal> <write|read>``: a 4096^2 detailed height (1
+  channel; 1024^2 in quick mode) and its normal map (3 channels, RGB in
+  [0, 1] as ``bumptool normal`` writes them) stored as 8-bit PNG, 16-bit PNG,
+  16-bit TIFF, float TIFF, half EXR and float EXR (:data:`FORMATS`; PNG at the
+  default zlib level 1 / "up" filter, TIFF and EXR with ``write_image``'s zip
+  compression) through ``bumptool.images.write_image`` and read back through
+  ``read_image``. ``seconds`` per write or read, ``mb_per_s`` = decoded pixel
+  MB (W x H x C x bytes per sample; MB = 2^20 bytes throughout) per second, ``mb`` file size,
+  ``bytes_per_px``, ``ratio`` = file / decoded bytes; ``error`` = the max abs round-trip difference: in codes
+  for the integer formats, which written codes must come back (0), and in
+  float for the float formats against the float32 values written (0 for
+  float, and at most ``bound`` = 2^-12, half of half's spacing in [0.5, 1],
+  for half).
 
 * series ``<content>, filter <up|adaptive>``: a 4096^2 16-bit RGB normal map
   (1024^2 in quick mode) of a smooth or a detailed height, written through
@@ -43,6 +57,64 @@ def detailed_height(n: int, *, seed: int = 11) -> np.ndarray:
 
 FILTERS = {"up": 32, "adaptive": 248}
 
+FORMATS = (("PNG 8", "png", 8), ("PNG 16", "png", 16), ("TIFF 16", "tif", 16), ("TIFF float", "tif", 32),
+           ("EXR half", "exr", 16), ("EXR float", "exr", 32))
+"""(label, suffix, bits) of the format rows; bits 32 = float, EXR 16 = half."""
+
+HALF_BOUND = 2.0 ** -12
+"""Max round-trip error of [0, 1] values through half floats (half the spacing 2^-11 in [0.5, 1))."""
+
+PLOTS.extend([
+    {"name": "formats", "x": "format", "y": "seconds", "xlabel": "file format (4096^2, detailed content)",
+     "ylabel": "seconds per write / read", "aggregate": None, "pareto": False, "logy": False, "logx": False},
+    {"name": "formats_size", "x": "format", "y": "write_bytes_per_px", "xlabel": "file format (4096^2, detailed content)",
+     "ylabel": "file bytes per pixel", "aggregate": None, "pareto": False, "logy": False, "logx": False}])
+
+
+def format_rows(kind: str, values: np.ndarray, tmp: Path, *, progress=None) -> list[dict]:
+    """Write then read ``values`` ((n, n) or (n, n, 3) float32 in [0, 1]) in every format of :data:`FORMATS`."""
+    from bumptool.images import quantize, read_image, write_image
+
+    n = values.shape[0]
+    channels = 1 if values.ndim == 2 else values.shape[2]
+    rows = []
+    for label, suffix, bits in FORMATS:
+        is_float = bits == 32 or suffix == "exr"
+        data = values if is_float else quantize(values, bits)
+        path = tmp / f"{kind}_{bits}.{suffix}"
+        write_image(path, data[:16, :16], bits=bits)  # warm up: the format's plugin and codec are loaded
+        read_image(path)
+        t0 = time.perf_counter()
+        write_image(path, data, bits=bits)
+        w_seconds = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        image = read_image(path)
+        r_seconds = time.perf_counter() - t0
+        back = image.pixels.reshape(data.shape)
+        if is_float:
+            err, unit = float(np.abs(back - values).max()), "float"
+        else:
+            maxv = (1 << bits) - 1
+            err = float(np.abs(np.rint(back * np.float32(maxv)).astype(np.int64) - data).max())
+            unit = "codes"
+        size = path.stat().st_size
+        sample_bytes = 1 if bits == 8 else 2 if bits == 16 else 4
+        raw_mb = n * n * channels * sample_bytes / 2**20
+        common = {"mb": size / 2**20, "bytes_per_px": size / (n * n), "ratio": size / (raw_mb * 2**20),
+                  "bound": HALF_BOUND if (suffix == "exr" and bits == 16) else 0.0, "format": label, "kind": kind,
+                  "bits": bits, "float": is_float, "channels": channels, "size": n}
+        for op, seconds in (("write", w_seconds), ("read", r_seconds)):
+            row = {"series": f"{kind} {op}", "setting": f"{label}, {n}^2 x {channels}", "seconds": seconds,
+                   "error": err, "error_unit": unit, "mb_per_s": raw_mb / seconds, **common}
+            if op == "write":
+                row["write_bytes_per_px"] = common["bytes_per_px"]  # the size plot: one point per format
+            rows.append(row)
+            if progress:
+                progress()
+        path.unlink()
+        del image, back, data
+    return rows
+
 
 def contents(n: int) -> dict[str, np.ndarray]:
     """Two heights: smooth (a procedural sum of sines) and detailed (texel-scale noise, like a scan)."""
@@ -52,9 +124,11 @@ def contents(n: int) -> dict[str, np.ndarray]:
 
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """zlib levels x row filters x content, the PNG check, and the end-to-end conversion."""
+    """File formats x heights/normals, zlib levels x row filters x content, the PNG check, and the end-to-end
+    conversion."""
     from bumptool import images
-    from bumptool.heightfield import height_to_normal_codes
+    from bumptool.conventions import encode_normals
+    from bumptool.heightfield import height_to_normal, height_to_normal_codes
     from bumptool.images import read_height, read_image, write_image
     from bumptool.textures import make_normal_map
 
@@ -64,6 +138,10 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     heights = contents(n)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        fh = heights["detailed"][:512, :512] if quick else heights["detailed"]  # quick: keep it < 10 s
+        rows += format_rows("height", fh, tmp, progress=progress)
+        rows += format_rows("normal", encode_normals(height_to_normal(fh)), tmp, progress=progress)
+        del fh
         for cname, h in heights.items():
             codes = height_to_normal_codes(h, bits=16)
             for fname, filt in FILTERS.items():

@@ -1,11 +1,15 @@
 """Benchmark subject ``normal``: height -> normal accuracy per kernel and bit depth, and core speed.
 
 Accuracy rows: analytic periodic heightfields (a sum of sines, Gaussian bumps)
-are written as 8-bit PNG, 16-bit PNG and float EXR, read back through
+are written as 8-bit PNG, 16-bit PNG, half EXR and float EXR, read back through
 ``bumptool.images``, turned into normals by every kernel, quantised to 8-bit,
 16-bit or kept float (the output bits), decoded, and compared with the
 analytic normal normalize(-S h_u, -S h_v, 1). ``error`` = mean angle (deg);
-``p99`` and ``max`` too.
+``p99`` and ``max`` too. At 256^2 every output bit depth is measured (rows with
+a ``case`` field, the ``kernels`` plot); the size sweep (512^2 to 4096^2, full
+mode only) keeps float normals, so its error is the kernel's and the input's
+alone, and times the float kernel on one thread (best of 2 runs, up to 5 at
+small sizes) for ``mpix_per_s``.
 
 Speed rows: the compute core (``height_to_normal_codes``, 16-bit codes) on a
 4096^2 float32 height (1024^2 in quick mode), one numba thread and all threads;
@@ -25,8 +29,16 @@ import numpy as np
 
 SUBJECT = "normal"
 DEPTH = 0.05
-PLOTS = [{"name": "kernels", "x": "case", "y": "error", "xlabel": "field, input -> output bits",
+INPUTS = (("png8", 8, "png"), ("png16", 16, "png"), ("exr16", 16, "exr"), ("exr32", 32, "exr"))
+"""Height storage formats of the accuracy rows: (label, bits, suffix); EXR 16 = half."""
+SIZES = (256, 512, 1024, 2048, 4096)
+"""Full-mode sizes; 256^2 also measures every output bit depth."""
+PLOTS = [{"name": "kernels", "x": "case", "y": "error", "xlabel": "field, input -> output bits (256^2)",
           "ylabel": "mean angle error (deg)", "aggregate": None, "pareto": False, "logy": True},
+         *({"name": f"size_{fmt}", "x": f"size_{fmt}", "y": "error", "xlabel": "texture size (px, square)",
+            "ylabel": "mean angle error (deg), mean of the two fields",
+            "title": f"normal: {fmt} height -> float normals, mean angle error against size",
+            "aggregate": "mean", "pareto": False, "logx": True, "logy": True} for fmt, _, _ in INPUTS),
          {"name": "speed", "x": "kernel", "y": "mpix_per_s", "xlabel": "kernel",
           "ylabel": "core Mpix/s (16-bit codes)", "aggregate": None, "pareto": False, "logy": False}]
 
@@ -38,30 +50,45 @@ def texel_uv(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sines(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(h, dh/du, dh/dv) of 0.5 + 0.2 sin 2pi(2u+v) + 0.15 cos 2pi(3v-u) + 0.1 sin 2pi 4u, float64."""
-    u, v = texel_uv(n)
+    """(h, dh/du, dh/dv) of 0.5 + 0.2 sin 2pi(2u+v) + 0.15 cos 2pi(3v-u) + 0.1 sin 2pi 4u, float64.
+
+    The angle-sum identities make each field a sum of five products f(v) g(u),
+    evaluated as one (n, 5) @ (5, n) product of 1-D tables (rows: v up;
+    columns: u), so 4096^2 does not cost 16M sines per term.
+    """
+    c = (np.arange(n) + 0.5) / n
     t = 2 * np.pi
-    a, b, c = t * (2 * u + v), t * (3 * v - u), t * 4 * u
-    h = 0.5 + 0.2 * np.sin(a) + 0.15 * np.cos(b) + 0.1 * np.sin(c)
-    hu = 0.2 * t * 2 * np.cos(a) + 0.15 * t * np.sin(b) + 0.1 * t * 4 * np.cos(c)
-    hv = 0.2 * t * np.cos(a) - 0.15 * t * 3 * np.sin(b)
+    u, v = c, 1.0 - c
+    s2u, c2u, su, cu, s4u, c4u = (np.sin(t * 2 * u), np.cos(t * 2 * u), np.sin(t * u), np.cos(t * u),
+                                  np.sin(t * 4 * u), np.cos(t * 4 * u))
+    sv, cv, s3v, c3v, one = np.sin(t * v), np.cos(t * v), np.sin(t * 3 * v), np.cos(t * 3 * v), np.ones(n)
+    # sin a = s2u cv + c2u sv, cos a = c2u cv - s2u sv  (a = 2pi(2u + v))
+    # sin b = s3v cu - c3v su, cos b = c3v cu + s3v su  (b = 2pi(3v - u))
+    vt = np.stack([cv, sv, c3v, s3v, one], axis=1)
+    h = 0.5 + vt @ np.stack([0.2 * s2u, 0.2 * c2u, 0.15 * cu, 0.15 * su, 0.1 * s4u])
+    hu = vt @ np.stack([0.4 * t * c2u, -0.4 * t * s2u, -0.15 * t * su, 0.15 * t * cu, 0.4 * t * c4u])
+    hv = vt @ np.stack([0.2 * t * c2u, -0.2 * t * s2u, 0.45 * t * su, -0.45 * t * cu, np.zeros(n)])
     return h, hu, hv
 
 
 def bumps(n: int, *, seed: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(h, dh/du, dh/dv) of 12 periodic Gaussian bumps (sigma 0.04-0.08 UV) scaled into [0.1, 0.9]."""
+    """(h, dh/du, dh/dv) of 12 periodic Gaussian bumps (sigma 0.04-0.08 UV) scaled into [0.1, 0.9].
+
+    A Gaussian is separable, so each field is a (n, 12) @ (12, n) product of
+    1-D tables (rows: v up; columns: u).
+    """
     rng = np.random.default_rng(seed)
-    u, v = texel_uv(n)
-    h = np.zeros_like(u)
-    hu = np.zeros_like(u)
-    hv = np.zeros_like(u)
-    for cu, cv, s, a in zip(rng.random(12), rng.random(12), rng.uniform(0.04, 0.08, 12), rng.uniform(-1, 1, 12)):
-        du = (u - cu + 0.5) % 1.0 - 0.5
-        dv = (v - cv + 0.5) % 1.0 - 0.5
-        g = a * np.exp(-(du * du + dv * dv) / (2 * s * s))
-        h += g
-        hu += -g * du / (s * s)
-        hv += -g * dv / (s * s)
+    c = (np.arange(n) + 0.5) / n
+    u, v = c[None, :], (1.0 - c)[None, :]
+    cu, cv, s, a = rng.random(12), rng.random(12), rng.uniform(0.04, 0.08, 12), rng.uniform(-1, 1, 12)
+    du = (u - cu[:, None] + 0.5) % 1.0 - 0.5  # (12, n)
+    dv = (v - cv[:, None] + 0.5) % 1.0 - 0.5
+    s2 = (s * s)[:, None]
+    eu = np.exp(-du * du / (2 * s2)) * a[:, None]
+    ev = np.exp(-dv * dv / (2 * s2))
+    h = ev.T @ eu
+    hu = ev.T @ (-eu * du / s2)
+    hv = (-ev * dv / s2).T @ eu
     lo, hi = h.min(), h.max()
     k = 0.8 / (hi - lo)
     return 0.1 + (h - lo) * k, hu * k, hv * k
@@ -82,39 +109,103 @@ def angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
 
 
-def accuracy_rows(n: int, *, kernels=None, fields=None, progress=None) -> list[dict]:
-    """One row per field x input format x kernel x output bits (see the module docstring)."""
+_ANGLE_KERNEL = None
+
+
+def _angle_kernel():
+    """numba: per texel, the angle (deg, float64) between n (float32) and normalize(-S hu, -S hv, 1)."""
+    global _ANGLE_KERNEL
+    if _ANGLE_KERNEL is None:
+        import numba
+
+        @numba.njit(parallel=True, cache=True)
+        def kernel(n, hu, hv, depth, out):  # pragma: no cover - compiled
+            rows, cols = hu.shape
+            for i in numba.prange(rows):
+                for j in range(cols):
+                    tx, ty = -depth * hu[i, j], -depth * hv[i, j]
+                    k = 1.0 / np.sqrt(tx * tx + ty * ty + 1.0)
+                    tx, ty, tz = tx * k, ty * k, k
+                    ax, ay, az = np.float64(n[i, j, 0]), np.float64(n[i, j, 1]), np.float64(n[i, j, 2])
+                    cx, cy, cz = ay * tz - az * ty, az * tx - ax * tz, ax * ty - ay * tx
+                    out[i, j] = np.degrees(np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz),
+                                                      ax * tx + ay * ty + az * tz))
+            return out
+
+        _ANGLE_KERNEL = kernel
+    return _ANGLE_KERNEL
+
+
+def angle_stats(normals: np.ndarray, hu: np.ndarray, hv: np.ndarray, depth: float) -> dict[str, float]:
+    """Mean, p99 and max angle (deg) of (n, n, 3) normals to the analytic normal of (hu, hv) at depth S.
+
+    Same definition as :func:`angles_deg` against :func:`analytic_normal`,
+    computed per texel in float64 without (n, n, 3) temporaries. Elementwise,
+    so thread scheduling cannot change it; the mean is numpy's pairwise sum;
+    the p99 is taken on the angles rounded to float32 (3x faster at 4096^2,
+    a relative change under 1e-7).
+    """
+    hu, hv = np.ascontiguousarray(hu), np.ascontiguousarray(hv)
+    ang = _angle_kernel()(np.ascontiguousarray(normals), hu, hv, float(depth), np.empty(hu.shape))
+    return {"error": float(ang.mean()), "p99": float(np.percentile(ang.astype(np.float32), 99)),
+            "max": float(ang.max())}
+
+
+def _time_kernel(height, kernel, repeats):
+    from bumptool.heightfield import height_to_normal
+
+    height_to_normal(height[:16, :16], depth=DEPTH, kernel=kernel, parallel=False)  # compile/load first
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        normals = height_to_normal(height, depth=DEPTH, kernel=kernel, parallel=False)
+        best = min(best, time.perf_counter() - t0)
+    return normals, best
+
+
+def accuracy_rows(n: int, *, kernels=None, fields=None, progress=None, out_bits=(8, 16, 32),
+                  inputs=None) -> list[dict]:
+    """One row per field x input format x kernel x output bits (see the module docstring).
+
+    ``out_bits = (32,)`` (the size sweep) keeps float normals only; rows then
+    have ``size_<input>`` (for the size plots) instead of ``case``.
+    """
     from bumptool.conventions import decode_normals, encode_normals
-    from bumptool.heightfield import KERNELS, height_to_normal
+    from bumptool.heightfield import KERNELS
     from bumptool.images import quantize, read_height, write_image
 
+    sweep_sizes = tuple(out_bits) == (32,)
+    repeats = max(2, min(5, (2048 // n) ** 2))  # best of 2+: one slow run (page faults, a busy core) is not the kernel
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for fname in fields or FIELDS:
             h, hu, hv = FIELDS[fname](n)
-            truth = analytic_normal(hu, hv, DEPTH)
-            for fmt, bits in (("png8", 8), ("png16", 16), ("exr32", 32)):
-                path = Path(tmp) / f"{fname}_{fmt}.{'exr' if fmt == 'exr32' else 'png'}"
-                write_image(path, h.astype(np.float32), bits=bits)
+            h32 = h.astype(np.float32)
+            del h
+            for fmt, bits, suffix in inputs or INPUTS:
+                path = Path(tmp) / f"{fname}_{fmt}.{suffix}"
+                write_image(path, h32, bits=bits)
                 height, _ = read_height(path)
+                path.unlink()
                 for kernel in kernels or KERNELS:
-                    t0 = time.perf_counter()
-                    normals = height_to_normal(height, depth=DEPTH, kernel=kernel, parallel=False)
-                    seconds = time.perf_counter() - t0
-                    for out_bits in (8, 16, 32):
-                        if out_bits == 32:
+                    normals, seconds = _time_kernel(height, kernel, repeats)
+                    for ob in out_bits:
+                        if ob == 32:
                             got = normals
                         else:
-                            codes = quantize(encode_normals(normals), out_bits)
-                            got = decode_normals(codes / np.float32((1 << out_bits) - 1))
-                        ang = angles_deg(got.astype(np.float64), truth)
-                        rows.append({"series": kernel, "setting": f"{fname} {fmt} -> {out_bits}-bit",
-                                     "seconds": seconds, "error": float(ang.mean()), "error_unit": "deg",
-                                     "p99": float(np.percentile(ang, 99)), "max": float(ang.max()),
-                                     "field": fname, "input": fmt, "output_bits": out_bits, "size": n,
-                                     "case": f"{fname} {fmt}->{out_bits}"})
+                            codes = quantize(encode_normals(normals), ob)
+                            got = decode_normals(codes / np.float32((1 << ob) - 1))
+                        stats = angle_stats(got, hu, hv, DEPTH)
+                        row = {"series": kernel, "setting": f"{fname} {fmt} -> {ob}-bit" + (
+                                   f", {n}^2" if sweep_sizes else ""),
+                               "seconds": seconds, "error_unit": "deg", **stats,
+                               "mpix_per_s": n * n / seconds / 1e6,
+                               "field": fname, "input": fmt, "output_bits": ob, "size": n}
+                        row[f"size_{fmt}" if sweep_sizes else "case"] = n if sweep_sizes else f"{fname} {fmt}->{ob}"
+                        rows.append(row)
                         if progress:
                             progress()
+                    del normals
     return rows
 
 
@@ -179,11 +270,16 @@ def numpy_row(n: int, *, progress=None) -> dict:
 
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """Accuracy (all kernels, 3 input formats, 3 output bits, 2 fields) and core speed."""
+    """Accuracy (all kernels, 4 input formats, 3 output bits, 2 fields at 256^2; float output up to
+    4096^2) and core speed at 4096^2."""
     from bumptool.heightfield import DEFAULT_KERNEL, KERNELS
 
     if quick:
-        rows = accuracy_rows(128, kernels=tuple(dict.fromkeys((DEFAULT_KERNEL, "central"))), progress=progress)
+        kernels = tuple(dict.fromkeys((DEFAULT_KERNEL, "central")))
+        rows = accuracy_rows(128, kernels=kernels, progress=progress)
+        rows += accuracy_rows(256, kernels=kernels, out_bits=(32,), fields=("sines",), progress=progress)
         return rows + speed_rows(1024, kernels=(DEFAULT_KERNEL,), repeats=2, progress=progress) + [numpy_row(1024)]
-    rows = accuracy_rows(256, progress=progress)
+    rows = accuracy_rows(SIZES[0], progress=progress)
+    for n in SIZES[1:]:
+        rows += accuracy_rows(n, out_bits=(32,), progress=progress)
     return rows + speed_rows(4096, kernels=KERNELS, repeats=5, progress=progress) + [numpy_row(4096)]
