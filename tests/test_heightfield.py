@@ -288,7 +288,9 @@ def test_stress_random_fields_match_reference():
         got = height_to_normal(h, depth=depth, kernel=kernel, edges=edges)
         want = reference_normals(h, depth=depth, kernel=kernel, edges=edges)
         assert np.all(np.isfinite(got)) and np.all(got[..., 2] > 0)
-        np.testing.assert_allclose(got, want, atol=5e-6)
+        # float32 taps round to eps * S * W per gradient component (S W up to 700 here)
+        atol = 5e-6 + 4 * float(np.finfo(np.float32).eps) * abs(depth) * max(h.shape)
+        np.testing.assert_allclose(got, want, atol=atol)
 
     check()
 
