@@ -17,6 +17,19 @@ def add_load_options(parser: argparse.ArgumentParser) -> None:
                              "(default: smooth everywhere)")
 
 
+def add_tangent_options(parser: argparse.ArgumentParser) -> None:
+    """--weighting, --bitangents and --recompute-tangents (tangents and gltf)."""
+    from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
+
+    parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING,
+                        help="how corners are averaged: angle (default, as MikkTSpace) or area (Lengyel-style)")
+    parser.add_argument("--bitangents", action="store_true",
+                        help="also write B = cross(N, T) * w (glTF attribute _BITANGENT, PLY bx by bz)")
+    parser.add_argument("--recompute-tangents", action="store_true",
+                        help="recompute tangents even when the input's own (glTF TANGENT, PLY tx ty tz tw) are good; "
+                             "bad ones are always recomputed, and the report says why")
+
+
 def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resolution", type=positive_int, default=DEFAULT_RESOLUTION, metavar="PX",
                         help=f"atlas size in texels (default {DEFAULT_RESOLUTION})")

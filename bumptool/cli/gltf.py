@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, unwrap_options
+from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, add_unwrap_options, fill_report,
+                                        unwrap_options)
 from bumptool.cli.common import add_batch_options, finite_float, run_files
 from bumptool.conventions import ALPHA_MODES, DEFAULT_DEPTH
 from bumptool.gltf_export import UNWRAP_MODES
-from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
 
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
 EXAMPLE = """\
@@ -35,11 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="parallax technique recorded in material.extras (default pom)")
     parser.add_argument("--unwrap", choices=UNWRAP_MODES, default="auto",
                         help="auto: only when a texture needs UVs and there are none (default); force; never")
-    parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING, help="tangent weighting")
-    parser.add_argument("--bitangents", action="store_true", help="also write _BITANGENT = cross(N, T) * w")
-    parser.add_argument("--recompute-tangents", action="store_true",
-                        help="recompute tangents even when the input's own (glTF TANGENT, PLY tx ty tz tw) are good; "
-                             "bad ones are always recomputed, and the report says why")
+    add_tangent_options(parser)
     add_unwrap_options(parser)
     add_load_options(parser)
     add_batch_options(parser)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, unwrap_options
+from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, add_unwrap_options, fill_report,
+                                        unwrap_options)
 from bumptool.cli.common import add_batch_options, run_files
-from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
 
 HELP = "compute tangents (w = +-1, mirrored UVs split) and write glTF, PLY or OBJ"
 EXAMPLE = """\
@@ -18,15 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("inputs", nargs="+", metavar="MESH", help="a mesh with UVs; globs allowed")
     parser.add_argument("-o", "--output", metavar="OUT",
                         help=".glb, .gltf or .ply (default: {dir}/{stem}_tangents.glb); a template in batch mode")
-    parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING,
-                        help="how corners are averaged: angle (default, as MikkTSpace) or area (Lengyel-style)")
-    parser.add_argument("--bitangents", action="store_true",
-                        help="also write B = cross(N, T) * w (glTF attribute _BITANGENT, PLY bx by bz)")
     parser.add_argument("--unwrap", action="store_true", help="unwrap with xatlas first if the mesh has no UVs")
     parser.add_argument("--normal-map", metavar="PNG", help="normal texture to reference (glTF output)")
-    parser.add_argument("--recompute-tangents", action="store_true",
-                        help="recompute tangents even when the input's own (glTF TANGENT, PLY tx ty tz tw) are good; "
-                             "bad ones are always recomputed, and the report says why")
+    add_tangent_options(parser)
     add_unwrap_options(parser)
     add_load_options(parser)
     add_batch_options(parser)
