@@ -24,6 +24,8 @@ from bumptool.gltf import MaterialSpec, Texture, write_gltf
 
 UNWRAP_MODES = ("auto", "force", "never")
 DEFAULT_TECHNIQUE = "pom"
+HEIGHT_ONLY_TECHNIQUES = ("bump", "emboss")
+"""Techniques that shade from the height alone: the glTF carries the relief texture, no normal texture."""
 
 
 def encode_png(pixels: np.ndarray, *, bits: int = 8) -> bytes:
@@ -111,7 +113,7 @@ def textures_from_gltf(path) -> dict[str, Texture]:
 
 def build_material(*, normal_map=None, height=None, packed=None, base_color=None, depth=None,
                    alpha="depth", technique=None, base_color_factor=(1.0, 1.0, 1.0, 1.0),
-                   inherited: dict | None = None) -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
+                   inherited: dict | None = None, invert=False, channel="auto") -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
     """Read the texture files into a :class:`MaterialSpec` (None if there are no textures).
 
     The normal texture comes from ``normal_map``, else the RGB of ``packed``,
@@ -119,6 +121,11 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
     relief texture (single channel, depth 0 = top unless ``alpha='height'``)
     comes from ``height``, else from the alpha of ``packed``. ``depth`` None
     takes the packed/normal file's ``bumptool:depth``, else the default.
+    ``invert`` reads ``height`` as depth (white = deep), ``channel`` as in
+    :func:`bumptool.images.select_channel`. The height-only techniques
+    (``bump``, ``emboss``, see :data:`HEIGHT_ONLY_TECHNIQUES`) get the relief
+    texture and its extras record but no derived normal texture (so no TANGENT):
+    their shaders differentiate the height themselves.
     Returns (material, relief record, warnings).
     """
     from bumptool.images import read_height, read_image
@@ -154,10 +161,12 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
     if height is not None:
         from bumptool.heightfield import height_to_normal
 
-        h, img = read_height(height)
+        h, img = read_height(height, channel=channel)
+        if invert:
+            h = 1.0 - h
         bits = 8 if img.bits <= 8 else 16
         mat.relief_texture = Texture(encode_png(1.0 - h if alpha == "depth" else h, bits=bits), "image/png", alpha)
-        if mat.normal is None:
+        if mat.normal is None and technique not in HEIGHT_ONLY_TECHNIQUES:
             n = height_to_normal(h, depth=scale)
             mat.normal = Texture(encode_png(np.asarray(n) * 0.5 + 0.5, bits=bits), "image/png", "normal")
     if base_color is not None:
@@ -199,7 +208,7 @@ def tangent_decision(mesh, *, stored: bool, unwrapped: bool, recompute: bool, ch
 def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=None, base_color=None,
                 depth=None, alpha="depth", technique=None, unwrap="auto", weighting="angle",
                 bitangents=False, clean=False, crease_angle=None, unwrap_options: dict | None = None,
-                recompute_tangents=False) -> dict:
+                recompute_tangents=False, invert=False, channel="auto") -> dict:
     """Write ``mesh_path`` (any mesh format, or a :class:`~bumptool.meshes.Mesh`) as glTF 2.0.
 
     unwrap : "auto" = only when a texture needs UVs and the mesh has none;
@@ -231,7 +240,7 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
     material, relief, warnings = build_material(
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
-        inherited=inherited)
+        inherited=inherited, invert=invert, channel=channel)
     if material is not None and mesh.material.get("name"):
         material.name = str(mesh.material["name"])
     results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none",

@@ -138,11 +138,16 @@ def test_real_skip_rules(built):
     assert _attributes(out / "meshes/crate.glb") >= {"TEXCOORD_0"} and "TANGENT" not in _attributes(out / "meshes/crate.glb")
     assert {"TEXCOORD_0", "TANGENT"} <= _attributes(out / "meshes/pillar.glb")
     assert {"TEXCOORD_0", "TANGENT"} <= _attributes(out / "meshes/wall.glb")
-    assert not {"TEXCOORD_0", "TANGENT"} & _attributes(out / "meshes/rock.glb")
+    # bump: the height travels in the extras (so UVs, unwrapped here), but no normal texture and no TANGENT
+    assert "TEXCOORD_0" in _attributes(out / "meshes/rock.glb") and "TANGENT" not in _attributes(out / "meshes/rock.glb")
+    rock = pygltflib.GLTF2().load(str(out / "meshes/rock.glb")).materials[0]
+    assert rock.normalTexture is None
+    assert rock.extras["bumptool"]["parallax"]["technique"] == "bump"
     assert steps["gltf:pillar"]["results"]["unwrapped"] is True
     assert steps["gltf:wall"]["results"]["unwrapped"] is False
     assert steps["gltf:crate"]["results"]["tangents"] == "none"
-    assert steps["gltf:rock"]["results"]["unwrapped"] is False
+    assert steps["gltf:rock"]["results"]["unwrapped"] is True
+    assert steps["gltf:rock"]["results"]["tangents"] == "none"
 
 
 def test_real_gltf_pass_validator(built):
@@ -187,7 +192,7 @@ def test_bad_asset_cli(tmp_path, cli):
     errors = [line for line in r.err.splitlines() if line.startswith("bumptool: error: ")]
     assert errors and all("bumps.png" in e for e in errors)
     report = json.loads((tmp_path / "out" / "build-report.json").read_text())
-    assert {f["id"] for f in report["failed"]} == {"preview:rivets"}
+    assert {f["id"] for f in report["failed"]} == {"preview:rivets", "gltf:rock"}  # rock's glTF carries the height
     assert (tmp_path / "out/meshes/wall.glb").is_file() and (tmp_path / "out/previews/metal/normal.png").is_file()
 
 

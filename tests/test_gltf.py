@@ -109,6 +109,26 @@ def test_wall_with_height_valid_and_laid_out(tmp_path, textures):
     assert "TANGENT" in attrs and accessor(doc, blob, attrs["TANGENT"]).shape[1] == 4
 
 
+@pytest.mark.parametrize("technique", ["bump", "emboss"])
+def test_height_only_technique_carries_height_without_normal_texture(tmp_path, textures, technique):
+    """bump/emboss: the height (as depth, inverted from a depth map with invert) is in the extras; no normal texture, no TANGENT."""
+    out = tmp_path / "wall.glb"
+    res = export_gltf("samples/meshes/wall.obj", out, height=textures["height"], depth=0.02, technique=technique)
+    assert_valid_gltf(out)
+    doc, blob = read_gltf(out)
+    mat = doc["materials"][0]
+    assert "normalTexture" not in mat
+    assert "TANGENT" not in doc["meshes"][0]["primitives"][0]["attributes"] and res["tangents"] == "none"
+    relief = mat["extras"]["bumptool"]["parallax"]
+    assert relief["technique"] == technique and relief["scale"] == 0.02
+    depth = image_pixels(doc, blob, relief["texture"]["index"])[..., 0]
+    assert np.abs(depth - (1 - textures["h"])).max() < 1 / 65535 + 1e-9
+    export_gltf("samples/meshes/wall.obj", out, height=textures["height"], technique=technique, invert=True)
+    doc, blob = read_gltf(out)
+    relief = doc["materials"][0]["extras"]["bumptool"]["parallax"]
+    assert np.abs(image_pixels(doc, blob, relief["texture"]["index"])[..., 0] - textures["h"]).max() < 1 / 65535 + 1e-9
+
+
 def test_gltf_json_and_bin_named_from_output(tmp_path, textures):
     """.gltf output writes <stem>.bin beside it; two exports in one folder do not clash; both valid."""
     a, b = tmp_path / "a.gltf", tmp_path / "b.gltf"

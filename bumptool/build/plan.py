@@ -209,6 +209,8 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
             inputs["normal_map"] = str(m.normal)
         else:
             deps["normal_map"] = f"normal:{m.name}"
+    elif m.technique in HEIGHT_TECHNIQUES and m.height is not None:
+        inputs["height"] = str(m.height)  # bump/emboss: the height travels in the glTF extras
     textured = bool(inputs.keys() - {"mesh"}) or bool(deps)
     step = Step(id=f"gltf:{mesh.name}", kind="gltf", owner=owner, inputs=inputs, deps=deps, outputs=[mesh.output],
                 why=f"mesh {mesh.name!r} with material {m.name!r}")
@@ -252,6 +254,9 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
         plan.skip(f"tangents of mesh {mesh.name!r}", f"material {m.name!r} has no normal map")
     if m.technique in PARALLAX_TECHNIQUES:
         options.update(technique=m.technique, depth=m.depth, alpha=m.alpha)
+    elif "height" in inputs:
+        options.update(technique=m.technique, depth=m.depth, alpha=m.alpha,
+                       invert=bool(m.invert) != bool(m.height_is_depth), channel=m.channel)
     step.options = options
     plan.steps.append(step)
 

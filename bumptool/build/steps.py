@@ -28,7 +28,7 @@ from pathlib import Path
 
 from bumptool.fileio import TEMP_MARK
 
-ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 2}  # gltf 2: stored tangents kept when good; preview 2: W:H surface, sheet cells fit labels
+ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 3}  # 2: stored tangents kept when good; 3: bump/emboss heights; preview 2: W:H surface, sheet cells fit labels
 """Per-kind algorithm versions; part of every step key."""
 
 PREVIEW_DROPPED = ("report.json",)
@@ -145,11 +145,13 @@ def gltf_step(spec: dict) -> dict:
     inp = spec["inputs"]
     Path(spec["outputs"][0]).parent.mkdir(parents=True, exist_ok=True)
     kw = {"normal_map": inp.get("normal_map"), "packed": inp.get("packed"), "base_color": inp.get("base_color"),
-          "unwrap": o["unwrap"]}
+          "height": inp.get("height"), "unwrap": o["unwrap"]}
     if "weighting" in o:
         kw["weighting"] = o["weighting"]
-    if "technique" in o:  # parallax: the relief record in the glTF extras
+    if "technique" in o:  # parallax, bump, emboss: the relief record in the glTF extras
         kw.update(technique=o["technique"], depth=o["depth"], alpha=o["alpha"])
+    if "invert" in o:  # bump/emboss read the material's height (or depth) map directly
+        kw.update(invert=o["invert"], channel=o["channel"])
     return export_gltf(inp["mesh"], spec["outputs"][0], **kw)
 
 

@@ -15,7 +15,7 @@ EXAMPLE = """\
 bumptool gltf samples/meshes/wall.obj -o wall.glb --height bricks_height.png --base-color bricks_color.png
 bumptool gltf asset.glb -o fixed.glb          # fix my asset: bad tangents recomputed, good ones and textures kept"""
 
-TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
+TECHNIQUES = ("bump", "emboss", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
