@@ -31,8 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"relief depth scale in UV units (default: the pack's metadata, else {DEFAULT_DEPTH})")
     parser.add_argument("--alpha", choices=ALPHA_MODES, default="depth",
                         help="what the parallax texture stores: depth (0 = top, default) or height")
+    parser.add_argument("--invert", action="store_true", help="--height is a depth map (white = deep)")
+    parser.add_argument("--channel", choices=("auto", "r", "g", "b", "a", "luma"), default="auto",
+                        help="channel of --height holding the height (default: the only one, or luma of RGB)")
     parser.add_argument("--technique", choices=TECHNIQUES, default=None,
-                        help="parallax technique recorded in material.extras (default pom)")
+                        help="technique recorded in material.extras (default pom); bump/emboss store the height "
+                             "without deriving a normal texture")
     parser.add_argument("--unwrap", choices=UNWRAP_MODES, default="auto",
                         help="auto: only when a texture needs UVs and there are none (default); force; never")
     add_tangent_options(parser)
@@ -54,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
                               base_color=args.base_color, depth=args.depth, alpha=args.alpha,
                               technique=args.technique, unwrap=args.unwrap, weighting=args.weighting,
                               bitangents=args.bitangents, clean=args.clean, crease_angle=args.crease_angle,
-                              unwrap_options=options, recompute_tangents=args.recompute_tangents)
+                              unwrap_options=options, recompute_tangents=args.recompute_tangents,
+                              invert=args.invert, channel=args.channel)
         fill_report(report, res)
 
     return run_files(args, "gltf", args.inputs, args.output, work,
