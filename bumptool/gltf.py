@@ -1,9 +1,11 @@
 """glTF 2.0 writer (GLB, or .gltf + .bin), written by hand for full control of the bytes.
 
-:func:`write_gltf` lays out one mesh, one node, one scene, at most one
-material: POSITION (with min/max), NORMAL, TEXCOORD_0 (converted to glTF's
-v-down), TANGENT (VEC4, w = +-1) only when the material has a normal
-texture, and ``_BITANGENT`` on request. Every bufferView starts on a 4-byte
+:func:`write_gltf` lays out one mesh, one node, one scene and one triangle
+primitive per material (usually one; a multi-material glTF input keeps its
+materials, the primitives sharing the vertex accessors): POSITION (with
+min/max), NORMAL, TEXCOORD_0 (converted to glTF's v-down), TANGENT (VEC4,
+w = +-1) only on primitives whose material has a normal texture, and
+``_BITANGENT`` on request. Every bufferView starts on a 4-byte
 boundary and has its target set (vertex/index data); GLB chunks are padded
 (JSON with spaces, BIN with zeros). Identical images are stored once.
 Textures use one sampler (linear, mipmapped, repeat).
@@ -133,9 +135,39 @@ def _check_arrays(positions, faces, normals, uvs, tangents):
             raise ValueError(f"{name} must be finite ({n}, {width}), got {arr.shape}")
 
 
+def _material_json(b: _Builder, material: MaterialSpec, use_uv: bool, doc: dict) -> dict:
+    pbr: dict[str, Any] = {"baseColorFactor": [float(x) for x in material.base_color_factor],
+                           "metallicFactor": float(material.metallic),
+                           "roughnessFactor": float(material.roughness)}
+    mat: dict[str, Any] = {"name": material.name, "pbrMetallicRoughness": pbr}
+    if material.base_color is not None and use_uv:
+        pbr["baseColorTexture"] = {"index": b.texture(material.base_color)}
+    if material.normal is not None and use_uv:
+        mat["normalTexture"] = {"index": b.texture(material.normal), "scale": float(material.normal_scale)}
+    if material.relief and use_uv:
+        # the relief textures are also bound where core glTF counts them as used but
+        # where they change nothing (occlusion strength 0, clearcoat factor 0), so that
+        # validators and pruning tools keep them; see docs/gltf.md
+        relief = dict(material.relief)
+        if material.relief_texture is not None:
+            k = b.texture(material.relief_texture)
+            relief["texture"] = {"index": k, "texCoord": 0}
+            mat["occlusionTexture"] = {"index": k, "strength": 0.0}
+        if material.packed_texture is not None:
+            k = b.texture(material.packed_texture)
+            relief["packedTexture"] = {"index": k, "texCoord": 0}
+            mat.setdefault("extensions", {})["KHR_materials_clearcoat"] = {
+                "clearcoatFactor": 0.0, "clearcoatTexture": {"index": k}}
+            doc["extensionsUsed"] = ["KHR_materials_clearcoat"]
+        mat["extras"] = {EXTRAS_KEY: {"parallax": relief}}
+    return mat
+
+
 def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitangents=None,
                material: MaterialSpec | None = None, keep_uvs: bool = False,
-               force_tangents: bool = False, name: str = "mesh") -> tuple[dict, bytes]:
+               force_tangents: bool = False, name: str = "mesh",
+               materials: list[MaterialSpec | None] | None = None,
+               face_material: np.ndarray | None = None) -> tuple[dict, bytes]:
     """Lay out a glTF document: returns ``(json_dict, binary_blob)`` (the blob unpadded).
 
     positions : (N, 3) float, model units (stored float32 with min/max).
@@ -147,59 +179,69 @@ def build_gltf(positions, faces, *, normals=None, uvs=None, tangents=None, bitan
     material : textures and factors; None writes no material.
     keep_uvs : write TEXCOORD_0 even when no texture uses it (unwrap output).
     force_tangents : write TANGENT even without a normal texture (``bumptool tangents``).
+    materials, face_material : several materials instead of ``material``:
+        ``face_material`` (F,) int indexes ``materials``; one primitive per
+        material that has faces, in ``materials`` order, each with its faces
+        in their input order. All primitives share the vertex accessors;
+        each lists TEXCOORD_0 / TANGENT only when its own material uses them.
     """
     positions = np.asarray(positions, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     _check_arrays(positions, faces, normals, uvs, tangents)
+    if materials is None:
+        materials, face_material = [material], np.zeros(len(faces), np.int64)
+    face_material = np.asarray(face_material, dtype=np.int64).reshape(-1)
+    if len(face_material) != len(faces) or (len(faces) and (face_material.min() < 0
+                                                             or face_material.max() >= len(materials))):
+        raise ValueError("face_material must be (F,) indices into materials")
+    groups = [(k, m) for k, m in enumerate(materials) if (face_material == k).any()]
+
+    def uses_uv(m):
+        return uvs is not None and ((m is not None and m.has_textures) or keep_uvs)
+
+    def uses_tangents(m):
+        return (tangents is not None and normals is not None
+                and (force_tangents or (m is not None and m.normal is not None)))
+
     b = _Builder()
-    attrs: dict[str, int] = {}
-    attrs["POSITION"] = b.accessor(positions.astype(np.float32), "VEC3", target=ARRAY_BUFFER, minmax=True)
+    shared: dict[str, int] = {}
+    shared["POSITION"] = b.accessor(positions.astype(np.float32), "VEC3", target=ARRAY_BUFFER, minmax=True)
     if normals is not None:
         nrm = np.asarray(normals, dtype=np.float64)
         length = np.linalg.norm(nrm, axis=1, keepdims=True)
         nrm = np.where(length > 1e-12, nrm / np.maximum(length, 1e-300), (0.0, 0.0, 1.0))  # glTF: unit
-        attrs["NORMAL"] = b.accessor(nrm.astype(np.float32), "VEC3", target=ARRAY_BUFFER)
-    use_uv = uvs is not None and material is not None and material.has_textures
-    if uvs is not None and (use_uv or keep_uvs):
-        attrs["TEXCOORD_0"] = b.accessor(uv_to_gltf(uvs).astype(np.float32), "VEC2", target=ARRAY_BUFFER)
-    wants_tangents = force_tangents or (material is not None and material.normal is not None)
-    if tangents is not None and wants_tangents and normals is not None:
-        attrs["TANGENT"] = b.accessor(np.asarray(tangents, dtype=np.float32), "VEC4", target=ARRAY_BUFFER)
+        shared["NORMAL"] = b.accessor(nrm.astype(np.float32), "VEC3", target=ARRAY_BUFFER)
+    uv_acc = tan_acc = None
+    if any(uses_uv(m) for _, m in groups):
+        uv_acc = b.accessor(uv_to_gltf(uvs).astype(np.float32), "VEC2", target=ARRAY_BUFFER)
+    if any(uses_tangents(m) for _, m in groups):
+        tan_acc = b.accessor(np.asarray(tangents, dtype=np.float32), "VEC4", target=ARRAY_BUFFER)
     if bitangents is not None:
-        attrs["_BITANGENT"] = b.accessor(np.asarray(bitangents, dtype=np.float32), "VEC3", target=ARRAY_BUFFER)
+        shared["_BITANGENT"] = b.accessor(np.asarray(bitangents, dtype=np.float32), "VEC3", target=ARRAY_BUFFER)
     index_type = np.uint16 if len(positions) < 65535 else np.uint32
-    indices = b.accessor(faces.reshape(-1).astype(index_type), "SCALAR", target=ELEMENT_ARRAY_BUFFER)
-    prim: dict[str, Any] = {"attributes": attrs, "indices": indices, "mode": 4}
     doc: dict[str, Any] = {"asset": {"version": "2.0", "generator": f"bumptool {__version__}"},
                            "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "name": name}],
-                           "meshes": [{"name": name, "primitives": [prim]}]}
-    if material is not None:
-        prim["material"] = 0
-        pbr: dict[str, Any] = {"baseColorFactor": [float(x) for x in material.base_color_factor],
-                               "metallicFactor": float(material.metallic),
-                               "roughnessFactor": float(material.roughness)}
-        mat: dict[str, Any] = {"name": material.name, "pbrMetallicRoughness": pbr}
-        if material.base_color is not None and use_uv:
-            pbr["baseColorTexture"] = {"index": b.texture(material.base_color)}
-        if material.normal is not None and use_uv:
-            mat["normalTexture"] = {"index": b.texture(material.normal), "scale": float(material.normal_scale)}
-        if material.relief and use_uv:
-            # the relief textures are also bound where core glTF counts them as used but
-            # where they change nothing (occlusion strength 0, clearcoat factor 0), so that
-            # validators and pruning tools keep them; see docs/gltf.md
-            relief = dict(material.relief)
-            if material.relief_texture is not None:
-                k = b.texture(material.relief_texture)
-                relief["texture"] = {"index": k, "texCoord": 0}
-                mat["occlusionTexture"] = {"index": k, "strength": 0.0}
-            if material.packed_texture is not None:
-                k = b.texture(material.packed_texture)
-                relief["packedTexture"] = {"index": k, "texCoord": 0}
-                mat.setdefault("extensions", {})["KHR_materials_clearcoat"] = {
-                    "clearcoatFactor": 0.0, "clearcoatTexture": {"index": k}}
-                doc["extensionsUsed"] = ["KHR_materials_clearcoat"]
-            mat["extras"] = {EXTRAS_KEY: {"parallax": relief}}
-        doc["materials"] = [mat]
+                           "meshes": [{"name": name, "primitives": []}]}
+    mats: list[dict] = []
+    for k, m in groups:
+        attrs: dict[str, int] = {"POSITION": shared["POSITION"]}
+        if "NORMAL" in shared:
+            attrs["NORMAL"] = shared["NORMAL"]
+        if uses_uv(m):
+            attrs["TEXCOORD_0"] = uv_acc
+        if uses_tangents(m):
+            attrs["TANGENT"] = tan_acc
+        if "_BITANGENT" in shared:
+            attrs["_BITANGENT"] = shared["_BITANGENT"]
+        sel = faces if len(groups) == 1 else faces[face_material == k]
+        indices = b.accessor(sel.reshape(-1).astype(index_type), "SCALAR", target=ELEMENT_ARRAY_BUFFER)
+        prim: dict[str, Any] = {"attributes": attrs, "indices": indices, "mode": 4}
+        if m is not None:
+            prim["material"] = len(mats)
+            mats.append(_material_json(b, m, uses_uv(m) and m.has_textures, doc))
+        doc["meshes"][0]["primitives"].append(prim)
+    if mats:
+        doc["materials"] = mats
     if b.textures:
         doc["samplers"] = [{"magFilter": LINEAR, "minFilter": LINEAR_MIPMAP_LINEAR, "wrapS": REPEAT, "wrapT": REPEAT}]
         doc["images"] = b.images
@@ -247,14 +289,17 @@ def save_gltf(out_path: str | os.PathLike, doc: dict, blob: bytes) -> list[str]:
 
 
 def write_gltf(mesh, out_path: str | os.PathLike, *, material: MaterialSpec | None = None,
-               bitangents: bool = False, keep_uvs: bool = False, force_tangents: bool = False) -> list[str]:
+               bitangents: bool = False, keep_uvs: bool = False, force_tangents: bool = False,
+               materials: list[MaterialSpec | None] | None = None,
+               face_material: np.ndarray | None = None) -> list[str]:
     """Write a :class:`~bumptool.meshes.Mesh` to ``out_path`` (.glb or .gltf); return paths written.
 
     Tangents (``mesh.tangents``) are written only when the material has a
     normal texture. ``bitangents`` adds ``_BITANGENT`` = cross(N, T) * w
     (needs tangents). UVs are written when a texture uses them, or always
     with ``keep_uvs`` (an unwrap result). ``force_tangents`` writes TANGENT
-    without a normal texture.
+    without a normal texture. ``materials`` + ``face_material`` (F,) write one
+    primitive per material instead of ``material`` (see :func:`build_gltf`).
     """
     from bumptool.tangents import bitangents as make_bitangents
 
@@ -263,7 +308,7 @@ def write_gltf(mesh, out_path: str | os.PathLike, *, material: MaterialSpec | No
         bit = make_bitangents(mesh.normals, mesh.tangents[:, :3], mesh.tangents[:, 3])
     doc, blob = build_gltf(mesh.positions, mesh.faces, normals=mesh.normals, uvs=mesh.uvs,
                            tangents=mesh.tangents, bitangents=bit, material=material, keep_uvs=keep_uvs,
-                           force_tangents=force_tangents,
+                           force_tangents=force_tangents, materials=materials, face_material=face_material,
                            name=Path(mesh.source).stem or "mesh")
     return save_gltf(out_path, doc, blob)
 

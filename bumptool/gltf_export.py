@@ -5,7 +5,10 @@ unwrapped only when they are needed and missing), TANGENT only with a normal
 texture, identical images once. A glTF/GLB input keeps its own base-colour
 and normal textures unless others are given, and its own tangents when
 they are good ("fix my asset": bad tangents are recomputed, with the
-reason in the warnings; everything else is carried over).
+reason in the warnings; everything else is carried over). A glTF/GLB
+whose primitives use several materials keeps them all (one primitive per
+material) unless texture options are given, which make one material for
+everything (with a warning).
 """
 
 from __future__ import annotations
@@ -75,26 +78,29 @@ def _normal_texture(path, warnings) -> Texture:
     return _file_texture(path, img, rgb, "normal", keep_bytes_if=(img.pixels.shape[2] == 3 and conv == "opengl"))
 
 
-def textures_from_gltf(path) -> dict[str, Texture]:
-    """Base-colour and normal textures of the first material of a glTF/GLB (bytes as stored)."""
+def gltf_materials(path) -> list[dict[str, Any]]:
+    """Every material of a glTF/GLB, in file order (textures as stored bytes); [] if unreadable.
+
+    Each entry: ``name``, ``base_color_factor`` (4 floats), ``metallic``,
+    ``roughness``, ``normal_scale`` and, when present and readable,
+    ``base_color`` / ``normal`` (:class:`~bumptool.gltf.Texture`). Texture
+    coordinates other than TEXCOORD_0, texture transforms and samplers are
+    not carried over (bumptool writes one REPEAT sampler).
+    """
     import pygltflib
 
     try:
         g = pygltflib.GLTF2().load(os.fspath(path))
     except Exception:  # noqa: BLE001 - trimesh already read it; textures are a bonus
-        return {}
-    if not g.materials:
-        return {}
-    mat = g.materials[0]
+        return []
     blob = g.binary_blob() if hasattr(g, "binary_blob") else None
-    out = {}
-    slots = {"base_color": getattr(mat.pbrMetallicRoughness, "baseColorTexture", None), "normal": mat.normalTexture}
-    for key, info in slots.items():
+
+    def texture(info, key):
         if info is None or info.index is None or info.index >= len(g.textures or []):
-            continue
+            return None
         src = g.textures[info.index].source
-        if src is None:
-            continue
+        if src is None or src >= len(g.images or []):
+            return None
         image = g.images[src]
         data = None
         if image.bufferView is not None:
@@ -106,9 +112,59 @@ def textures_from_gltf(path) -> dict[str, Texture]:
         elif image.uri and not image.uri.startswith("data:"):
             p = Path(path).parent / image.uri
             data = p.read_bytes() if p.exists() else None
-        if data:
-            out[key] = Texture(bytes(data), image.mimeType or "image/png", key)
+        return Texture(bytes(data), image.mimeType or "image/png", key) if data else None
+
+    out = []
+    for k, mat in enumerate(g.materials or []):
+        pbr = mat.pbrMetallicRoughness
+        entry: dict[str, Any] = {
+            "name": str(mat.name or f"material_{k}"),
+            "base_color_factor": tuple(float(x) for x in (getattr(pbr, "baseColorFactor", None)
+                                                          or (1.0, 1.0, 1.0, 1.0))),
+            "metallic": float(1.0 if getattr(pbr, "metallicFactor", None) is None else pbr.metallicFactor),
+            "roughness": float(1.0 if getattr(pbr, "roughnessFactor", None) is None else pbr.roughnessFactor),
+            "normal_scale": float(1.0 if getattr(mat.normalTexture, "scale", None) is None
+                                  else mat.normalTexture.scale)}
+        for key, info in (("base_color", getattr(pbr, "baseColorTexture", None)), ("normal", mat.normalTexture)):
+            tex = texture(info, key)
+            if tex is not None:
+                entry[key] = tex
+        out.append(entry)
     return out
+
+
+def textures_from_gltf(path) -> dict[str, Texture]:
+    """Base-colour and normal textures of the first material of a glTF/GLB (bytes as stored)."""
+    mats = gltf_materials(path)
+    return {k: mats[0][k] for k in ("base_color", "normal") if mats and k in mats[0]}
+
+
+def material_specs_from_gltf(mesh, path) -> tuple[list[MaterialSpec | None], np.ndarray] | None:
+    """One :class:`MaterialSpec` per glTF material used by ``mesh``'s parts, and each face's index into them.
+
+    None unless ``mesh.material["part_materials"]`` names more than one
+    material and ``mesh.parts`` is still per face. Materials are in glTF
+    index order; parts without a material map to a trailing None.
+    """
+    part_materials = mesh.material.get("part_materials")
+    if not part_materials or mesh.parts is None or len(mesh.parts) != mesh.face_count:
+        return None
+    mats = gltf_materials(path)
+    used = sorted({k for k in part_materials if k is not None and k < len(mats)})
+    if len(used) < 2:
+        return None
+    specs: list[MaterialSpec | None] = []
+    for k in used:
+        m = mats[k]
+        specs.append(MaterialSpec(name=m["name"], base_color_factor=m["base_color_factor"],
+                                  base_color=m.get("base_color"), normal=m.get("normal"),
+                                  normal_scale=m["normal_scale"], metallic=m["metallic"],
+                                  roughness=m["roughness"]))
+    slot = {k: i for i, k in enumerate(used)}
+    if any(k not in slot for k in part_materials):
+        specs.append(None)
+    part_slot = np.array([slot.get(k, len(used)) for k in part_materials], np.int64)
+    return specs, part_slot[np.asarray(mesh.parts, np.int64)]
 
 
 def build_material(*, normal_map=None, height=None, packed=None, base_color=None, depth=None,
@@ -225,7 +281,8 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
     Returns a JSON-safe dict: outputs, warnings, unwrapped (bool), tangents
     ("computed" | "kept" | "none"), tangents_reason (why), uvs_written,
     vertices_in, vertices_out, faces, images, relief (the extras record),
-    tangent_stats, unwrap (report).
+    tangent_stats, unwrap (report), materials (count written) and, for a
+    multi-material glTF input kept as such, materials_kept (their names).
     """
     import dataclasses
 
@@ -236,11 +293,26 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {UNWRAP_MODES}")
     mesh = mesh_path if isinstance(mesh_path, Mesh) else load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     src = mesh.source or "mesh"
-    inherited = textures_from_gltf(mesh.source) if Path(mesh.source).suffix.lower() in (".glb", ".gltf") else {}
+    is_gltf = Path(mesh.source).suffix.lower() in (".glb", ".gltf")
+    multi = material_specs_from_gltf(mesh, mesh.source) if is_gltf else None
+    given = [f"--{k}" for k, v in (("normal-map", normal_map), ("height", height), ("packed", packed),
+                                   ("base-color", base_color)) if v is not None]
+    several = None
+    if multi is not None and given:
+        several = (f"{src}: the input has {sum(m is not None for m in multi[0])} materials; with "
+                   f"{', '.join(given)} every face gets the one material they make")
+        multi = None
+    inherited = textures_from_gltf(mesh.source) if is_gltf and multi is None else {}
     material, relief, warnings = build_material(
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
         inherited=inherited, invert=invert, channel=channel)
+    if several:
+        warnings.insert(0, several)
+    elif is_gltf and multi is None and mesh.material.get("part_materials") and mesh.parts is None:
+        warnings.insert(0, f"{src}: --clean re-indexed the faces, so the input's materials became one")
+    specs, face_material = multi if multi is not None else (None, None)
+    all_specs = [m for m in (specs or [material]) if m is not None]
     if material is not None and mesh.material.get("name"):
         material.name = str(mesh.material["name"])
     results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none",
@@ -249,7 +321,9 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         kept = sorted(k for k in inherited if getattr(material, k) is inherited[k])
         if kept:
             results["textures_kept"] = kept
-    needs_uv = material is not None
+    needs_uv = material is not None if specs is None else any(m.has_textures for m in all_specs)
+    if specs is not None:
+        results["materials_kept"] = [m.name for m in all_specs]
     had_tangents = mesh.tangents is not None
     if unwrap == "force" or (unwrap == "auto" and needs_uv and mesh.uvs is None):
         from bumptool.unwrap import unwrap_mesh
@@ -261,7 +335,7 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         raise BumptoolError("mesh has no UVs and textures need them (use --unwrap auto, or run `bumptool unwrap`)", src)
     if mesh.uvs is not None and not needs_uv:
         warnings.append("no texture uses the UVs, so they are left out")
-    if material is not None and material.normal is not None or bitangents:
+    if any(m.normal is not None for m in all_specs) or bitangents:
         keep, why = tangent_decision(mesh, stored=had_tangents, unwrapped=results["unwrapped"],
                                      recompute=recompute_tangents, check=tangents_are_good)
         if keep:
@@ -279,9 +353,10 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
             mesh = dataclasses.replace(mesh, tangents=None)
     elif mesh.tangents is not None:
         mesh = dataclasses.replace(mesh, tangents=None)  # not written: no normal texture uses them
-    outputs = write_gltf(mesh, out_path, material=material, bitangents=bitangents)
+    outputs = write_gltf(mesh, out_path, material=material, bitangents=bitangents, materials=specs,
+                         face_material=face_material)
     results.update(outputs=outputs, warnings=warnings, vertices_out=mesh.vertex_count, faces=mesh.face_count,
-                   uvs_written=bool(needs_uv), relief=relief,
-                   images=sorted({t.label for t in (material.base_color, material.normal, material.relief_texture,
-                                                    material.packed_texture) if t is not None}) if material else [])
+                   uvs_written=bool(needs_uv), relief=relief, materials=len(all_specs),
+                   images=sorted({t.label for m in all_specs for t in (m.base_color, m.normal, m.relief_texture,
+                                                                         m.packed_texture) if t is not None}))
     return results

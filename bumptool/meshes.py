@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from bumptool.errors import BumptoolError
-from bumptool.stored_tangents import gltf_tangents, ply_tangents, transform_tangents
+from bumptool.stored_tangents import gltf_material_indices, gltf_tangents, ply_tangents, transform_tangents
 from bumptool.vertex_normals import vertex_normals
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -49,7 +49,9 @@ class Mesh:
         from a file they are as stored and may be unusable: test them with
         :func:`bumptool.tangents.tangents_are_good` before use.
     source : the file it came from ("" for a procedural mesh).
-    material : JSON-safe description of the file's material (name, base colour).
+    material : JSON-safe description of the file's (first) material (name, base
+        colour). A glTF/GLB whose parts use several materials also has
+        ``"part_materials"``: the glTF material index (or None) of each part id.
     parts : (F,) int32 part id per face (one per object/primitive), or None.
     notes : JSON-safe record of what loading did (normals computed, clean counts).
     """
@@ -81,16 +83,18 @@ def _format_of(path: Path) -> str:
     return ext[1:]
 
 
-def _raw_attributes(path: Path, fmt: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[str]]:
-    """Vertex normals and glTF tangents stored in the file, by geometry name (trimesh drops them).
+def _raw_attributes(path: Path, fmt: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[str],
+                                                  dict[str, int | None]]:
+    """Vertex normals, glTF tangents and glTF material indices in the file, by geometry name (trimesh drops them).
 
-    Returns (normals by name, tangents by name, problems reading the tangents).
+    Returns (normals by name, tangents by name, problems reading the tangents,
+    glTF material index by name).
     """
     import trimesh
     from trimesh.exchange.load import mesh_loaders
 
     if fmt not in ("obj", "ply", "gltf", "glb"):
-        return {}, {}, []
+        return {}, {}, [], {}
     with open(path, "rb") as fo:
         raw = mesh_loaders[fmt](fo, file_type=fmt, resolver=trimesh.resolvers.FilePathResolver(str(path)))
     geoms = raw.get("geometry") if isinstance(raw, dict) and "geometry" in raw else {"": raw}
@@ -100,9 +104,11 @@ def _raw_attributes(path: Path, fmt: str) -> tuple[dict[str, np.ndarray], dict[s
             out[name] = np.asarray(kw["vertex_normals"], dtype=np.float64)
     tangents: dict[str, np.ndarray] = {}
     problems: list[str] = []
+    materials: dict[str, int | None] = {}
     if fmt in ("gltf", "glb"):
         tangents, problems = gltf_tangents(path, geoms)
-    return out, tangents, problems
+        materials = gltf_material_indices(path, list(geoms))
+    return out, tangents, problems, materials
 
 
 def _uv_of(geom) -> np.ndarray | None:
@@ -136,7 +142,7 @@ def _read(path: Path, fmt: str) -> Mesh:
 
     try:
         loaded = trimesh.load(str(path), file_type=fmt, process=False, maintain_order=True)
-        normals_by_name, tangents_by_name, tangent_problems = _raw_attributes(path, fmt)
+        normals_by_name, tangents_by_name, tangent_problems, material_by_name = _raw_attributes(path, fmt)
     except BumptoolError:
         raise
     except Exception as e:  # noqa: BLE001 - any parser failure is a bad file
@@ -144,6 +150,7 @@ def _read(path: Path, fmt: str) -> Mesh:
         raise BumptoolError(f"cannot read as {fmt.upper()}: {msg}", path) from None
 
     pieces = []  # (positions, faces, normals|None, uvs|None, material, tangents|None)
+    part_materials: list[int | None] = []  # glTF material index per piece
     mirrored = 0
     if isinstance(loaded, trimesh.Scene):
         for node in loaded.graph.nodes_geometry:
@@ -171,6 +178,7 @@ def _read(path: Path, fmt: str) -> Mesh:
             else:
                 tan = None
             pieces.append((pos, faces, nrm, _uv_of(geom), _material_of(geom), tan))
+            part_materials.append(material_by_name.get(gname))
     elif hasattr(loaded, "faces"):
         nrm = next(iter(normals_by_name.values()), None) if len(normals_by_name) == 1 else None
         v = np.asarray(loaded.vertices, dtype=np.float64)
@@ -213,7 +221,9 @@ def _read(path: Path, fmt: str) -> Mesh:
     elif any(has_t) or tangent_problems:
         notes["file_tangents"] = "; ".join(tangent_problems + (
             ["only some parts have tangents; the mesh is treated as having none"] if any(has_t) else []))
-    material = next((pc[4] for pc in pieces if pc[4]), {})
+    material = dict(next((pc[4] for pc in pieces if pc[4]), {}))
+    if len(pieces) > 1 and len({k for k in part_materials if k is not None}) > 1:
+        material["part_materials"] = part_materials
     return Mesh(positions, faces, normals, uvs, tangents, os.fspath(path), material,
                 np.concatenate(part_l) if len(pieces) > 1 else None, notes)
 

@@ -130,6 +130,25 @@ def gltf_tangents(path: str | os.PathLike, geometries: dict) -> tuple[dict[str, 
     return out, problems
 
 
+def gltf_material_indices(path: str | os.PathLike, names: list[str]) -> dict[str, int | None]:
+    """glTF material index of each primitive, keyed by trimesh's geometry name (same matching as TANGENT).
+
+    names : trimesh's geometry names in file order. Returns name -> the
+    primitive's ``material`` index (None when it has none); an empty dict
+    when the file cannot be read or the primitives do not match the names.
+    """
+    try:
+        doc, _ = _gltf_document(Path(path))
+    except Exception:  # noqa: BLE001 - trimesh read the file; material indices are optional
+        return {}
+    prims = [p for m in doc.get("meshes", []) for p in m.get("primitives", [])
+             if p.get("mode", 4) in _NAMED_MODES]
+    if len(prims) != len(names):
+        return {}
+    return {name: (int(p["material"]) if isinstance(p.get("material"), int) else None)
+            for name, p in zip(names, prims)}
+
+
 PLY_TANGENT_PROPERTIES = ("tx", "ty", "tz", "tw")
 
 

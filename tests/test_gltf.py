@@ -451,3 +451,78 @@ def test_build_skips_tangents_for_good_ones(tmp_path, tangents_glb, textures):
     assert _tangent_view(out / "good.glb")[0] == raw
     for name in ("good.glb", "bad.glb"):
         assert_valid_gltf(out / name)
+
+
+# ---------------------------------------------------------------- multi-material glTF input
+
+def _two_material_glb(tmp_path, textures):
+    """A GLB with two quads, one primitive each: material A (red factor, base colour + normal texture,
+    scale 0.5) and material B (blue factor, its own base colour, no normal texture)."""
+    from bumptool.gltf import MaterialSpec, Texture, write_gltf
+    from bumptool.tangents import mesh_with_tangents
+
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    pos = np.concatenate([quad, quad + [2, 0, 0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    uv = np.concatenate([quad[:, :2], quad[:, :2]])
+    m, _ = mesh_with_tangents(Mesh(pos, faces, np.tile([0, 0, 1.0], (8, 1)), uv, source="two.obj"))
+    red = Texture(encode_png(np.tile([0.9, 0.1, 0.1], (4, 4, 1))), label="red")
+    blue = Texture(encode_png(np.tile([0.1, 0.1, 0.9], (8, 8, 1))), label="blue")
+    a = MaterialSpec(name="A", base_color_factor=(1, 0.5, 0.5, 1), base_color=red,
+                     normal=Texture(textures["normal"].read_bytes()), normal_scale=0.5, metallic=0.25, roughness=0.75)
+    b = MaterialSpec(name="B", base_color_factor=(0.2, 0.3, 1, 1), base_color=blue, metallic=0.0, roughness=0.5)
+    src = tmp_path / "two.glb"
+    write_gltf(m, src, materials=[a, b], face_material=np.array([0, 0, 1, 1]))
+    assert_valid_gltf(src)
+    return src
+
+
+def test_multi_material_glb_keeps_each_material(tmp_path, textures, cli):
+    """Two primitives with their own materials survive `gltf`: factors, textures, normal scale, one
+    primitive per material, TANGENT only where a normal texture is; valid and deterministic."""
+    src = _two_material_glb(tmp_path, textures)
+    d0, b0 = read_gltf(src)
+    outs = [tmp_path / "a.glb", tmp_path / "b.glb"]
+    for out in outs:
+        r = cli("gltf", src, "-o", out, "--json")
+        assert r.code == 0, r.err
+    assert outs[0].read_bytes() == outs[1].read_bytes()
+    rep = json.loads(r.out)["results"]
+    assert rep["materials"] == 2 and rep["materials_kept"] == ["A", "B"]
+    assert_valid_gltf(outs[0])
+    doc, blob = read_gltf(outs[0])
+    prims = doc["meshes"][0]["primitives"]
+    assert len(prims) == 2 and [doc["materials"][p["material"]]["name"] for p in prims] == ["A", "B"]
+    for k, (p, p0) in enumerate(zip(prims, d0["meshes"][0]["primitives"])):
+        m, m0 = doc["materials"][p["material"]], d0["materials"][p0["material"]]
+        assert m["pbrMetallicRoughness"]["baseColorFactor"] == m0["pbrMetallicRoughness"]["baseColorFactor"]
+        for key in ("metallicFactor", "roughnessFactor"):
+            assert m["pbrMetallicRoughness"][key] == m0["pbrMetallicRoughness"][key]
+        assert np.array_equal(image_pixels(doc, blob, m["pbrMetallicRoughness"]["baseColorTexture"]["index"]),
+                              image_pixels(d0, b0, m0["pbrMetallicRoughness"]["baseColorTexture"]["index"]))
+        # each primitive's triangles are its own quad's (x < 1.5 for A, > 1.5 for B)
+        pos = accessor(doc, blob, p["attributes"]["POSITION"])
+        xs = pos[accessor(doc, blob, p["indices"]), 0]
+        assert (xs < 1.5).all() if k == 0 else (xs > 1.5).all()
+        assert len(accessor(doc, blob, p["indices"])) == 6
+    a, b = (doc["materials"][p["material"]] for p in prims)
+    assert a["normalTexture"]["scale"] == 0.5 and "normalTexture" not in b
+    assert np.array_equal(image_pixels(doc, blob, a["normalTexture"]["index"]),
+                          image_pixels(d0, b0, d0["materials"][0]["normalTexture"]["index"]))
+    assert "TANGENT" in prims[0]["attributes"] and "TANGENT" not in prims[1]["attributes"]
+    assert all("TEXCOORD_0" in p["attributes"] for p in prims)
+    # TANGENT was on A's primitive only, so the loader treats the mesh as having none: recomputed, unit, w = +-1
+    assert rep["tangents"] == "computed"
+    t = accessor(doc, blob, prims[0]["attributes"]["TANGENT"]).astype(float)
+    assert np.allclose(np.linalg.norm(t[:, :3], axis=1), 1, atol=1e-6) and set(np.unique(t[:, 3])) <= {-1.0, 1.0}
+
+
+def test_multi_material_with_texture_option_makes_one_material(tmp_path, textures):
+    """--normal-map on a two-material GLB: one material for everything, and a warning says so."""
+    src = _two_material_glb(tmp_path, textures)
+    out = tmp_path / "one.glb"
+    res = export_gltf(src, out, normal_map=textures["normal"])
+    assert any("2 materials" in w and "--normal-map" in w for w in res["warnings"]), res["warnings"]
+    assert_valid_gltf(out)
+    doc, _ = read_gltf(out)
+    assert len(doc["materials"]) == 1 and len(doc["meshes"][0]["primitives"]) == 1

@@ -338,3 +338,22 @@ def test_unwrap_skip_carries_good_tangents_and_drops_bad(tmp_path):
     res = unwrap_file(src, tmp_path / "u2.glb")
     assert any("left out" in w and "not finite" in w for w in res["warnings"])
     assert load_mesh(tmp_path / "u2.glb").tangents is None
+
+
+def test_gltf_part_materials_recorded(tmp_path):
+    """A GLB whose two primitives use two materials records each part's material index; one material records none."""
+    from bumptool.gltf import MaterialSpec, write_gltf
+
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    m = Mesh(np.concatenate([quad, quad + [2, 0, 0]]), np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]))
+    two = tmp_path / "two.glb"
+    write_gltf(m, two, materials=[MaterialSpec(name="A"), MaterialSpec(name="B", base_color_factor=(0, 0, 1, 1))],
+               face_material=np.array([1, 1, 0, 0]))
+    back = load_mesh(two)
+    # the writer orders primitives by material: A (faces 2-3) comes first
+    assert back.material["part_materials"] == [0, 1] and back.parts.tolist() == [0, 0, 1, 1]
+    assert back.material["name"] == "A"
+    assert np.allclose(back.positions[back.faces[:2]], m.positions[m.faces[2:]])
+    one = tmp_path / "one.glb"
+    write_gltf(m, one, material=MaterialSpec(name="A"))
+    assert "part_materials" not in load_mesh(one).material
