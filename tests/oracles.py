@@ -13,8 +13,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -36,15 +34,6 @@ validator.validateBytes(bytes, {
   }),
 }).then((report) => { process.stdout.write(JSON.stringify(report)); },
         (err) => { process.stderr.write(String(err)); process.exit(3); });
-"""
-
-_MIKK_JS = r"""
-const fs = require('fs');
-const A = process.argv.slice(1);
-const { generateTangents } = require(A[0]);
-const read = (p) => { const b = fs.readFileSync(p); return new Float32Array(b.buffer, b.byteOffset, b.byteLength / 4); };
-const t = generateTangents(read(A[1]), read(A[2]), read(A[3]));
-fs.writeFileSync(A[4], Buffer.from(t.buffer, t.byteOffset, t.byteLength));
 """
 
 PROBLEM_INFOS = ("UNUSED_OBJECT", "UNUSED_MESH_TANGENT", "UNUSED_MESH_WEIGHTS", "NODE_EMPTY",
@@ -92,19 +81,11 @@ def mikktspace_tangents(positions, normals, uvs, faces) -> np.ndarray:
     points along +v (up the image). The oracle works on unindexed triangles,
     in float32.
     """
+    from bumptool.bench.tangents import mikktspace_corners
+
     pkg = npm_package("mikktspace")
-    faces = np.asarray(faces, dtype=np.int64)
-    arrays = [np.asarray(a, dtype=np.float32)[faces].reshape(-1) for a in (positions, normals, uvs)]
-    with tempfile.TemporaryDirectory() as tmp:
-        names = []
-        for k, a in enumerate(arrays):
-            p = Path(tmp) / f"a{k}.f32"
-            p.write_bytes(np.ascontiguousarray(a).tobytes())
-            names.append(str(p))
-        out = Path(tmp) / "t.f32"
-        proc = subprocess.run(["node", "-e", _MIKK_JS, str(pkg), *names, str(out)],
-                              capture_output=True, text=True, timeout=300)
-        if proc.returncode != 0:
-            raise AssertionError(f"mikktspace failed: {proc.stderr.strip()}")
-        t = np.frombuffer(out.read_bytes(), dtype=np.float32).reshape(-1, 4)
-    return t.astype(np.float64)
+    try:
+        tangents, _ = mikktspace_corners(positions, normals, uvs, faces, package=pkg)
+    except RuntimeError as e:
+        raise AssertionError(str(e)) from None
+    return tangents

@@ -84,11 +84,13 @@ def mikktspace_available() -> str | None:
     return None
 
 
-def mikktspace_corners(positions, normals, uvs, faces) -> tuple[np.ndarray, float]:
+def mikktspace_corners(positions, normals, uvs, faces, *, package: Path = MIKK_DIR) -> tuple[np.ndarray, float]:
     """MikkTSpace tangents per corner, (3F, 4) float64 (corner k of face f at row 3f + k), and its seconds.
 
-    Runs the npm oracle under node on unindexed float32 triangles; ``uvs`` are
-    v-up, so w follows bumptool's contract. Raises RuntimeError if node fails.
+    Runs the npm oracle (``package``: the installed ``mikktspace`` folder) under
+    node on unindexed float32 triangles; ``uvs`` are v-up, so w follows
+    bumptool's contract. Raises RuntimeError if node fails. The tests' oracle
+    (tests/oracles.py) calls this too: one runner, two users.
     """
     faces = np.asarray(faces, dtype=np.int64)
     arrays = [np.asarray(a, dtype=np.float32)[faces].reshape(-1) for a in (positions, normals, uvs)]
@@ -100,7 +102,7 @@ def mikktspace_corners(positions, normals, uvs, faces) -> tuple[np.ndarray, floa
             names.append(str(p))
         out = Path(tmp) / "t.f32"
         t0 = time.perf_counter()
-        proc = subprocess.run(["node", "-e", _MIKK_JS, str(MIKK_DIR), *names, str(out)],
+        proc = subprocess.run(["node", "-e", _MIKK_JS, str(package), *names, str(out)],
                               capture_output=True, text=True, timeout=600)
         seconds = time.perf_counter() - t0
         if proc.returncode != 0:
