@@ -194,14 +194,15 @@ def _mesh_rows(quick: bool, tex, progress) -> list[dict]:
     return [row]
 
 
+def _accuracy_grid(rows: list[dict], field: str) -> tuple[list[dict], list[float], list[str]]:
+    """The accuracy rows of one field, their tilts (sorted) and series (first-seen order)."""
+    acc = [r for r in rows if r.get("kind") == "accuracy" and r.get("field") == field]
+    return acc, sorted({r["tilt"] for r in acc}), list(dict.fromkeys(r["series"] for r in acc))
+
+
 def accuracy_table(rows: list[dict], *, field: str = "bricks") -> str:
     """Markdown table: per technique, mean / p99 error (texels) and fetches per pixel at each tilt."""
-    acc = [r for r in rows if r.get("kind") == "accuracy" and r.get("field") == field]
-    tilts = sorted({r["tilt"] for r in acc})
-    series = []
-    for r in acc:
-        if r["series"] not in series:
-            series.append(r["series"])
+    acc, tilts, series = _accuracy_grid(rows, field)
     head = "| technique | " + " | ".join(f"{t:g}° mean / p99 / fetches" for t in tilts) + " |"
     lines = [head, "|" + "---|" * (len(tilts) + 1)]
     for s in series:
@@ -220,12 +221,7 @@ def accuracy_table(rows: list[dict], *, field: str = "bricks") -> str:
 
 def speed_table(rows: list[dict], *, field: str = "bricks") -> str:
     """Markdown table: per technique, kernel ms per image megapixel at each tilt (accuracy rows)."""
-    acc = [r for r in rows if r.get("kind") == "accuracy" and r.get("field") == field]
-    tilts = sorted({r["tilt"] for r in acc})
-    series = []
-    for r in acc:
-        if r["series"] not in series:
-            series.append(r["series"])
+    acc, tilts, series = _accuracy_grid(rows, field)
     lines = ["| technique | " + " | ".join(f"{t:g}° ms/Mpix" for t in tilts) + " |",
              "|" + "---|" * (len(tilts) + 1)]
     for s in series:
