@@ -7,7 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from bumptool.build import build_scene
+from bumptool.pipeline import build_scene
 from bumptool.errors import BumptoolError, UsageError
 from test_build_e2e import make_scene, outputs_of
 
@@ -43,7 +43,7 @@ def test_dask_build_is_byte_identical_to_local(cluster, tmp_path):
 
 def test_dask_unshared_filesystem_is_refused(cluster, tmp_path, monkeypatch):
     """If a worker cannot see the inputs or the output folder, the build stops before any work."""
-    import bumptool.build.executors as ex
+    import bumptool.pipeline.executors as ex
 
     scene = make_scene(tmp_path)
     monkeypatch.setattr(ex, "_paths_visible", lambda paths, token_file, token: [token_file])
@@ -56,7 +56,7 @@ def test_dask_bad_address_is_one_clear_error(tmp_path):
     """An address with no scheduler behind it is a clear error naming the address."""
     scene = make_scene(tmp_path)
     with pytest.raises(BumptoolError, match="cannot connect to the Dask scheduler") as info:
-        from bumptool.build.executors import DaskExecutor
+        from bumptool.pipeline.executors import DaskExecutor
 
         DaskExecutor("tcp://127.0.0.1:1", timeout=1.0)
     assert info.value.path == "tcp://127.0.0.1:1"

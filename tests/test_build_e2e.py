@@ -15,7 +15,7 @@ import png  # pypng: a PNG decoder independent of OpenImageIO
 import pygltflib
 import pytest
 
-from bumptool.build import build_scene
+from bumptool.pipeline import build_scene
 from bumptool.conventions import encode_normals
 from bumptool.images import write_image
 
@@ -245,7 +245,7 @@ def test_sample_scene_uses_everything_and_validates(tmp_path):
     """samples/scene.toml uses every technique, unwraps a UV-less mesh, gives crate no TANGENT, and validates."""
     from oracles import assert_valid_gltf
 
-    from bumptool.build.scene import TECHNIQUES, load_scene
+    from bumptool.pipeline.scene import TECHNIQUES, load_scene
     from bumptool.preview import TECHNIQUES as PREVIEW_TECHNIQUES
 
     assert set(TECHNIQUES) == set(PREVIEW_TECHNIQUES) - {"reference"}

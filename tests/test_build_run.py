@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from bumptool.build import build_scene
-from bumptool.build.cache import STATE_NAME, Cache
+from bumptool.pipeline import build_scene
+from bumptool.pipeline.cache import STATE_NAME, Cache
 from bumptool.errors import BumptoolError
 from bumptool.fileio import write_bytes_atomic
 
@@ -359,7 +359,7 @@ def test_output_folder_is_a_file(scene):
 
 def test_second_concurrent_build_is_refused(scene):
     """While one build holds the output folder, another build into it fails with one clear error."""
-    from bumptool.build.cache import folder_lock
+    from bumptool.pipeline.cache import folder_lock
 
     out = scene.parent / "out"
     with folder_lock(out):

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from bumptool.build.plan import make_plan
-from bumptool.build.scene import SceneError, key_lines, load_scene
+from bumptool.pipeline.plan import make_plan
+from bumptool.pipeline.scene import SceneError, key_lines, load_scene
 
 
 @pytest.fixture
@@ -189,7 +189,7 @@ def test_random_scenes_fail_loudly_never_crash(tmp_path_factory):
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
-    from bumptool.build.scene import _DEFAULT_KEYS, _MATERIAL_KEYS, _MESH_KEYS, parse_scene
+    from bumptool.pipeline.scene import _DEFAULT_KEYS, _MATERIAL_KEYS, _MESH_KEYS, parse_scene
 
     folder = tmp_path_factory.mktemp("fuzz")
     (folder / "tex").mkdir()

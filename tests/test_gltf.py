@@ -423,7 +423,7 @@ def test_build_skips_tangents_for_good_ones(tmp_path, tangents_glb, textures):
     a mesh with damaged ones is planned and exported as computed, with the reason."""
     import shutil
 
-    from bumptool.build import build_scene
+    from bumptool.pipeline import build_scene
 
     shutil.copy(textures["normal"], tmp_path / "metal_n.png")
     raw, t, start = _tangent_view(tangents_glb)

@@ -90,7 +90,7 @@ def _outputs(out: Path) -> dict[str, bytes]:
 
 
 def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
-    from bumptool.build import build_scene
+    from bumptool.pipeline import build_scene
 
     materials, jobs = (5, 1) if quick else (25, 2)
     scene = make_scene(tmp / "noop", materials=materials, size=32 if quick else 64, previews="none")
@@ -126,7 +126,7 @@ def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
 
 
 def _overhead_rows(tmp: Path, quick: bool, progress) -> list[dict]:
-    from bumptool.build import build_scene
+    from bumptool.pipeline import build_scene
 
     materials = 5 if quick else 40  # each material gives 2-4 trivial steps
     scene = make_scene(tmp / "overhead", materials=materials, size=8, previews="used")

@@ -43,7 +43,7 @@ def _print_plan(report: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bumptool.build import build_scene
+    from bumptool.pipeline import build_scene
 
     progress: dict = {}
 
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         elif kind == "step" and "bar" in progress:
             progress["bar"].step()
 
-    from bumptool.build import SceneError
+    from bumptool.pipeline import SceneError
 
     try:
         report = build_scene(args.scene, out_dir=args.output, jobs=args.jobs, dask=args.dask, dry_run=args.dry_run,

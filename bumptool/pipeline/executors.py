@@ -3,7 +3,7 @@
 Every executor runs :func:`execute_step` ``(function, spec)`` and hands back
 its result dict; a step's failure is a value (``ok = False`` plus a one-line
 ``error``), never an exception crossing a process boundary. The scheduling
-loop (which steps are ready) lives in :mod:`bumptool.build.runner`; an
+loop (which steps are ready) lives in :mod:`bumptool.pipeline.runner`; an
 executor only offers ``submit``, ``wait_first`` and ``result``.
 
 Design notes: the local pool uses processes (a forkserver context, so no
@@ -26,7 +26,7 @@ from bumptool.errors import BumptoolError, UsageError
 
 DASK_EXTRA = "pip install 'bumptool[dask]'"
 PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.preview", "bumptool.gltf_export",
-           "bumptool.meshes", "bumptool.build.steps")
+           "bumptool.meshes", "bumptool.pipeline.steps")
 """Imported once by the forkserver, so pool workers start as forks that already hold them."""
 
 

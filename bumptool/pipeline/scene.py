@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from bumptool.build.diagnostics import Checker as _Checker
-from bumptool.build.diagnostics import SceneError, did_you_mean, key_lines  # noqa: F401 (re-exported)
+from bumptool.pipeline.diagnostics import Checker as _Checker
+from bumptool.pipeline.diagnostics import SceneError, did_you_mean, key_lines  # noqa: F401 (re-exported)
 
 TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 """Shading techniques a material can ask for (the preview's names, without "reference")."""

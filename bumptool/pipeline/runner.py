@@ -7,7 +7,7 @@ is saved after each finished step, so a build killed part way keeps what it
 finished and the next build does the rest.
 
 Step functions are looked up by kind in ``step_functions`` (default:
-:data:`bumptool.build.steps.STEP_FUNCTIONS`), so tests can inject tiny fakes.
+:data:`bumptool.pipeline.steps.STEP_FUNCTIONS`), so tests can inject tiny fakes.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from bumptool.build.cache import DEFAULT_CACHE_NAME, Cache, State, clean_stale, folder_lock, step_key
-from bumptool.build.plan import Plan, Step, make_plan
-from bumptool.build.scene import load_scene
+from bumptool.pipeline.cache import DEFAULT_CACHE_NAME, Cache, State, clean_stale, folder_lock, step_key
+from bumptool.pipeline.plan import Plan, Step, make_plan
+from bumptool.pipeline.scene import load_scene
 from bumptool.errors import BumptoolError
 from bumptool.fileio import write_bytes_atomic
 
@@ -42,13 +42,13 @@ def _spec(step: Step, plan: Plan, steps: dict[str, Step]) -> dict[str, Any]:
 
 
 def _default_functions() -> dict[str, Callable]:
-    from bumptool.build.steps import STEP_FUNCTIONS
+    from bumptool.pipeline.steps import STEP_FUNCTIONS
 
     return dict(STEP_FUNCTIONS)
 
 
 def _algorithms() -> dict[str, int]:
-    from bumptool.build.steps import ALGORITHMS
+    from bumptool.pipeline.steps import ALGORITHMS
 
     return ALGORITHMS
 
@@ -67,7 +67,7 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     cache_dir : shared cache folder (default ``DIR/.bumptool-cache``); may be read-only.
     previews : 'used' | 'all' | 'none' (default: the scene's ``[defaults] previews``).
     step_functions : kind -> function(spec) -> results, overriding the real operations.
-    probe : mesh path -> {"uvs": bool, "tangents": bool}, overriding :func:`bumptool.build.probe.mesh_info`.
+    probe : mesh path -> {"uvs": bool, "tangents": bool}, overriding :func:`bumptool.pipeline.probe.mesh_info`.
     events : called with one JSON-safe dict per event (plan, step, done).
 
     The report (also written to ``DIR/build-report.json`` unless ``dry_run``)
@@ -89,7 +89,7 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         sha = fps.digest(path)
         info = state.probes.get(sha)
         if probe is None:
-            from bumptool.build.probe import PROBE_VERSION, mesh_info
+            from bumptool.pipeline.probe import PROBE_VERSION, mesh_info
 
             if info is None or info.get("probe_version") != PROBE_VERSION:
                 info = mesh_info(path)  # no answer yet, or one from an older probe
@@ -229,7 +229,7 @@ def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, rec
 
 
 def _executor(jobs, dask, pool, out: Path, plan: Plan):
-    from bumptool.build.executors import make_executor
+    from bumptool.pipeline.executors import make_executor
 
     ex = make_executor(jobs=jobs, dask=dask, pool=pool)
     if dask:

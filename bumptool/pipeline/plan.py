@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from bumptool.build.scene import (
+from bumptool.pipeline.scene import (
     HEIGHT_TECHNIQUES, NORMAL_MAP_TECHNIQUES, PARALLAX_TECHNIQUES, TECHNIQUES, Material, Scene, check_outputs,
 )
 
@@ -102,7 +102,7 @@ def make_plan(scene: Scene, out_dir: Path, *, previews: str | None = None,
 
     previews : 'used' | 'all' | 'none'; None takes the scene's ``[defaults] previews``.
     probe : path -> {"uvs": bool, "tangents": bool} for a mesh file (see
-        :mod:`bumptool.build.probe`; "tangents" = the file has good tangents, kept
+        :mod:`bumptool.pipeline.probe`; "tangents" = the file has good tangents, kept
         unless an unwrap replaces the UVs); a probe failure fails only that mesh's step.
     Raises SceneError for duplicate outputs or cycles (an input that the build writes).
     """

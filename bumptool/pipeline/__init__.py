@@ -1,0 +1,20 @@
+"""Scene builds: only what the scene needs, cached and incremental, in parallel or on Dask.
+
+``bumptool build SCENE.toml`` (:mod:`bumptool.cli.build`) calls
+:func:`build_scene`. The pieces, one concept each:
+
+* :mod:`~bumptool.pipeline.scene` - TOML -> validated :class:`~bumptool.pipeline.scene.Scene`;
+* :mod:`~bumptool.pipeline.plan` - the DAG of steps, each with why it is needed;
+* :mod:`~bumptool.pipeline.cache` - step keys, build state, the shareable cache;
+* :mod:`~bumptool.pipeline.executors` - serial, local pool, Dask;
+* :mod:`~bumptool.pipeline.steps` - each step kind calls one file-level operation;
+* :mod:`~bumptool.pipeline.runner` - scheduling, failures and the report.
+
+Nothing here imports numpy or the operations until a step runs, so a no-op
+rebuild costs little more than interpreter start-up. See docs/scene.md.
+"""
+
+from bumptool.pipeline.runner import build_scene
+from bumptool.pipeline.scene import TECHNIQUES, SceneError, load_scene
+
+__all__ = ["build_scene", "load_scene", "SceneError", "TECHNIQUES"]
