@@ -24,7 +24,7 @@ CHECKER_TEXELS = 8
 def checker_texture():
     """A small grey checker base-colour texture (8 x 8 squares, 64 px) for unwrap previews."""
     from bumptool.gltf import Texture
-    from bumptool.gltf_export import encode_png
+    from bumptool.png import encode_png
 
     n = 64
     i, j = np.indices((n, n)) // (n // CHECKER_TEXELS)
@@ -35,7 +35,7 @@ def checker_texture():
 def flat_normal_texture():
     """A 4 x 4 flat tangent-space normal map (0, 0, 1): shading unchanged, TANGENT in use."""
     from bumptool.gltf import Texture
-    from bumptool.gltf_export import encode_png
+    from bumptool.png import encode_png
 
     return Texture(encode_png(np.full((4, 4, 3), (0.5, 0.5, 1.0))), "image/png", "flat_normal")
 

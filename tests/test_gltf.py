@@ -11,7 +11,8 @@ import png  # pypng: a PNG decoder independent of OpenImageIO
 import pytest
 
 from bumptool.conventions import decode_normals
-from bumptool.gltf_export import encode_png, export_gltf
+from bumptool.gltf_export import export_gltf
+from bumptool.png import encode_png
 from bumptool.meshes import Mesh
 from oracles import assert_valid_gltf
 
