@@ -182,7 +182,7 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     and normal textures; without any, a flat normal texture is referenced).
     Returns outputs, warnings, stats.
     """
-    from bumptool.gltf_export import build_material, tangent_decision
+    from bumptool.gltf import build_material, tangent_decision
     from bumptool.meshes import load_mesh
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
@@ -208,7 +208,7 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     ext = Path(out_path).suffix.lower()
     material = None
     if ext in (".glb", ".gltf"):
-        from bumptool.gltf_export import textures_from_gltf
+        from bumptool.gltf import textures_from_gltf
 
         inherited = textures_from_gltf(mesh_path) if Path(mesh_path).suffix.lower() in (".glb", ".gltf") else {}
         material, _, w = build_material(normal_map=normal_map, inherited=inherited,

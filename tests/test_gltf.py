@@ -11,7 +11,7 @@ import png  # pypng: a PNG decoder independent of OpenImageIO
 import pytest
 
 from bumptool.conventions import decode_normals
-from bumptool.gltf_export import export_gltf
+from bumptool.gltf import export_gltf
 from bumptool.png import encode_png
 from bumptool.meshes import Mesh
 from oracles import assert_valid_gltf
@@ -280,7 +280,7 @@ def test_mirror_preview_symmetric(tmp_path, textures, break_w):
     """NormalTangentMirrorTest through the preview renderer: the render of a mirrored-UV quad under a
     mirror-symmetric light is its own mirror image; with w forced to +1 (no mirror handling) it is not."""
     from bumptool.gltf import write_gltf
-    from bumptool.gltf_export import build_material
+    from bumptool.gltf import build_material
     from bumptool.preview import render_preview
     from bumptool.tangents import mesh_with_tangents
 

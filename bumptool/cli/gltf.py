@@ -8,7 +8,7 @@ from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, a
                                         unwrap_options)
 from bumptool.cli.common import add_batch_options, finite_float, run_files
 from bumptool.conventions import ALPHA_MODES, DEFAULT_DEPTH
-from bumptool.gltf_export import UNWRAP_MODES
+from bumptool.gltf import UNWRAP_MODES
 
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
 EXAMPLE = """\
@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from bumptool.gltf_export import export_gltf
+    from bumptool.gltf import export_gltf
 
     options = unwrap_options(args)
 

@@ -25,7 +25,7 @@ from typing import Any, Callable
 from bumptool.errors import BumptoolError, UsageError
 
 DASK_EXTRA = "pip install 'bumptool[dask]'"
-PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.preview", "bumptool.gltf_export",
+PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.preview", "bumptool.gltf",
            "bumptool.meshes", "bumptool.pipeline.steps")
 """Imported once by the forkserver, so pool workers start as forks that already hold them."""
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from bumptool.conventions import DEFAULT_DEPTH, check_alpha_mode
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.gltf import MaterialSpec, Texture, write_gltf
+from bumptool.gltf.scratch import MaterialSpec, Texture, write_gltf
 from bumptool.png import encode_png
 
 UNWRAP_MODES = ("auto", "force", "never")

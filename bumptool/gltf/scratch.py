@@ -312,9 +312,3 @@ def write_gltf(mesh, out_path: str | os.PathLike, *, material: MaterialSpec | No
                            name=Path(mesh.source).stem or "mesh")
     return save_gltf(out_path, doc, blob)
 
-
-def export_gltf(mesh_path, out_path, **options) -> dict:
-    """Mesh file + textures -> glTF; see :func:`bumptool.gltf_export.export_gltf` for the options."""
-    from bumptool.gltf_export import export_gltf as _export
-
-    return _export(mesh_path, out_path, **options)
