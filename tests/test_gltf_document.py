@@ -1,0 +1,370 @@
+"""The glTF document: read -> write is lossless, accessors decode to what the fixture wrote, bytes are stable.
+
+Truths: the fixtures (tests/gltf_fixtures.py) are written with struct/numpy
+by hand, and their ``expected`` values are computed there from the stored
+components with the glTF 2.0 formulas; the Khronos validator judges every
+output; the canonical comparison (tests/gltf_canonical.py) is the issue's
+definition of "nothing lost".
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import struct
+from pathlib import Path
+
+import gltf_fixtures as F
+import numpy as np
+import pytest
+from gltf_canonical import assert_lossless, canonical
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles import validate_gltf
+
+from bumptool.errors import BumptoolError
+from bumptool.gltf.accessors import decode_accessor, encode_array
+from bumptool.gltf.document import (
+    Document,
+    primitive_triangles,
+    read_document,
+    write_document,
+)
+
+FORMATS = ("glb", "gltf", "embedded")
+FIXTURES = [pytest.param(fn, id=fn.__name__) for fn in F.ALL]
+
+
+def _fixture(fn, folder, fmt):
+    return fn(folder, fmt)
+
+
+def _unexpected(path) -> list[str]:
+    return F.unexpected_validator_messages(validate_gltf(path))
+
+
+@pytest.mark.parametrize("fn", FIXTURES)
+def test_fixtures_are_valid(tmp_path, fn):
+    """The fixtures themselves: the validator finds nothing beyond the documented exceptions."""
+    for fmt in FORMATS:
+        fx = fn(tmp_path / fmt, fmt)
+        assert _unexpected(fx) == [], fmt
+
+
+@pytest.mark.parametrize("fn", FIXTURES)
+def test_accessors_decode_to_the_written_values(tmp_path, fn):
+    for fmt in FORMATS:
+        fx = fn(tmp_path / fmt, fmt)
+        doc = read_document(fx)
+        assert fx.expected, "a fixture without accessors tests nothing"
+        for index, truth in fx.expected.items():
+            got = doc.accessor(index)
+            assert got.dtype == truth.dtype, (fmt, index)
+            np.testing.assert_array_equal(got, truth, err_msg=f"{fmt} accessors[{index}]")
+
+
+@pytest.mark.parametrize("fn", FIXTURES)
+@pytest.mark.parametrize("out_ext", [".glb", ".gltf"])
+def test_round_trip_is_lossless_and_valid(tmp_path, fn, out_ext):
+    for fmt in ("glb", "gltf"):
+        fx = fn(tmp_path / fmt, fmt)
+        out = tmp_path / f"out_{fmt}" / f"copy{out_ext}"
+        out.parent.mkdir()
+        written = write_document(read_document(fx), out)
+        assert written[0] == str(out)
+        assert_lossless(fx, out, added_attributes=())
+        assert _unexpected(out) == [], (fmt, out_ext)
+
+
+@pytest.mark.parametrize("fn", FIXTURES)
+def test_unowned_json_is_written_back_verbatim(tmp_path, fn):
+    """Everything but buffers/bufferViews (and the images a .glb embeds) is the same JSON, key order included."""
+    fx = fn(tmp_path, "glb")
+    doc = read_document(fx)
+    out = tmp_path / "o.glb"
+    write_document(doc, out)
+    again = read_document(out).json
+    for key in doc.json:
+        if key in ("buffers", "bufferViews"):
+            continue
+        assert json.dumps(again[key]) == json.dumps(doc.json[key]), key
+    assert list(again) == list(doc.json)
+
+
+@pytest.mark.parametrize("fn", [F.sparse, F.interleaved, F.vendor_extension, F.textured_box])
+@pytest.mark.parametrize("out_ext", [".glb", ".gltf"])
+def test_writes_are_deterministic(tmp_path, fn, out_ext):
+    fx = fn(tmp_path / "in", "gltf")
+    outs = []
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        outs.append(write_document(read_document(fx), tmp_path / name / f"x{out_ext}"))
+    a, b = outs
+    assert [p.replace("/a/", "/") for p in a] == [p.replace("/b/", "/") for p in b]
+    for pa, pb in zip(a, b):
+        assert Path(pa).read_bytes() == Path(pb).read_bytes(), pa
+
+
+def test_layout_drops_unreferenced_views_and_aligns(tmp_path):
+    fx = F.box(tmp_path, "glb")
+    doc = read_document(fx)
+    doc.json["bufferViews"].append({"buffer": 0, "byteLength": 3})  # unreferenced: dropped on write
+    n_views = len(doc.json["bufferViews"])
+    out = tmp_path / "o.glb"
+    write_document(doc, out)
+    back = read_document(out)
+    assert len(back.json["bufferViews"]) == n_views - 1
+    assert len(back.json["buffers"]) == 1
+    assert all(v.get("byteOffset", 0) % 4 == 0 for v in back.json["bufferViews"])
+    data = out.read_bytes()
+    jlen = struct.unpack_from("<I", data, 12)[0]
+    assert jlen % 4 == 0 and data[20 + jlen - 1:20 + jlen] in (b" ", b"}")
+    assert data[20:20 + jlen].rstrip(b" ").endswith(b"}")
+
+
+def test_gltf_output_writes_stem_bin(tmp_path):
+    fx = F.box(tmp_path, "glb")
+    written = write_document(read_document(fx), tmp_path / "my asset.gltf")
+    assert written == [str(tmp_path / "my asset.gltf"), str(tmp_path / "my asset.bin")]
+    j = json.loads((tmp_path / "my asset.gltf").read_text())
+    assert j["buffers"][0]["uri"] == "my%20asset.bin"
+    assert j["buffers"][0]["byteLength"] == (tmp_path / "my asset.bin").stat().st_size
+
+
+def test_external_images_embedded_in_glb_and_copied_beside_gltf(tmp_path):
+    fx = F.external_bin(tmp_path / "src", "gltf")
+    doc = read_document(fx)
+    glb = tmp_path / "o.glb"
+    write_document(doc, glb)
+    assert "uri" not in read_document(glb).json["images"][0]
+    other = tmp_path / "other" / "o.gltf"
+    other.parent.mkdir()
+    written = write_document(doc, other)
+    assert str(tmp_path / "other" / "tex dir" / "base 1.png") in written
+    assert json.loads(other.read_text())["images"][0]["uri"] == "tex%20dir/base%201.png"
+    assert_lossless(fx, other)
+    same = tmp_path / "src" / "o2.gltf"
+    assert str(tmp_path / "src" / "tex dir" / "base 1.png") not in write_document(doc, same)
+
+
+def test_data_uris_read(tmp_path):
+    fx = F.textured_box(tmp_path, "embedded")
+    j = json.loads(fx.path.read_text())
+    assert j["buffers"][0]["uri"].startswith("data:") and j["images"][0]["uri"].startswith("data:")
+    doc = read_document(fx)
+    assert doc.image_bytes(0) == F.checker_png()
+    out = tmp_path / "o.glb"
+    write_document(doc, out)
+    assert_lossless(fx, out)
+
+
+def test_primitive_triangles_expand_strips_and_fans(tmp_path):
+    doc = read_document(F.strips_fans(tmp_path, "glb"))
+    prims = doc.json["meshes"][0]["primitives"]
+    np.testing.assert_array_equal(primitive_triangles(doc, prims[0]), [[0, 1, 2], [1, 3, 2], [2, 3, 4], [3, 5, 4]])
+    np.testing.assert_array_equal(primitive_triangles(doc, prims[1]), [[1, 2, 0], [2, 3, 0], [3, 4, 0]])
+    np.testing.assert_array_equal(primitive_triangles(doc, prims[2]), [[0, 1, 2]])
+    assert primitive_triangles(doc, prims[3]) is None
+    pos = doc.accessor(prims[0]["attributes"]["POSITION"])
+    # every strip triangle faces +z (winding kept): the normal of (a, b, c) is (b - a) x (c - a)
+    tri = primitive_triangles(doc, prims[0])
+    n = np.cross(pos[tri[:, 1]] - pos[tri[:, 0]], pos[tri[:, 2]] - pos[tri[:, 0]])
+    assert (np.sign(n[:, 2]) == np.sign(n[0, 2])).all()
+
+
+def _memory_doc(accessor: dict, data: bytes, view: dict | None = None) -> Document:
+    view = view or {"buffer": 0, "byteLength": len(data)}
+    return Document({"asset": {"version": "2.0"}, "buffers": [{"byteLength": len(data)}], "bufferViews": [view],
+                     "accessors": [accessor]}, [data])
+
+
+def test_matrix_columns_are_padded(tmp_path):
+    """MAT2 of bytes: each 2-byte column padded to 4 bytes (spec §3.6.2.4)."""
+    raw = bytes([1, 2, 0, 0, 3, 4, 0, 0, 5, 6, 0, 0, 7, 8, 0, 0])
+    doc = _memory_doc({"bufferView": 0, "componentType": 5121, "count": 2, "type": "MAT2"}, raw)
+    np.testing.assert_array_equal(doc.accessor(0), [[1, 2, 3, 4], [5, 6, 7, 8]])
+    data, ctype, type_name, count = encode_array(np.array([[1, 2, 3, 4, 5, 6, 7, 8, 9]], np.uint8))
+    assert (ctype, type_name, count) == (5121, "MAT3", 1)
+    assert data == bytes([1, 2, 3, 0, 4, 5, 6, 0, 7, 8, 9, 0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(ctype=st.sampled_from([5120, 5121, 5122, 5123]), width=st.sampled_from([1, 2, 3, 4]),
+       count=st.integers(1, 20), pad=st.integers(0, 3), seed=st.integers(0, 2 ** 31))
+def test_strided_normalized_accessors(ctype, width, count, pad, seed):
+    """Any strided, offset, normalized integer accessor decodes by the spec's formula."""
+    dt = {5120: "<i1", 5121: "<u1", 5122: "<i2", 5123: "<u2"}[ctype]
+    info = np.iinfo(dt)
+    rng = np.random.default_rng(seed)
+    vals = rng.integers(info.min, info.max + 1, (count, width)).astype(dt)
+    size = np.dtype(dt).itemsize
+    elem = width * size
+    stride = elem + (-elem) % 4 + 4 * pad
+    offset = 4 * pad
+    raw = bytearray(offset + stride * count)
+    for i in range(count):
+        raw[offset + i * stride:offset + i * stride + elem] = vals[i].tobytes()
+    doc = _memory_doc({"bufferView": 0, "byteOffset": offset, "componentType": ctype, "count": count,
+                       "type": ["SCALAR", "VEC2", "VEC3", "VEC4"][width - 1], "normalized": True},
+                      bytes(raw), {"buffer": 0, "byteLength": len(raw), "byteStride": stride})
+    got = doc.accessor(0).reshape(count, width)
+    signed = info.min < 0
+    truth = np.maximum(vals / info.max, -1.0) if signed else vals / info.max
+    np.testing.assert_array_equal(got, truth.astype(np.float32))
+    assert got.min() >= (-1 if signed else 0) and got.max() <= 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), count=st.integers(1, 50), width=st.sampled_from([1, 2, 3, 4, 16]),
+       ctype=st.sampled_from([5121, 5123, 5125, 5126]))
+def test_add_accessor_round_trips_through_write(tmp_path_factory, seed, count, width, ctype):
+    rng = np.random.default_rng(seed)
+    dt = {5121: np.uint8, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}[ctype]
+    if dt is np.float32:
+        arr = rng.normal(size=(count, width)).astype(np.float32)
+    else:
+        arr = rng.integers(0, np.iinfo(dt).max, (count, width)).astype(dt)
+    doc = Document({"asset": {"version": "2.0"}}, [])
+    i = doc.add_accessor(arr, min_max=True)
+    np.testing.assert_array_equal(doc.accessor(i).reshape(count, width), arr)
+    out = tmp_path_factory.mktemp("aa") / "o.glb"
+    write_document(doc, out)
+    back = read_document(out)
+    np.testing.assert_array_equal(back.accessor(i).reshape(count, width), arr)
+    assert back.json["accessors"][i]["min"] == [float(x) if dt is np.float32 else int(x) for x in arr.min(axis=0)]
+
+
+def test_vertex_attribute_views_get_a_4_byte_stride(tmp_path):
+    doc = read_document(F.box(tmp_path, "glb"))
+    rgb = np.arange(24 * 3, dtype=np.uint8).reshape(24, 3)
+    i = doc.add_accessor(rgb, target=34962, normalized=True)
+    view = doc.json["bufferViews"][doc.json["accessors"][i]["bufferView"]]
+    assert view["byteStride"] == 4
+    np.testing.assert_array_equal(doc.accessor(i), (rgb / 255.0).astype(np.float32))
+
+
+def test_bounds_errors_name_the_accessor(tmp_path):
+    fx = F.box(tmp_path, "gltf")
+    j = json.loads(fx.path.read_text())
+    j["accessors"][1]["count"] += 1
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError) as e:
+        read_document(fx)
+    msg = str(e.value)
+    assert msg.startswith(str(fx.path) + ": accessors[1]") and "past the end" in msg and "\n" not in msg
+    j["accessors"][1]["count"] -= 1
+    j["bufferViews"][0]["byteLength"] += 10 ** 6
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError, match=r"bufferViews\[0\].*reaches past the end of buffers\[0\]"):
+        read_document(fx)
+
+
+def test_sparse_index_out_of_range(tmp_path):
+    fx = F.sparse(tmp_path, "gltf")
+    j = json.loads(fx.path.read_text())
+    j["accessors"][0]["count"] = 5
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError, match=r"accessors\[0\]\.sparse\.indices holds index 7"):
+        read_document(fx)
+
+
+def test_data_uri_buffer_base64_errors(tmp_path):
+    fx = F.box(tmp_path, "embedded")
+    j = json.loads(fx.path.read_text())
+    j["buffers"][0]["uri"] = "data:application/octet-stream;base64,@@@"
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError, match="buffer 0 data: URI is not valid base64"):
+        read_document(fx)
+
+
+def test_percent_encoded_buffer_uri(tmp_path):
+    fx = F.box(tmp_path, "gltf")
+    (tmp_path / "box.bin").rename(tmp_path / "b ü.bin")
+    j = json.loads(fx.path.read_text())
+    j["buffers"][0]["uri"] = "b%20%C3%BC.bin"
+    fx.path.write_text(json.dumps(j))
+    doc = read_document(fx)
+    np.testing.assert_array_equal(doc.accessor(0), fx.expected[0])
+
+
+@pytest.mark.parametrize("uri", ["/etc/passwd", "../outside.bin", "sub/../../outside.bin", "link.bin",
+                                 "%2Fetc%2Fpasswd", "file:///etc/passwd"])
+def test_uris_stay_inside_the_asset_folder(tmp_path, uri):
+    asset = tmp_path / "asset"
+    fx = F.box(asset, "gltf")
+    (tmp_path / "outside.bin").write_bytes((asset / "box.bin").read_bytes())
+    (asset / "link.bin").symlink_to(tmp_path / "outside.bin")
+    (asset / "sub").mkdir()
+    j = json.loads(fx.path.read_text())
+    j["buffers"][0]["uri"] = uri
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError) as e:
+        read_document(fx)
+    assert f"buffer 0 uri '{uri}'" in str(e.value)
+    assert "outside the asset folder" in str(e.value) or "not a relative file path" in str(e.value)
+    if uri not in ("/etc/passwd", "%2Fetc%2Fpasswd", "file:///etc/passwd"):
+        doc = read_document(fx, allow_outside=True)
+        np.testing.assert_array_equal(doc.accessor(0), fx.expected[0])
+
+
+def test_image_uri_outside_message(tmp_path):
+    fx = F.external_bin(tmp_path / "asset", "gltf")
+    j = json.loads(fx.path.read_text())
+    j["images"][0]["uri"] = "/etc/passwd"
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError) as e:
+        read_document(fx)
+    assert str(e.value) == f"{fx.path}: image 0 uri '/etc/passwd' points outside the asset folder"
+
+
+def test_symlink_inside_the_folder_is_fine(tmp_path):
+    fx = F.box(tmp_path, "gltf")
+    (tmp_path / "alias.bin").symlink_to(tmp_path / "box.bin")
+    j = json.loads(fx.path.read_text())
+    j["buffers"][0]["uri"] = "alias.bin"
+    fx.path.write_text(json.dumps(j))
+    np.testing.assert_array_equal(read_document(fx).accessor(0), fx.expected[0])
+
+
+def test_decode_accessor_refuses_unknown_types():
+    js = {"accessors": [{"componentType": 5124, "count": 1, "type": "SCALAR"}]}
+    with pytest.raises(BumptoolError, match=r"accessors\[0\] has an unknown componentType 5124"):
+        decode_accessor(js, [], 0)
+
+
+def test_embedded_image_checked(tmp_path):
+    fx = F.textured_box(tmp_path, "embedded")
+    j = json.loads(fx.path.read_text())
+    j["images"][0]["uri"] = "data:image/png;base64," + base64.b64encode(F.checker_png()[:-20]).decode()
+    fx.path.write_text(json.dumps(j))
+    with pytest.raises(BumptoolError, match=r"image 0 \(embedded\) is a truncated PNG"):
+        read_document(fx)
+    doc = read_document(fx, keep_broken_images=True)
+    assert any("image 0" in w and "--keep-broken-images" in w for w in doc.warnings)
+
+
+def test_canonical_ignores_layout_and_defaults(tmp_path):
+    fx = F.box(tmp_path, "glb")
+    doc = read_document(fx)
+    doc.json["materials"][0]["doubleSided"] = False
+    doc.json["meshes"][0]["primitives"][0]["mode"] = 4
+    doc.json["asset"]["generator"] = "someone else"
+    out = tmp_path / "o.gltf"
+    write_document(doc, out)
+    assert canonical(fx) == canonical(out)
+    doc.json["materials"][0]["doubleSided"] = True
+    write_document(doc, out)
+    with pytest.raises(AssertionError, match="doubleSided"):
+        assert_lossless(fx, out)
+
+
+def test_canonical_sees_a_changed_vertex(tmp_path):
+    fx = F.box(tmp_path, "glb")
+    doc = read_document(fx)
+    pos = doc.accessor(0).copy()
+    pos[3, 0] += 1e-3
+    doc.json["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = doc.add_accessor(pos, min_max=True)
+    out = tmp_path / "o.glb"
+    write_document(doc, out)
+    with pytest.raises(AssertionError, match="POSITION"):
+        assert_lossless(fx, out)
