@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-NORMAL_CONVENTIONS = ("opengl", "directx")
-ALPHA_MODES = ("depth", "height")
+from bumptool.names import ALPHA_MODES, NORMAL_CONVENTIONS
+
 DEFAULT_DEPTH = 0.05
 """Default relief depth, a fraction of the texture width (UV units)."""
 

@@ -28,8 +28,10 @@ import math
 import numpy as np
 
 from bumptool.conventions import DEFAULT_DEPTH, check_convention
+from bumptool.names import DEFAULT_KERNEL, EDGE_MODES, KERNELS
 
-# name -> (difference taps, smoothing taps); normalised below so sum(diff * offset) = 1, sum(smooth) = 1
+# name (one of names.KERNELS, in its order) -> (difference taps, smoothing taps); normalised below so
+# sum(diff * offset) = 1, sum(smooth) = 1
 _TAPS = {
     "central": ((-1.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
     "sobel": ((-1.0, 0.0, 1.0), (1.0, 2.0, 1.0)),
@@ -38,16 +40,8 @@ _TAPS = {
     "central4": ((1.0, -8.0, 0.0, 8.0, -1.0), (0.0, 0.0, 1.0, 0.0, 0.0)),
     "sobel5": ((-1.0, -2.0, 0.0, 2.0, 1.0), (1.0, 4.0, 6.0, 4.0, 1.0)),
 }
-KERNELS = tuple(_TAPS)
-"""Derivative kernels: 3x3 central, sobel, scharr, prewitt; 5-tap central4 (4th order); 5x5 sobel5."""
-
-DEFAULT_KERNEL = "sobel"
-"""Chosen from the accuracy table in docs/accuracy.md: on 16-bit and float heights its mean error
-is at most 0.0015 deg above the best 3-tap kernel's (all far below 8-bit output quantisation,
-0.17 deg), and on 8-bit heights it has 40% less error than central differences."""
-
-EDGE_MODES = ("wrap", "clamp", "mirror")
-"""wrap = tile (default); clamp = repeat the edge texel; mirror = GL_MIRRORED_REPEAT."""
+if tuple(_TAPS) != KERNELS:  # pragma: no cover (a names.py edit without its taps)
+    raise ImportError(f"heightfield taps {tuple(_TAPS)} do not match bumptool.names.KERNELS {KERNELS}")
 
 BANDING_WARN_DEGREES = 2.0
 """An integer height whose one-code-per-texel ramp tilts the normal more than this bands visibly."""

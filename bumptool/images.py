@@ -26,6 +26,7 @@ import numpy as np
 from bumptool import __version__
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.fileio import atomic_output
+from bumptool.names import CHANNELS
 
 FIXED_DATETIME = "1970:01:01 00:00:00"
 """Stamped into every output instead of the wall clock, for byte-identical reruns."""
@@ -41,7 +42,6 @@ PNG_FILTER = 32
 248 = try all per row). On 16-bit normal maps "up" was 1.6-2.4x faster than 248, with 12-17 %
 smaller files on smooth content and 1.5 % larger ones on noisy content; docs/benchmarks.md (io)."""
 
-CHANNELS = ("r", "g", "b", "a", "luma")
 REC709_LUMA = (0.2126, 0.7152, 0.0722)
 
 _FORMAT_BITS = {  # format -> (allowed bits, default bits)

@@ -16,8 +16,9 @@ import numpy as np
 
 from bumptool.errors import BumptoolError
 from bumptool.fileio import atomic_output
+from bumptool.names import GLTF_SUFFIXES
+from bumptool.names import MESH_OUTPUT_SUFFIXES as OUTPUT_EXTENSIONS
 
-OUTPUT_EXTENSIONS = (".glb", ".gltf", ".obj", ".ply")
 CHECKER_TEXELS = 8
 
 
@@ -106,7 +107,7 @@ def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool
     if ext not in OUTPUT_EXTENSIONS:
         raise BumptoolError(f"output must end in one of {', '.join(OUTPUT_EXTENSIONS)}, got {ext or '(none)'!r}",
                             path)
-    if ext in (".glb", ".gltf"):
+    if ext in GLTF_SUFFIXES:
         from bumptool.gltf import MaterialSpec, write_gltf
 
         if material is None and keep_uvs and mesh.uvs is not None:  # UVs must be used by something
@@ -156,7 +157,7 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
             mesh.tangents = None
             warnings.append(f"{mesh_path}: the stored tangents are left out: {why}")
     material = None
-    if Path(out_path).suffix.lower() in (".glb", ".gltf"):
+    if Path(out_path).suffix.lower() in GLTF_SUFFIXES:
         material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
     outputs = write_mesh(mesh, out_path, material=material)
     return {"outputs": outputs, "warnings": warnings, "skipped": report is None, "unwrap": report,
@@ -207,10 +208,10 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
         mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
     ext = Path(out_path).suffix.lower()
     material = None
-    if ext in (".glb", ".gltf"):
+    if ext in GLTF_SUFFIXES:
         from bumptool.gltf import textures_from_gltf
 
-        inherited = textures_from_gltf(mesh_path) if Path(mesh_path).suffix.lower() in (".glb", ".gltf") else {}
+        inherited = textures_from_gltf(mesh_path) if Path(mesh_path).suffix.lower() in GLTF_SUFFIXES else {}
         material, _, w = build_material(normal_map=normal_map, inherited=inherited,
                                         base_color_factor=mesh.material.get("base_color_factor", (1, 1, 1, 1)))
         warnings += w

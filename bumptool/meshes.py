@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 
 from bumptool.errors import BumptoolError
+from bumptool.names import MESH_SUFFIXES as MESH_EXTENSIONS
 from bumptool.stored_tangents import gltf_material_indices, gltf_tangents, ply_tangents, transform_tangents
 from bumptool.vertex_normals import vertex_normals
 
-MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 DEFAULT_MERGE_DISTANCE = 1e-6
 """Relative to the bounding-box diagonal: vertices closer than this merge under ``clean``."""
 

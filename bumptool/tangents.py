@@ -36,8 +36,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-WEIGHTINGS = ("angle", "area")
-DEFAULT_WEIGHTING = "angle"
+from bumptool.names import DEFAULT_WEIGHTING, WEIGHTINGS
+
 UV_DET_EPS = 1e-12
 """A triangle is UV-degenerate when |det| <= UV_DET_EPS * (its largest UV delta)**2."""
 AREA_EPS = 1e-8

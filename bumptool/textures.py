@@ -18,11 +18,22 @@ from typing import Any, Iterator
 import numpy as np
 
 from bumptool import __version__
-from bumptool.conventions import (DEFAULT_DEPTH, META_ALPHA, META_CONVENTION, META_DEPTH, check_alpha_mode,
-                                  check_convention)
+from bumptool.conventions import (
+    DEFAULT_DEPTH,
+    META_ALPHA,
+    META_CONVENTION,
+    META_DEPTH,
+    check_alpha_mode,
+    check_convention,
+)
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.heightfield import (BANDING_WARN_DEGREES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, banding_step_degrees,
-                                  height_to_normal_codes, height_to_normal_rgb)
+from bumptool.heightfield import (
+    BANDING_WARN_DEGREES,
+    banding_step_degrees,
+    height_to_normal_codes,
+    height_to_normal_rgb,
+)
+from bumptool.names import ALPHA_MODES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, NORMAL_CONVENTIONS
 
 _KEY = {k: k.split(":", 1)[1] for k in (META_DEPTH, META_ALPHA, META_CONVENTION)}
 
@@ -272,7 +283,7 @@ def read_relief_metadata(path: str | os.PathLike) -> dict[str, Any]:
     conv = meta.get("convention")
     return {
         "depth": depth,
-        "alpha": alpha if alpha in ("depth", "height") else None,
-        "convention": conv if conv in ("opengl", "directx") else None,
+        "alpha": alpha if alpha in ALPHA_MODES else None,
+        "convention": conv if conv in NORMAL_CONVENTIONS else None,
         "kind": meta.get("kind"),
     }

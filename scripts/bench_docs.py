@@ -30,8 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bumptool.bench import SUBJECTS  # noqa: E402
 from bumptool.bench.runner import fmt_number, group_by_series, pareto_front, read_record  # noqa: E402
+from bumptool.names import BENCH_SUBJECTS as SUBJECTS  # noqa: E402
 
 PLACES = {
     "benchmarks.md": {

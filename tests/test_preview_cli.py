@@ -7,12 +7,13 @@ import json
 import numpy as np
 import png  # pypng: a decoder independent of OpenImageIO
 import pytest
+from preview_helpers import smooth_depth
 
 from bumptool.conventions import encode_normals
 from bumptool.heightfield import height_to_normal
 from bumptool.images import write_image
-from bumptool.preview.techniques import PARALLAX_TECHNIQUES, TECHNIQUES
-from preview_helpers import smooth_depth
+from bumptool.names import PARALLAX_TECHNIQUES
+from bumptool.names import PREVIEW_TECHNIQUES as TECHNIQUES
 
 
 def _pack(path, *, depth=0.07, width=64, height=64, alpha="depth"):

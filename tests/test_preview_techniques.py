@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from preview_helpers import bump_depth, raised_square_depth, slow_bilinear, smooth_depth, unit, view_at
 
+from bumptool.names import LAYERED_TECHNIQUES, PARALLAX_TECHNIQUES
+from bumptool.names import PREVIEW_TECHNIQUES as TECHNIQUES
+from bumptool.preview.defaults import MAX_LAYERS
 from bumptool.preview.render import Textures, render_technique, trace_rays
 from bumptool.preview.report import error_texels
 from bumptool.preview.scene import square_gbuffer
-from bumptool.preview.techniques import LAYERED_TECHNIQUES, MAX_LAYERS, PARALLAX_TECHNIQUES, TECHNIQUES
-from preview_helpers import bump_depth, raised_square_depth, slow_bilinear, smooth_depth, unit, view_at
 
 
 def _rays(rng, n, theta):

@@ -36,5 +36,6 @@ Inputs are procedural (generated in memory or in a temp dir). This package
 imports nothing heavy: subject code is imported only when it runs.
 """
 
-SUBJECTS = ("normal", "io", "tangents", "unwrap", "parallax", "build")
-"""Every benchmark subject, in the order ``bumptool bench`` runs them."""
+from bumptool.names import BENCH_SUBJECTS as SUBJECTS
+
+__all__ = ["SUBJECTS"]

@@ -30,11 +30,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from bumptool.names import TECHNIQUES as _TECHS
+
 SUBJECT = "build"
 PLOTS = [{"name": "overhead", "x": "setting", "y": "seconds", "xlabel": "executor",
           "ylabel": "seconds per step", "aggregate": None, "pareto": False, "logy": True}]
 
-_TECHS = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 
 
 def touch_step(spec: dict) -> dict:

@@ -109,9 +109,10 @@ def _row(series, setting, rendered, ref, gbuf, tex, **extra):
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
     """Accuracy (fields x tilts x techniques x rules, fixed counts 4..256), speed, mesh rows; see the module doc."""
+    from bumptool.names import LAYERED_TECHNIQUES
+    from bumptool.names import PREVIEW_TECHNIQUES as TECHNIQUES
     from bumptool.preview.render import render_technique, warm_up
     from bumptool.preview.scene import square_gbuffer
-    from bumptool.preview.techniques import LAYERED_TECHNIQUES, TECHNIQUES
 
     warm_up()
     tex_n = 128 if quick else 512

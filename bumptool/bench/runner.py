@@ -39,9 +39,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from bumptool import __version__
-from bumptool.bench import SUBJECTS
 from bumptool.errors import BumptoolError
 from bumptool.fileio import write_bytes_atomic
+from bumptool.names import BENCH_SUBJECTS as SUBJECTS
 
 QUICK_BUDGET_SECONDS = 10.0
 """The interface's limit for one subject's ``quick`` sweep; slower ones get a warning."""

@@ -37,13 +37,14 @@ from pathlib import Path
 
 import numpy as np
 
+from bumptool.names import WEIGHTINGS
+
 SUBJECT = "tangents"
 PLOTS = [{"name": "speed", "x": "triangles", "y": "corners_per_s", "xlabel": "triangles",
           "ylabel": "corners per second", "aggregate": None, "pareto": False, "logx": True, "logy": False},
          {"name": "error", "x": "triangles", "y": "error", "xlabel": "triangles",
           "ylabel": "p99 angle error, interior (deg)", "aggregate": None, "pareto": False, "logx": True,
           "logy": True}]
-WEIGHTINGS = ("angle", "area")
 MIKK_MAX_TRIANGLES = 1_000_000
 """Largest mesh compared with MikkTSpace (its WebAssembly run is the slow part)."""
 MIKK_DIR = Path(__file__).resolve().parents[2] / ".npm-oracles" / "node_modules" / "mikktspace"

@@ -19,7 +19,7 @@ def add_load_options(parser: argparse.ArgumentParser) -> None:
 
 def add_tangent_options(parser: argparse.ArgumentParser) -> None:
     """--weighting, --bitangents and --recompute-tangents (tangents and gltf)."""
-    from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
+    from bumptool.names import DEFAULT_WEIGHTING, WEIGHTINGS
 
     parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING,
                         help="how corners are averaged: angle (default, as MikkTSpace) or area (Lengyel-style)")

@@ -9,7 +9,7 @@ import threading
 import time
 from pathlib import Path
 
-from bumptool.bench import SUBJECTS
+from bumptool.names import BENCH_SUBJECTS as SUBJECTS
 
 HELP = "benchmark run time against error (normal, io, tangents, unwrap, parallax, build)"
 EXAMPLE = """

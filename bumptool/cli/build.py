@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from bumptool.cli.common import Progress, emit_json, positive_int
+from bumptool.names import PREVIEW_MODES
 
 HELP = "build every asset a scene file (TOML) needs: normal maps, packs, glTF meshes, previews"
 EXAMPLE = """
@@ -25,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "inputs and outputs on a shared filesystem)")
     parser.add_argument("--dry-run", action="store_true", help="print the plan (each step, why, cached or not); write nothing")
     parser.add_argument("--cache", metavar="DIR", help="cache folder, may be shared or read-only (default: DIR/.bumptool-cache)")
-    parser.add_argument("--previews", choices=("used", "all", "none"), default=None,
+    parser.add_argument("--previews", choices=PREVIEW_MODES, default=None,
                         help="previews of the techniques in use (default), of all techniques, or none")
 
 

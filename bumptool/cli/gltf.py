@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, add_unwrap_options, fill_report,
-                                        unwrap_options)
+from bumptool.cli._mesh_options import (
+    add_load_options,
+    add_tangent_options,
+    add_unwrap_options,
+    fill_report,
+    unwrap_options,
+)
 from bumptool.cli.common import add_batch_options, finite_float, run_files
-from bumptool.conventions import ALPHA_MODES, DEFAULT_DEPTH
-from bumptool.gltf import UNWRAP_MODES
+from bumptool.conventions import DEFAULT_DEPTH
+from bumptool.names import ALPHA_MODES, CHANNEL_CHOICES, UNWRAP_MODES
+from bumptool.names import HEIGHT_TECHNIQUES as TECHNIQUES
 
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
 EXAMPLE = """\
 bumptool gltf samples/meshes/wall.obj -o wall.glb --height bricks_height.png --base-color bricks_color.png
 bumptool gltf asset.glb -o fixed.glb          # fix my asset: bad tangents recomputed, good ones and textures kept"""
-
-TECHNIQUES = ("bump", "emboss", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--alpha", choices=ALPHA_MODES, default="depth",
                         help="what the parallax texture stores: depth (0 = top, default) or height")
     parser.add_argument("--invert", action="store_true", help="--height is a depth map (white = deep)")
-    parser.add_argument("--channel", choices=("auto", "r", "g", "b", "a", "luma"), default="auto",
+    parser.add_argument("--channel", choices=CHANNEL_CHOICES, default="auto",
                         help="channel of --height holding the height (default: the only one, or luma of RGB)")
     parser.add_argument("--technique", choices=TECHNIQUES, default=None,
                         help="technique recorded in material.extras (default pom); bump/emboss store the height "

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import add_batch_options, finite_float, run_files
-from bumptool.conventions import DEFAULT_DEPTH, NORMAL_CONVENTIONS
+from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import UsageError
-from bumptool.heightfield import DEFAULT_KERNEL, EDGE_MODES, KERNELS
+from bumptool.names import CHANNEL_CHOICES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, NORMAL_CONVENTIONS, OUTPUT_BITS
 
 HELP = "make a tangent-space normal map from a height map"
 EXAMPLE = """\
@@ -30,7 +30,7 @@ def add_relief_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--invert", action="store_true", help="the input is depth (white = deep), not height")
     parser.add_argument("--convention", choices=NORMAL_CONVENTIONS, default="opengl",
                         help="normal map green: opengl = up the image (default), directx = down")
-    parser.add_argument("--channel", choices=("auto", "r", "g", "b", "a", "luma"), default="auto",
+    parser.add_argument("--channel", choices=CHANNEL_CHOICES, default="auto",
                         help="channel holding the height (default: the only one, or luma of RGB)")
 
 
@@ -68,7 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", metavar="NORMAL",
                         help="output file, or a template with {stem} {name} {ext} {dir} in batch mode "
                              "(default: {dir}/{stem}_normal.png)")
-    parser.add_argument("--bits", type=int, choices=(8, 16, 32), default=None,
+    parser.add_argument("--bits", type=int, choices=OUTPUT_BITS, default=None,
                         help="bits per channel (default: the format's, PNG 16, EXR 32 float)")
     add_relief_options(parser)
     add_batch_options(parser)

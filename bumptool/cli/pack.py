@@ -6,7 +6,7 @@ import argparse
 
 from bumptool.cli.common import add_batch_options, run_files
 from bumptool.cli.normal import add_relief_options, ensure_folder, resolve_depth
-from bumptool.conventions import ALPHA_MODES
+from bumptool.names import ALPHA_MODES, OUTPUT_BITS
 
 HELP = "pack a normal map and depth (or height) into one RGBA texture"
 EXAMPLE = """\
@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="use this normal map for RGB instead of computing it from HEIGHT (one input only)")
     parser.add_argument("--alpha", choices=ALPHA_MODES, default="depth",
                         help="alpha holds depth = 1 - height (default, as the seed's parallax shaders read) or height")
-    parser.add_argument("--bits", type=int, choices=(8, 16, 32), default=None,
+    parser.add_argument("--bits", type=int, choices=OUTPUT_BITS, default=None,
                         help="bits per channel (default: the format's, PNG 16, EXR 32 float)")
     parser.add_argument("--resize", action="store_true",
                         help="resample the height to the normal map's size when they differ (else an error)")

@@ -26,8 +26,14 @@ def _light(text: str) -> tuple[float, float, float]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_SIZE, DEFAULT_TARGET_TEXELS,
-                                           DEFAULT_TILT, TECHNIQUES)
+    from bumptool.names import ALPHA_MODES, NORMAL_CONVENTIONS, PREVIEW_TECHNIQUES, SHADINGS
+    from bumptool.preview.defaults import (
+        DEFAULT_DISTANCE,
+        DEFAULT_FOV,
+        DEFAULT_SIZE,
+        DEFAULT_TARGET_TEXELS,
+        DEFAULT_TILT,
+    )
 
     p.add_argument("packed", nargs="?", metavar="PACKED", help="RGBA pack from `bumptool pack` (normal RGB + depth alpha)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created if missing)")
@@ -35,18 +41,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--normal", metavar="N", help="normal map to go with --height (default: computed from the height)")
     p.add_argument("--diffuse", metavar="D", help="diffuse colour texture (default: neutral grey with a faint grid)")
     p.add_argument("--technique", default="all", metavar="LIST",
-                   help="comma-separated techniques or 'all': " + ", ".join(TECHNIQUES))
+                   help="comma-separated techniques or 'all': " + ", ".join(PREVIEW_TECHNIQUES))
     p.add_argument("--depth", type=finite_float, default=None, metavar="S",
                    help="relief depth in UV units, in (0, 1] (default: the pack's metadata, else 0.05)")
-    p.add_argument("--alpha", choices=("depth", "height"), default=None,
+    p.add_argument("--alpha", choices=ALPHA_MODES, default=None,
                    help="how PACKED's alpha is read (default: its metadata, else depth)")
-    p.add_argument("--convention", choices=("opengl", "directx"), default=None,
+    p.add_argument("--convention", choices=NORMAL_CONVENTIONS, default=None,
                    help="normal map green convention (default: the file's metadata, else opengl)")
     p.add_argument("--layers", default="seed", metavar="seed|auto|MIN,MAX",
                    help="layer count rule of steep/relief/pom/pom-zink (default: seed)")
     p.add_argument("--target-texels", type=finite_float, default=DEFAULT_TARGET_TEXELS, metavar="T",
                    help=f"target error per layer step for --layers auto (default {DEFAULT_TARGET_TEXELS})")
-    p.add_argument("--shading", choices=("seed", "blinn-phong"), default="seed",
+    p.add_argument("--shading", choices=SHADINGS, default="seed",
                    help="lighting model (default: the notes' fragment shader)")
     p.add_argument("--size", default=str(DEFAULT_SIZE), metavar="W[xH]", help=f"image size in pixels (default {DEFAULT_SIZE})")
     p.add_argument("--tilt", type=finite_float, default=DEFAULT_TILT, metavar="DEG",
@@ -62,7 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bumptool.cli.common import Report, emit_json, print_warnings, options_of
+    from bumptool.cli.common import Report, emit_json, options_of, print_warnings
     from bumptool.preview import render_preview
     from bumptool.preview.defaults import DEFAULT_LIGHT
 

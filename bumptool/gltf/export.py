@@ -22,11 +22,10 @@ import numpy as np
 from bumptool.conventions import DEFAULT_DEPTH, check_alpha_mode
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.gltf.scratch import MaterialSpec, Texture, write_gltf
+from bumptool.names import DEFAULT_GLTF_TECHNIQUE as DEFAULT_TECHNIQUE
+from bumptool.names import GLTF_SUFFIXES, HEIGHT_ONLY_TECHNIQUES, UNWRAP_MODES
 from bumptool.png import encode_png
 
-UNWRAP_MODES = ("auto", "force", "never")
-DEFAULT_TECHNIQUE = "pom"
-HEIGHT_ONLY_TECHNIQUES = ("bump", "emboss")
 """Techniques that shade from the height alone: the glTF carries the relief texture, no normal texture."""
 
 
@@ -269,7 +268,7 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {UNWRAP_MODES}")
     mesh = mesh_path if isinstance(mesh_path, Mesh) else load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     src = mesh.source or "mesh"
-    is_gltf = Path(mesh.source).suffix.lower() in (".glb", ".gltf")
+    is_gltf = Path(mesh.source).suffix.lower() in GLTF_SUFFIXES
     multi = material_specs_from_gltf(mesh, mesh.source) if is_gltf else None
     given = [f"--{k}" for k, v in (("normal-map", normal_map), ("height", height), ("packed", packed),
                                    ("base-color", base_color)) if v is not None]

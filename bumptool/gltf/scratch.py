@@ -39,8 +39,8 @@ from bumptool import __version__
 from bumptool.conventions import uv_to_gltf
 from bumptool.errors import BumptoolError
 from bumptool.fileio import atomic_output
+from bumptool.names import GLTF_SUFFIXES as GLTF_EXTENSIONS
 
-GLTF_EXTENSIONS = (".glb", ".gltf")
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
 FLOAT = 5126

@@ -21,36 +21,25 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from bumptool.names import (  # noqa: F401 (re-exported)
+    ALPHA_MODES,
+    CHANNEL_CHOICES,
+    EDGE_MODES,
+    HEIGHT_TECHNIQUES,
+    KERNELS,
+    MESH_SUFFIXES,
+    NORMAL_MAP_TECHNIQUES,
+    PARALLAX_TECHNIQUES,
+    PREVIEW_MODES,
+    TECHNIQUES,
+    UNWRAP_MODES,
+    WEIGHTINGS,
+)
+from bumptool.names import NORMAL_CONVENTIONS as CONVENTIONS
 from bumptool.pipeline.diagnostics import Checker as _Checker
 from bumptool.pipeline.diagnostics import SceneError, did_you_mean, key_lines  # noqa: F401 (re-exported)
 
-TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
-"""Shading techniques a material can ask for (the preview's names, without "reference")."""
-PARALLAX_TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
-"""Techniques that read a packed normal + depth texture."""
-NORMAL_MAP_TECHNIQUES = ("normal",) + PARALLAX_TECHNIQUES
-"""Techniques that shade with a tangent-space normal map (and so need tangents)."""
-HEIGHT_TECHNIQUES = ("bump", "emboss") + PARALLAX_TECHNIQUES
-"""Techniques that cannot work without a height (or depth) map."""
-PREVIEW_MODES = ("used", "all", "none")
-UNWRAP_MODES = ("auto", "force", "never")
-CONVENTIONS = ("opengl", "directx")
-ALPHA_MODES = ("depth", "height")
-EDGE_MODES = ("wrap", "clamp", "mirror")
 DEFAULT_PREVIEW_SIZE = 256
-MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
-
-def _kernels() -> tuple[str, ...]:
-    from bumptool.heightfield import KERNELS  # imports numpy: only when a scene names a kernel
-
-    return tuple(KERNELS)
-
-
-def _weightings() -> tuple[str, ...]:
-    from bumptool.tangents import WEIGHTINGS
-
-    return tuple(WEIGHTINGS)
-
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
@@ -61,13 +50,13 @@ _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
     "previews": ("previews", None),
     "preview_size": ("int+", None),
     "preview_tilt": ("float", None),
-    "kernel": ("str", _kernels),
+    "kernel": ("str", KERNELS),
     "edges": ("str", EDGE_MODES),
     "convention": ("str", CONVENTIONS),
     "alpha": ("str", ALPHA_MODES),
     "bits": ("bits", None),
     "unwrap": ("str", UNWRAP_MODES),
-    "weighting": ("str", _weightings),
+    "weighting": ("str", WEIGHTINGS),
 }
 _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "technique": ("str", TECHNIQUES),
@@ -76,10 +65,10 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "depth_scale": ("relief", None),
     "normal": ("path", None),
     "base_color": ("path", None),
-    "kernel": ("str", _kernels),
+    "kernel": ("str", KERNELS),
     "edges": ("str", EDGE_MODES),
     "invert": ("bool", None),
-    "channel": ("str", ("auto", "r", "g", "b", "a", "luma")),
+    "channel": ("str", CHANNEL_CHOICES),
     "convention": ("str", CONVENTIONS),
     "alpha": ("str", ALPHA_MODES),
     "bits": ("bits", None),
@@ -89,7 +78,7 @@ _MESH_KEYS: dict[str, tuple[str, Any]] = {
     "source": ("path", None),
     "material": ("str", None),
     "unwrap": ("str", UNWRAP_MODES),
-    "weighting": ("str", _weightings),
+    "weighting": ("str", WEIGHTINGS),
     "output": ("str", None),
 }
 _TOP_KEYS = ("defaults", "materials", "meshes")

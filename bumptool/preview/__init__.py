@@ -23,9 +23,19 @@ import numpy as np
 
 from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE,
-                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_DEPTH, MAX_LAYERS, MAX_SIZE,
-                                       PARALLAX_TECHNIQUES, SHADINGS, TECHNIQUES)
+from bumptool.names import LAYERED_TECHNIQUES, PARALLAX_TECHNIQUES, SHADINGS
+from bumptool.names import PREVIEW_TECHNIQUES as TECHNIQUES
+from bumptool.preview.defaults import (
+    DEFAULT_DISTANCE,
+    DEFAULT_FOV,
+    DEFAULT_LIGHT,
+    DEFAULT_SIZE,
+    DEFAULT_TARGET_TEXELS,
+    DEFAULT_TILT,
+    MAX_DEPTH,
+    MAX_LAYERS,
+    MAX_SIZE,
+)
 
 __all__ = ["render_preview", "load_textures", "default_diffuse", "parse_techniques", "parse_layers",
            "measure", "TECHNIQUES", "PARALLAX_TECHNIQUES", "SHADINGS"]

@@ -1,21 +1,17 @@
-"""Names and defaults of the preview, importable without numba (the CLI's --help reads them)."""
+"""Defaults of the preview, importable without numba (the CLI's --help reads them).
+
+The technique, layer-mode and shading names are in :mod:`bumptool.names`.
+"""
 
 from __future__ import annotations
 
-TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited",
-              "steep", "relief", "pom", "pom-zink", "reference")
-"""Technique names, in the order of the contact sheet."""
-PARALLAX_TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
-"""Techniques that shift the UV; each gets a ``<technique>_error.png``."""
-LAYERED_TECHNIQUES = ("steep", "relief", "pom", "pom-zink")
 SEED_LAYERS = {"steep": (5, 15), "relief": (10, 15), "pom": (10, 15), "pom-zink": (10, 15)}
-"""(min, max) layer counts of the seed's shaders, used by ``layers='seed'``."""
-LAYER_MODES = ("seed", "auto", "range")
+"""(min, max) layer counts of the seed's shaders (one per :data:`bumptool.names.LAYERED_TECHNIQUES`),
+used by ``layers='seed'``."""
 MAX_LAYERS = 4096
 """Upper bound on any layer count (the iteration cap of every layer loop)."""
 DEFAULT_TARGET_TEXELS = 0.5
 """Largest layer step, in texels, that ``layers='auto'`` allows."""
-SHADINGS = ("seed", "blinn-phong")
 MAX_DEPTH = 1.0
 """Largest relief depth S the preview accepts: a relief as deep as the texture is wide. The exact
 reference walks every texel the ray crosses (about S * W * tan(theta) cells), so a deeper relief

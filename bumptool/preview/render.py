@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from bumptool.preview import techniques as tq
+from bumptool.preview.defaults import SEED_LAYERS
 from bumptool.preview.reference import reference_hit
 from bumptool.preview.sampler import sample, sample3
 from bumptool.preview.shading import emboss_factor, light_factor, normalize3
@@ -159,7 +160,7 @@ class Rendered:
 def layer_rule(technique: str, layers: str | tuple[int, int]) -> tuple[int, float, float]:
     """(mode, lo, hi) for the kernel from ``layers`` = 'seed', 'auto' or (MIN, MAX)."""
     if layers == "seed":
-        lo, hi = tq.SEED_LAYERS.get(technique, (1, 1))
+        lo, hi = SEED_LAYERS.get(technique, (1, 1))
         return tq.M_SEED, float(lo), float(hi)
     if layers == "auto":
         return tq.M_AUTO, 1.0, float(tq.MAX_LAYERS)
@@ -177,7 +178,7 @@ def render_technique(technique: str, gbuf: GBuffer, tex: Textures, *, layers="se
     Returns a :class:`Rendered`. Deterministic: each pixel is computed
     independently, so the thread count never changes a value.
     """
-    from bumptool.preview.shading import SHADINGS
+    from bumptool.names import SHADINGS
 
     tech = tq.TECHNIQUE_ID[technique]
     mode, lo, hi = layer_rule(technique, layers)

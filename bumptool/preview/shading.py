@@ -11,8 +11,6 @@ import math
 
 from numba import njit
 
-from bumptool.preview.defaults import SHADINGS  # noqa: F401
-
 AMBIENT = 0.1
 """The seed's ``iamb``."""
 SPECULAR_POWER = 0.3

@@ -31,19 +31,29 @@ import math
 
 from numba import njit
 
+from bumptool.names import LAYER_MODES, TECHNIQUE_ID
+from bumptool.preview.defaults import DEFAULT_TARGET_TEXELS, MAX_LAYERS  # noqa: F401 (used by render)
 from bumptool.preview.sampler import sample
 
-from bumptool.preview.defaults import (DEFAULT_TARGET_TEXELS, LAYER_MODES, LAYERED_TECHNIQUES,  # noqa: F401
-                                       MAX_LAYERS, PARALLAX_TECHNIQUES, SEED_LAYERS, TECHNIQUES)
-
-TECHNIQUE_ID = {name: i for i, name in enumerate(TECHNIQUES)}
 RELIEF_SEARCHES = 5
 """Binary-search steps of the seed's reliefParallaxMapping."""
 MIN_VZ = 1e-3
 
-T_FLAT, T_BUMP, T_EMBOSS, T_NORMAL, T_PARALLAX, T_OFFSET_LIMITED = 0, 1, 2, 3, 4, 5
-T_STEEP, T_RELIEF, T_POM, T_ZINK, T_REFERENCE = 6, 7, 8, 9, 10
-M_SEED, M_AUTO, M_RANGE = 0, 1, 2
+# Kernel ids (compile-time constants of the render kernel), all from the one table in bumptool.names.
+T_FLAT = TECHNIQUE_ID["flat"]
+T_BUMP = TECHNIQUE_ID["bump"]
+T_EMBOSS = TECHNIQUE_ID["emboss"]
+T_NORMAL = TECHNIQUE_ID["normal"]
+T_PARALLAX = TECHNIQUE_ID["parallax"]
+T_OFFSET_LIMITED = TECHNIQUE_ID["offset-limited"]
+T_STEEP = TECHNIQUE_ID["steep"]
+T_RELIEF = TECHNIQUE_ID["relief"]
+T_POM = TECHNIQUE_ID["pom"]
+T_ZINK = TECHNIQUE_ID["pom-zink"]
+T_REFERENCE = TECHNIQUE_ID["reference"]
+M_SEED = LAYER_MODES.index("seed")
+M_AUTO = LAYER_MODES.index("auto")
+M_RANGE = LAYER_MODES.index("range")
 
 
 @njit(cache=True, inline="always")

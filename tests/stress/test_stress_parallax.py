@@ -19,13 +19,12 @@ through the relief, S W |v.xy| / max(v.z, MIN_VZ), n the ray's layer count):
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from bumptool import names
 from bumptool.preview import techniques as tq
 from bumptool.preview.render import layer_rule, trace_rays
 from bumptool.preview.report import error_texels
@@ -105,7 +104,7 @@ def check_rays(depth, uv, view, scale, layers) -> None:
     assert np.isfinite(ref.uv).all() and np.isfinite(ref.rgba).all()
     ref_cells = ref.fetches[0] - 2
     assert (ref_cells <= np.floor(length * np.sqrt(2)) + 8).all()  # |dc| + |dr| <= sqrt(2) L
-    for name in tq.PARALLAX_TECHNIQUES:
+    for name in names.PARALLAX_TECHNIQUES:
         r = trace_rays(name, depth, uv, view, scale=scale, layers=layers)
         assert np.isfinite(r.uv).all() and np.isfinite(r.rgba).all(), name
         err = error_texels(r.uv, ref.uv, mask, w, h)[0]

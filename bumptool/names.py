@@ -1,0 +1,89 @@
+"""Every choice name bumptool accepts, written once. Imports nothing (the CLI's --help and the scene
+parser read it without numpy).
+
+Techniques come from one table, :data:`TECHNIQUE_TABLE`: its order is the contact sheet's and each
+technique's kernel id is its index (:data:`TECHNIQUE_ID`). The family says what a technique reads:
+
+``flat``      nothing but the base colour;
+``height``    a height map (bump, emboss: derivatives of the height);
+``normal``    a tangent-space normal map;
+``parallax``  a packed normal + depth texture, one depth lookup (parallax, offset-limited);
+``layered``   a packed texture marched in layers (steep, relief, pom, pom-zink);
+``reference`` the exact ray-heightfield intersection (preview only).
+"""
+
+TECHNIQUE_TABLE = (
+    ("flat", "flat"),
+    ("bump", "height"),
+    ("emboss", "height"),
+    ("normal", "normal"),
+    ("parallax", "parallax"),
+    ("offset-limited", "parallax"),
+    ("steep", "layered"),
+    ("relief", "layered"),
+    ("pom", "layered"),
+    ("pom-zink", "layered"),
+    ("reference", "reference"),
+)
+"""(technique, family) in the order of the contact sheet; a technique's kernel id is its index."""
+
+TECHNIQUE_FAMILY = dict(TECHNIQUE_TABLE)
+TECHNIQUE_ID = {name: i for i, (name, _family) in enumerate(TECHNIQUE_TABLE)}
+"""Technique -> the integer the preview's render kernel dispatches on."""
+
+PREVIEW_TECHNIQUES = tuple(name for name, _family in TECHNIQUE_TABLE)
+"""What ``bumptool preview --techniques`` accepts (besides ``all``)."""
+TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family != "reference")
+"""Techniques a material (scene, bench) can ask for: the preview's, without ``reference``."""
+LAYERED_TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family == "layered")
+"""Techniques that march the relief in layers (their layer count is an option)."""
+PARALLAX_TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family in ("parallax", "layered"))
+"""Techniques that shift the UV and read a packed normal + depth texture."""
+NORMAL_MAP_TECHNIQUES = ("normal",) + PARALLAX_TECHNIQUES
+"""Techniques that shade with a tangent-space normal map (and so need tangents)."""
+HEIGHT_ONLY_TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family == "height")
+"""Techniques that read a height and no normal map (bump, emboss)."""
+HEIGHT_TECHNIQUES = HEIGHT_ONLY_TECHNIQUES + PARALLAX_TECHNIQUES
+"""Techniques that cannot work without a height (or depth) map; what ``bumptool gltf --technique`` records."""
+DEFAULT_GLTF_TECHNIQUE = "pom"
+
+LAYER_MODES = ("seed", "auto", "range")
+"""Layer-count rules of the layered techniques: the seed's (min, max), ``auto`` from the ray length, a range."""
+SHADINGS = ("seed", "blinn-phong")
+"""Lighting models of the preview; a shading's index is its kernel id."""
+
+KERNELS = ("central", "sobel", "scharr", "prewitt", "central4", "sobel5")
+"""Height-derivative kernels: 3x3 central, sobel, scharr, prewitt; 5-tap central4 (4th order); 5x5 sobel5."""
+DEFAULT_KERNEL = "sobel"
+"""Chosen from the accuracy table in docs/accuracy.md: on 16-bit and float heights its mean error
+is at most 0.0015 deg above the best 3-tap kernel's (all far below 8-bit output quantisation,
+0.17 deg), and on 8-bit heights it has 40% less error than central differences."""
+EDGE_MODES = ("wrap", "clamp", "mirror")
+"""wrap = tile (default); clamp = repeat the edge texel; mirror = GL_MIRRORED_REPEAT."""
+NORMAL_CONVENTIONS = ("opengl", "directx")
+"""Normal-map green axis: OpenGL (+Y up the image) or DirectX (green negated)."""
+ALPHA_MODES = ("depth", "height")
+"""What a packed texture's alpha holds."""
+CHANNELS = ("r", "g", "b", "a", "luma")
+"""Channels a height can be read from."""
+CHANNEL_CHOICES = ("auto",) + CHANNELS
+"""``--channel`` / ``channel =``: ``auto`` picks the only channel, or the luma of RGB."""
+OUTPUT_BITS = (8, 16, 32)
+"""``--bits`` choices (each format allows a subset)."""
+
+WEIGHTINGS = ("angle", "area")
+"""Corner weightings of the tangent accumulation."""
+DEFAULT_WEIGHTING = "angle"
+UNWRAP_MODES = ("auto", "force", "never")
+"""``auto`` unwraps a mesh without UVs, ``force`` always, ``never`` fails without UVs."""
+PREVIEW_MODES = ("used", "all", "none")
+"""Which techniques ``bumptool build`` previews per material."""
+
+GLTF_SUFFIXES = (".glb", ".gltf")
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off") + GLTF_SUFFIXES
+"""Mesh files bumptool reads."""
+MESH_OUTPUT_SUFFIXES = GLTF_SUFFIXES + (".obj", ".ply")
+"""Mesh files bumptool writes."""
+
+BENCH_SUBJECTS = ("normal", "io", "tangents", "unwrap", "parallax", "build")
+"""Every benchmark subject, in the order ``bumptool bench`` runs them (``bumptool/bench/<subject>.py``)."""
