@@ -68,7 +68,9 @@ def test_pack_rgb_equals_normal_map_at_every_alpha(data, in_bits, out_bits, alph
     want_alpha = np.rint((1.0 - h if alpha == "depth" else h) * m_out)
     np.testing.assert_array_equal(packed[..., 3], want_alpha)
     top = 0 if alpha == "depth" else m_out
-    assert ((packed[..., 3] == top) == (hc == m_in)).all()  # exactly 0 / exactly 1 where the height is 1
+    assert (packed[..., 3][hc == m_in] == top).all()  # exactly 0 / exactly 1 where the height is 1
+    if in_bits <= out_bits:  # and only there (a 16-bit height within half an 8-bit code of 1 rounds to it)
+        assert ((packed[..., 3] == top) == (hc == m_in)).all()
     assert (packed[..., 2] > m_out // 2).all()  # z > 0 survives packing
 
 
