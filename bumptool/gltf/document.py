@@ -47,6 +47,7 @@ from bumptool.errors import BumptoolError
 from bumptool.gltf import accessors as acc_mod
 from bumptool.gltf.image_check import image_problem, sniff_mime
 from bumptool.gltf.uris import encode_uri_path, is_data_uri, read_uri, resolve_file_uri
+from bumptool.names import GLTF_SUFFIXES
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -605,8 +606,8 @@ def write_document(doc: Document, out_path) -> list[str]:
 
     out = Path(out_path)
     ext = out.suffix.lower()
-    if ext not in (".glb", ".gltf"):
-        raise BumptoolError(f"a glTF output must end in .glb or .gltf, not {ext or '(none)'!r}", out)
+    if ext not in GLTF_SUFFIXES:
+        raise BumptoolError(f"a glTF output must end in {' or '.join(GLTF_SUFFIXES)}, not {ext or '(none)'!r}", out)
     if out.is_dir():
         raise BumptoolError("is a folder; give a file name for the glTF output", out)
     glb = ext == ".glb"
