@@ -23,6 +23,7 @@ $(NPM_STAMP):
 setup: $(STAMP) $(NPM_STAMP)
 
 test: setup
+	$(PY) -m ruff check .
 	$(PY) -m pytest -n 2 -q
 
 demo: $(STAMP)

@@ -325,7 +325,8 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     spec.attribute("DateTime", FIXED_DATETIME)
     spec.attribute("Software", f"bumptool {__version__}")
     if fmt == "png":
-        spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL if compression_level is None else compression_level)
+        level = PNG_COMPRESSION_LEVEL if compression_level is None else compression_level
+        spec.attribute("png:compressionLevel", level)
         spec.attribute("png:filter", PNG_FILTER if png_filter is None else png_filter)
     elif fmt in ("tiff", "openexr"):
         spec.attribute("compression", "zip")

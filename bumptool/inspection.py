@@ -188,7 +188,8 @@ def compare_with_height(rgb: np.ndarray, height: np.ndarray, *, depth: float, co
     from bumptool.heightfield import DEFAULT_KERNEL, height_to_normal
 
     if rgb.shape[:2] != height.shape:
-        raise ValueError(f"sizes differ: normal {rgb.shape[1]}x{rgb.shape[0]}, height {height.shape[1]}x{height.shape[0]}")
+        raise ValueError(f"sizes differ: normal {rgb.shape[1]}x{rgb.shape[0]}, "
+                         f"height {height.shape[1]}x{height.shape[0]}")
     implied = height_to_normal(height, depth=depth, kernel=kernel or DEFAULT_KERNEL, edges=edges)
     ang = np.empty(height.shape, dtype=np.float32)
     for r0, r1 in _blocks(height.shape[0]):

@@ -148,7 +148,8 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
         if report["flipped"]:
             warnings.append(f"{report['flipped']} UV triangles are flipped (mirrored)")
         if report["degenerate_faces"]:
-            warnings.append(f"{report['degenerate_faces']} faces could not be charted (degenerate) and got zero-area UVs")
+            warnings.append(f"{report['degenerate_faces']} faces could not be charted (degenerate) "
+                            "and got zero-area UVs")
     if mesh.tangents is not None:  # only the skip path keeps them (unwrap_mesh drops them)
         from bumptool.tangents import tangents_are_good
 

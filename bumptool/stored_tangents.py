@@ -110,7 +110,7 @@ def gltf_tangents(path: str | os.PathLike, geometries: dict) -> tuple[dict[str, 
         return {}, [f"cannot match {len(prims)} primitives to {len(names)} geometries; TANGENT ignored"]
     out: dict[str, np.ndarray] = {}
     problems: list[str] = []
-    for name, prim in zip(names, prims):
+    for name, prim in zip(names, prims, strict=True):
         attrs = prim.get("attributes", {})
         if "TANGENT" not in attrs:
             continue
@@ -146,7 +146,7 @@ def gltf_material_indices(path: str | os.PathLike, names: list[str]) -> dict[str
     if len(prims) != len(names):
         return {}
     return {name: (int(p["material"]) if isinstance(p.get("material"), int) else None)
-            for name, p in zip(names, prims)}
+            for name, p in zip(names, prims, strict=True)}
 
 
 PLY_TANGENT_PROPERTIES = ("tx", "ty", "tz", "tw")

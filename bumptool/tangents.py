@@ -134,8 +134,8 @@ def compute_tangents(positions, normals, uvs, faces, *, weighting: str = DEFAULT
 
     t_corner, w, s_corner, corner_ok, valid = kern.empty_corner_arrays(len(faces))
     uv_c = np.ascontiguousarray(uv)
-    kern.corner_terms(np.ascontiguousarray(p), uv_c, faces, np.ascontiguousarray(nrm), weighting == "angle", UV_DET_EPS, AREA_EPS,
-                      t_corner, w, s_corner, corner_ok, valid)
+    kern.corner_terms(np.ascontiguousarray(p), uv_c, faces, np.ascontiguousarray(nrm), weighting == "angle",
+                      UV_DET_EPS, AREA_EPS, t_corner, w, s_corner, corner_ok, valid)
     corner_v = faces.reshape(-1)
 
     # the sign of a vertex's invalid corners: its valid corners' majority-free rule,

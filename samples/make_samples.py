@@ -102,7 +102,7 @@ def hammered_metal(n: int = 256, rng: np.random.Generator | None = None) -> np.n
     rng = rng or np.random.default_rng(SEED + 1)
     rows, cols = np.mgrid[0:n, 0:n] + 0.5
     h = np.zeros((n, n))
-    for cy, cx, rad in zip(rng.uniform(0, n, 60), rng.uniform(0, n, 60), rng.uniform(6, 16, 60)):
+    for cy, cx, rad in zip(rng.uniform(0, n, 60), rng.uniform(0, n, 60), rng.uniform(6, 16, 60), strict=True):
         dy = (rows - cy + n / 2) % n - n / 2
         dx = (cols - cx + n / 2) % n - n / 2
         h -= np.exp(-(dx * dx + dy * dy) / (2 * rad * rad))

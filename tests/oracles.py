@@ -15,7 +15,6 @@ import os
 import subprocess
 
 import numpy as np
-
 from conftest import npm_package
 
 _VALIDATE_JS = r"""

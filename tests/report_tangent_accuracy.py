@@ -56,7 +56,6 @@ def analytic_rows():
 
 def mikk_rows():
     import trimesh
-
     from oracles import mikktspace_tangents
 
     rng = np.random.default_rng(5)

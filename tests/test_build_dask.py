@@ -1,4 +1,5 @@
-"""Builds on a real Dask cluster (LocalCluster, 2 worker processes): identical bytes, shared-filesystem check, missing extra."""
+"""Builds on a real Dask cluster (LocalCluster, 2 worker processes): identical bytes, shared-filesystem check, missing
+extra."""
 
 from __future__ import annotations
 
@@ -6,10 +7,10 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-
-from bumptool.pipeline import build_scene
-from bumptool.errors import BumptoolError, UsageError
 from test_build_e2e import make_scene, outputs_of
+
+from bumptool.errors import BumptoolError, UsageError
+from bumptool.pipeline import build_scene
 
 distributed = pytest.importorskip("distributed")
 DASK_TEST_TIMEOUT = 120.0
@@ -54,7 +55,6 @@ def test_dask_unshared_filesystem_is_refused(cluster, tmp_path, monkeypatch):
 
 def test_dask_bad_address_is_one_clear_error(tmp_path):
     """An address with no scheduler behind it is a clear error naming the address."""
-    scene = make_scene(tmp_path)
     with pytest.raises(BumptoolError, match="cannot connect to the Dask scheduler") as info:
         from bumptool.pipeline.executors import DaskExecutor
 

@@ -15,9 +15,9 @@ import png  # pypng: a PNG decoder independent of OpenImageIO
 import pygltflib
 import pytest
 
-from bumptool.pipeline import build_scene
 from bumptool.conventions import encode_normals
 from bumptool.images import write_image
+from bumptool.pipeline import build_scene
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -120,7 +120,8 @@ def test_real_build_layout_and_decodes(built):
     assert {"textures/bricks_normal.png", "textures/bricks_packed.png", "meshes/wall.glb", "meshes/pillar.glb",
             "meshes/crate.glb", "meshes/rock.glb", "previews/bricks/pom.png", "previews/rivets/bump.png",
             "previews/metal/normal.png", "previews/paint/flat.png"} <= files
-    assert not any(f.startswith("textures/") for f in files - {"textures/bricks_normal.png", "textures/bricks_packed.png"})
+    given = {"textures/bricks_normal.png", "textures/bricks_packed.png"}
+    assert not any(f.startswith("textures/") for f in files - given)
     assert not any(f.endswith("report.json") for f in files)  # the preview's timings stay out of the outputs
     assert_complete(out)
 
@@ -135,11 +136,13 @@ def test_real_skip_rules(built):
     scene, r = built
     out = scene.parent / "out"
     steps = {s["id"]: s for s in r["steps"]}
-    assert _attributes(out / "meshes/crate.glb") >= {"TEXCOORD_0"} and "TANGENT" not in _attributes(out / "meshes/crate.glb")
+    crate = _attributes(out / "meshes/crate.glb")
+    assert crate >= {"TEXCOORD_0"} and "TANGENT" not in crate
     assert {"TEXCOORD_0", "TANGENT"} <= _attributes(out / "meshes/pillar.glb")
     assert {"TEXCOORD_0", "TANGENT"} <= _attributes(out / "meshes/wall.glb")
     # bump: the height travels in the extras (so UVs, unwrapped here), but no normal texture and no TANGENT
-    assert "TEXCOORD_0" in _attributes(out / "meshes/rock.glb") and "TANGENT" not in _attributes(out / "meshes/rock.glb")
+    rock = _attributes(out / "meshes/rock.glb")
+    assert "TEXCOORD_0" in rock and "TANGENT" not in rock
     rock = pygltflib.GLTF2().load(str(out / "meshes/rock.glb")).materials[0]
     assert rock.normalTexture is None
     assert rock.extras["bumptool"]["parallax"]["technique"] == "bump"
@@ -200,7 +203,8 @@ def test_cli_json_and_dry_run(tmp_path, cli):
     """--json prints step events then the report; --dry-run lists each step with why, writing nothing."""
     scene = make_scene(tmp_path)
     r = cli("build", scene, "--dry-run")
-    assert r.code == 0 and "will-run" in r.out and "unwrap: material 'metal' is textured and box.obj has no UVs" in r.out
+    assert r.code == 0 and "will-run" in r.out
+    assert "unwrap: material 'metal' is textured and box.obj has no UVs" in r.out
     assert not (tmp_path / "out").exists()
     r = cli("build", scene, "-j", "1", "--json")
     lines = [json.loads(x) for x in r.out.splitlines()]

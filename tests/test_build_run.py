@@ -6,16 +6,15 @@ import hashlib
 import json
 import os
 import shutil
-import textwrap
 import time
 from pathlib import Path
 
 import pytest
 
-from bumptool.pipeline import build_scene
-from bumptool.pipeline.cache import STATE_NAME, Cache
 from bumptool.errors import BumptoolError
 from bumptool.fileio import write_bytes_atomic
+from bumptool.pipeline import build_scene
+from bumptool.pipeline.cache import STATE_NAME, Cache
 
 
 def fake_step(spec: dict) -> dict:
@@ -179,7 +178,8 @@ def test_skip_rules(scene):
     r = build(scene, dry_run=True)
     ids = {s["id"] for s in r["steps"]}
     assert ids == ALL_STEPS
-    assert not any(i.startswith(("normal:rivets", "normal:paint", "normal:metal", "pack:metal", "pack:rivets")) for i in ids)
+    unused = ("normal:rivets", "normal:paint", "normal:metal", "pack:metal", "pack:rivets")
+    assert not any(i.startswith(unused) for i in ids)
     whys = {n["what"]: n["why"] for n in r["not_needed"]}
     assert whys["normal map for material 'rivets'"] == "technique 'bump' uses no normal map"
     assert "used as it is" in whys["normal map for material 'metal'"]
@@ -415,7 +415,8 @@ def test_report_lists_inputs_outputs_and_options(scene, cli):
     assert str((scene.parent / "tex" / "bricks_h.png").resolve()) in r["inputs"]
     assert not any("unused_h" in p for p in r["inputs"])  # nothing for a texture no material uses
     assert "textures/bricks_packed.png" in r["outputs"] and "meshes/wall.glb" in r["outputs"]
-    text = "\n".join(line for line in scene.read_text().split("\n") if not line.startswith(("[meshes", "source", "material")))
+    text = "\n".join(line for line in scene.read_text().split("\n")
+                     if not line.startswith(("[meshes", "source", "material")))
     only_materials = scene.parent / "materials.toml"
     only_materials.write_text(text)
     res = cli("build", only_materials, "--dry-run", "--json", "-j", "1")

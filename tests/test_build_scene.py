@@ -111,7 +111,8 @@ def test_output_paths_cannot_escape(folder, output, what):
 
 def test_duplicate_output(folder):
     """Two meshes writing the same file is a duplicate output."""
-    msg = error_of(folder, GOOD + '\n[meshes.other]\nsource = "meshes/m.obj"\nmaterial = "bricks"\noutput = "meshes/wall.glb"\n')
+    msg = error_of(folder, GOOD + '\n[meshes.other]\nsource = "meshes/m.obj"\nmaterial = "bricks"\n'
+                   'output = "meshes/wall.glb"\n')
     assert "duplicate output 'meshes/wall.glb'" in msg and "meshes.other" in msg
 
 
@@ -180,7 +181,8 @@ def _values():
 
     return st.one_of(st.none(), st.booleans(), st.integers(-3, 20), st.floats(allow_nan=True, allow_infinity=True),
                      st.sampled_from(["pom", "tex/h.png", "", "../x", "/abs.glb", "meshes/m.obj", "bricks", "sobel"]),
-                     st.text(max_size=5), st.lists(st.integers(), max_size=2), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+                     st.text(max_size=5), st.lists(st.integers(), max_size=2),
+                     st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
 
 
 @pytest.mark.stress

@@ -45,7 +45,8 @@ def test_startup_does_not_import_heavy_modules():
     """Building the parser imports none of the heavy libraries (fast --help)."""
     code = (
         "import sys, json; from bumptool.cli.main import build_parser; build_parser(); "
-        "heavy = ['OpenImageIO', 'numba', 'trimesh', 'xatlas', 'pymeshlab', 'dask', 'distributed', 'matplotlib', 'scipy']; "
+        "heavy = ['OpenImageIO', 'numba', 'trimesh', 'xatlas', 'pymeshlab', 'dask', 'distributed', 'matplotlib', "
+        "'scipy']; "
         "print(json.dumps([m for m in heavy if m in sys.modules]))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -65,8 +66,8 @@ def test_commands_listed():
 
 def test_argparse_usage_errors_are_one_line(cli):
     """A bad option value or a missing argument is exactly one stderr line (no usage block), exit 2."""
-    for argv in (["normal", "h.png", "--kernel", "magic"], ["normal"], ["preview", "p.png", "-o", "d", "--light", "1,2"],
-                 ["build"], ["inspect", "x.png", "--depth", "nan"]):
+    for argv in (["normal", "h.png", "--kernel", "magic"], ["normal"],
+                 ["preview", "p.png", "-o", "d", "--light", "1,2"], ["build"], ["inspect", "x.png", "--depth", "nan"]):
         r = cli(*argv)
         lines = r.err.strip().splitlines()
         assert r.code == 2 and len(lines) == 1 and lines[0].startswith("bumptool: error: "), (argv, r.err)

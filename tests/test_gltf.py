@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import png  # pypng: a PNG decoder independent of OpenImageIO
 import pytest
+from oracles import assert_valid_gltf
 
 from bumptool.conventions import decode_normals
 from bumptool.gltf import export_gltf
-from bumptool.png import encode_png
 from bumptool.meshes import Mesh
-from oracles import assert_valid_gltf
+from bumptool.png import encode_png
 
 COMPONENT = {5126: np.float32, 5123: np.uint16, 5125: np.uint32}
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
@@ -112,7 +112,8 @@ def test_wall_with_height_valid_and_laid_out(tmp_path, textures):
 
 @pytest.mark.parametrize("technique", ["bump", "emboss"])
 def test_height_only_technique_carries_height_without_normal_texture(tmp_path, textures, technique):
-    """bump/emboss: the height (as depth, inverted from a depth map with invert) is in the extras; no normal texture, no TANGENT."""
+    """bump/emboss: the height (as depth, inverted from a depth map with invert) is in the extras; no normal texture,
+    no TANGENT."""
     out = tmp_path / "wall.glb"
     res = export_gltf("samples/meshes/wall.obj", out, height=textures["height"], depth=0.02, technique=technique)
     assert_valid_gltf(out)
@@ -279,8 +280,7 @@ def test_directx_normal_map_converted(tmp_path, textures):
 def test_mirror_preview_symmetric(tmp_path, textures, break_w):
     """NormalTangentMirrorTest through the preview renderer: the render of a mirrored-UV quad under a
     mirror-symmetric light is its own mirror image; with w forced to +1 (no mirror handling) it is not."""
-    from bumptool.gltf import write_gltf
-    from bumptool.gltf import build_material
+    from bumptool.gltf import build_material, write_gltf
     from bumptool.preview import render_preview
     from bumptool.tangents import mesh_with_tangents
 
@@ -435,7 +435,8 @@ def test_build_skips_tangents_for_good_ones(tmp_path, tangents_glb, textures):
     data[off + start:off + start + len(raw)] = t.tobytes()
     (tmp_path / "bad.glb").write_bytes(bytes(data))
     scene = tmp_path / "scene.toml"
-    scene.write_text('[defaults]\npreviews = "none"\n\n[materials.metal]\nnormal = "metal_n.png"\ntechnique = "normal"\n\n'
+    scene.write_text('[defaults]\npreviews = "none"\n\n'
+                     '[materials.metal]\nnormal = "metal_n.png"\ntechnique = "normal"\n\n'
                      '[meshes.good]\nsource = "t.glb"\nmaterial = "metal"\n\n'
                      '[meshes.bad]\nsource = "bad.glb"\nmaterial = "metal"\n')
     r = build_scene(scene, jobs=1)
@@ -494,7 +495,7 @@ def test_multi_material_glb_keeps_each_material(tmp_path, textures, cli):
     doc, blob = read_gltf(outs[0])
     prims = doc["meshes"][0]["primitives"]
     assert len(prims) == 2 and [doc["materials"][p["material"]]["name"] for p in prims] == ["A", "B"]
-    for k, (p, p0) in enumerate(zip(prims, d0["meshes"][0]["primitives"])):
+    for k, (p, p0) in enumerate(zip(prims, d0["meshes"][0]["primitives"], strict=True)):
         m, m0 = doc["materials"][p["material"]], d0["materials"][p0["material"]]
         assert m["pbrMetallicRoughness"]["baseColorFactor"] == m0["pbrMetallicRoughness"]["baseColorFactor"]
         for key in ("metallicFactor", "roughnessFactor"):

@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 
 from bumptool.conventions import decode_normals, encode_normals
-from bumptool.heightfield import (DEFAULT_KERNEL, EDGE_MODES, KERNELS, banding_step_degrees, edge_index,
-                                  height_to_normal, height_to_normal_codes, kernel_taps)
+from bumptool.heightfield import (
+    DEFAULT_KERNEL,
+    EDGE_MODES,
+    KERNELS,
+    banding_step_degrees,
+    edge_index,
+    height_to_normal,
+    height_to_normal_codes,
+    kernel_taps,
+)
 from bumptool.images import quantize
 
 
@@ -61,7 +69,8 @@ def test_matches_reference(kernel, edges, shape, rng):
 
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_ramp_gives_same_slope_for_every_kernel(kernel):
-    """A linear ramp h = a*u + b*v gives exactly n = normalize(-S a, -S b, 1) with every kernel (clamp-free interior)."""
+    """A linear ramp h = a*u + b*v gives exactly n = normalize(-S a, -S b, 1) with every kernel (clamp-free
+    interior)."""
     n = 32
     u = (np.arange(n) + 0.5) / n
     v = 1 - (np.arange(n) + 0.5) / n
@@ -168,7 +177,8 @@ def angle_deg(a, b):
 
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_accuracy_on_16bit_sines(kernel):
-    """16-bit sum of sines at 256^2: mean <= 0.03 deg, max <= 0.1 deg for every kernel (measured 0.004-0.024 / 0.01-0.05)."""
+    """16-bit sum of sines at 256^2: mean <= 0.03 deg, max <= 0.1 deg for every kernel (measured 0.004-0.024 /
+    0.01-0.05)."""
     h, truth = analytic_sines(256)
     h16 = np.rint(h * 65535) / 65535
     ang = angle_deg(height_to_normal(h16, kernel=kernel).astype(np.float64), truth)
@@ -181,7 +191,8 @@ def test_default_kernel_beats_central_on_8bit():
     """On an 8-bit height the default (smoothing) kernel errs less than central differences."""
     h, truth = analytic_sines(256)
     h8 = np.rint(h * 255) / 255
-    errs = {k: angle_deg(height_to_normal(h8, kernel=k).astype(np.float64), truth).mean() for k in ("central", DEFAULT_KERNEL)}
+    errs = {k: angle_deg(height_to_normal(h8, kernel=k).astype(np.float64), truth).mean()
+            for k in ("central", DEFAULT_KERNEL)}
     assert errs[DEFAULT_KERNEL] < 0.8 * errs["central"]
 
 
@@ -218,7 +229,8 @@ def periodic_bumps(n: int):
     h = np.full((n, n), 0.3)
     hu = np.zeros((n, n))
     hv = np.zeros((n, n))
-    for cu, cv, a in ((0.2, 0.3, 0.5), (0.7, 0.8, 0.4), (0.5, 0.5, -0.2), (0.9, 0.1, 0.3), (0.1, 0.9, 0.2), (0.6, 0.2, 0.25)):
+    for cu, cv, a in ((0.2, 0.3, 0.5), (0.7, 0.8, 0.4), (0.5, 0.5, -0.2), (0.9, 0.1, 0.3), (0.1, 0.9, 0.2),
+                      (0.6, 0.2, 0.25)):
         du = (u - cu + 0.5) % 1 - 0.5
         dv = (v - cv + 0.5) % 1 - 0.5
         g = a * np.exp(-(du * du + dv * dv) / (2 * 0.05**2))
@@ -235,7 +247,8 @@ def periodic_bumps(n: int):
     (".png", 8, 0.6, 3.0),     # measured 0.28 / 1.61
 ])
 def test_accuracy_through_files(tmp_path, suffix, bits, mean_max, max_max):
-    """Bumps written as 16-bit PNG / float EXR / 8-bit PNG and read back: default-kernel error within the measured bounds."""
+    """Bumps written as 16-bit PNG / float EXR / 8-bit PNG and read back: default-kernel error within the measured
+    bounds."""
     from bumptool.images import read_height, write_image
 
     h, truth = periodic_bumps(256)

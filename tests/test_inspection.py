@@ -7,8 +7,16 @@ import pytest
 
 from bumptool.conventions import decode_normals, encode_normals
 from bumptool.heightfield import height_to_normal
-from bumptool.inspection import (angle_degrees, compare_with_height, describe_pixels, guess_convention,
-                                 looks_like_normal_map, non_unit_share, tiling, unit_tolerance)
+from bumptool.inspection import (
+    angle_degrees,
+    compare_with_height,
+    describe_pixels,
+    guess_convention,
+    looks_like_normal_map,
+    non_unit_share,
+    tiling,
+    unit_tolerance,
+)
 
 
 def smooth_periodic(n=64, seed=0):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from bumptool.errors import BumptoolError
-from bumptool.meshes import Mesh, load_mesh
 from bumptool.mesh_files import write_mesh
+from bumptool.meshes import Mesh, load_mesh
 from bumptool.vertex_normals import crease_normals, vertex_normals
 
 QUAD_OBJ = """v 0 0 0
@@ -322,7 +322,8 @@ def test_tangents_on_some_primitives_only_are_dropped(tmp_path):
 
 
 def test_unwrap_skip_carries_good_tangents_and_drops_bad(tmp_path):
-    """`unwrap` of a mesh that has UVs: good stored tangents reach a PLY output; NaN ones are left out, with a warning."""
+    """`unwrap` of a mesh that has UVs: good stored tangents reach a PLY output; NaN ones are left out, with a
+    warning."""
     import math
 
     from bumptool.mesh_files import unwrap_file

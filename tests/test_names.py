@@ -58,7 +58,8 @@ def test_names_module_imports_nothing():
     tree = ast.parse(Path(names.__file__).read_text())
     assert not [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
     code = "import sys, json, bumptool.names; print(json.dumps('numpy' in sys.modules))"
-    assert json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout) is False
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out) is False
 
 
 def test_technique_lists_come_from_the_table():
@@ -113,7 +114,8 @@ CLI_EXPECTED = {
     ("pack", "--kernel"): KERNELS, ("pack", "--edges"): EDGE_MODES, ("pack", "--alpha"): ALPHA_MODES,
     ("pack", "--channel"): CHANNEL_CHOICES, ("pack", "--bits"): OUTPUT_BITS,
     ("inspect", "--convention"): NORMAL_CONVENTIONS,
-    ("gltf", "--alpha"): ALPHA_MODES, ("gltf", "--channel"): CHANNEL_CHOICES, ("gltf", "--technique"): HEIGHT_TECHNIQUES,
+    ("gltf", "--alpha"): ALPHA_MODES, ("gltf", "--channel"): CHANNEL_CHOICES,
+    ("gltf", "--technique"): HEIGHT_TECHNIQUES,
     ("gltf", "--unwrap"): UNWRAP_MODES, ("gltf", "--weighting"): WEIGHTINGS, ("tangents", "--weighting"): WEIGHTINGS,
     ("preview", "--alpha"): ALPHA_MODES, ("preview", "--convention"): NORMAL_CONVENTIONS,
     ("preview", "--shading"): SHADINGS, ("build", "--previews"): PREVIEW_MODES, ("bench", "--only"): BENCH_SUBJECTS,

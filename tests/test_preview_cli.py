@@ -53,7 +53,8 @@ def test_preview_writes_every_file_with_a_sound_report(cli, tmp_path):
         if name != "reference":
             for key in ("mean", "p50", "p95", "p99", "max", "over_1_texel"):
                 assert np.isfinite(entry["error_texels"][key])
-    assert report["techniques"]["relief"]["error_texels"]["mean"] < report["techniques"]["normal"]["error_texels"]["mean"]
+    tech = report["techniques"]
+    assert tech["relief"]["error_texels"]["mean"] < tech["normal"]["error_texels"]["mean"]
     rules = report["techniques"]["steep"]["layer_rules"]
     assert set(rules) == {"seed", "auto"} and rules["seed"] == {
         "mean": report["techniques"]["steep"]["error_texels"]["mean"],
@@ -178,7 +179,8 @@ def test_failed_run_leaves_no_outputs(tmp_path, monkeypatch):
 
 
 def test_help_does_not_import_numba():
-    """Building the preview subcommand's parser (what `bumptool --help` does) and importing bumptool.preview leave numba unloaded."""
+    """Building the preview subcommand's parser (what `bumptool --help` does) and importing bumptool.preview leave
+    numba unloaded."""
     import subprocess
     import sys
 

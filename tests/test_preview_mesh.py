@@ -111,8 +111,9 @@ def test_rasteriser_is_independent_of_thread_count():
 
 def test_cli_mesh_preview_and_mesh_without_uvs(cli, tmp_path):
     """`preview --mesh` renders a mesh with UVs; a mesh without UVs is one error line, exit 1."""
-    from bumptool.images import write_image
     from preview_helpers import smooth_depth
+
+    from bumptool.images import write_image
 
     h = tmp_path / "h.png"
     write_image(h, 1.0 - smooth_depth(32, 32), bits=16)

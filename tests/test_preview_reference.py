@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from preview_helpers import slow_bilinear, smooth_depth, unit
 
 from bumptool.preview.reference import reference_hit
 from bumptool.preview.render import trace_rays
-from preview_helpers import slow_bilinear, smooth_depth, unit
 
 
 def _march_bisect(depth, tu, tv, ou, ov, steps=4000):
@@ -52,7 +52,7 @@ def test_reference_agrees_with_march_and_bisection(shape, rng):
                           np.sin(np.radians(theta)) * np.sin(np.radians(phi)), np.cos(np.radians(theta))], -1))
     uv = rng.uniform(0.0, 1.0, (n, 2))
     checked = 0
-    for (tu, tv), (vx, vy, vz) in zip(uv, view):
+    for (tu, tv), (vx, vy, vz) in zip(uv, view, strict=True):
         ou, ov = scale * vx / vz, scale * vy / vz * (w / h)
         k_ref, good = _march_bisect(depth, tu, tv, ou, ov)
         if not good:
@@ -76,7 +76,8 @@ def test_reference_head_on_hits_below_the_entry(rng):
 
 
 def test_reference_finds_grazing_hit_a_coarse_march_misses():
-    """A one-texel spike at grazing incidence is hit by the exact walk; a 12-step march (the seed's layer counts) steps over it."""
+    """A one-texel spike at grazing incidence is hit by the exact walk; a 12-step march (the seed's layer counts)
+    steps over it."""
     w = 64
     depth = np.ones((w, w), np.float32)
     depth[32, 20] = 0.0  # a spike one texel wide

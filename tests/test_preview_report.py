@@ -47,7 +47,8 @@ def test_font_glyphs_differ_and_sheet_has_labels():
 
 
 def test_sheet_labels_fit_their_cell():
-    """Tiles narrower than their label (a tall texture, a small --size) get cells wide enough that labels never overlap."""
+    """Tiles narrower than their label (a tall texture, a small --size) get cells wide enough that labels never
+    overlap."""
     from bumptool.preview.font import text_mask
     from bumptool.preview.report import contact_sheet
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from preview_helpers import slow_bilinear
 
 from bumptool.preview.sampler import from_texel, sample, sample3, to_texel
-from preview_helpers import slow_bilinear
 
 
 def test_sample_matches_slow_bilinear_everywhere(rng):

@@ -81,7 +81,7 @@ def test_non_square_texture_gets_a_rectangle_whose_parallax_is_straight():
         hit = render_technique("reference", g, tex).uv
         m = model_matrix(tilt=tilt)
         rays = camera_rays(48, 48)
-        for i, j in zip(*np.nonzero(g.mask)):
+        for i, j in zip(*np.nonzero(g.mask), strict=True):
             u, v = hit[i, j]
             p = m[:3, :3] @ np.array([a * (2 * u - 1), b * (2 * v - 1), -scale * 2 * a]) + m[:3, 3]
             assert np.allclose(np.cross(p / np.linalg.norm(p), rays[i, j]), 0.0, atol=1e-9), (tw, th, i, j)

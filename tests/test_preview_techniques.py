@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from preview_helpers import bump_depth, raised_square_depth, slow_bilinear, smooth_depth, unit, view_at
@@ -37,7 +39,7 @@ def test_layered_techniques_converge_to_reference(technique, rng):
     for n in (4, 16, 64, 256):
         err, _ = _err(technique, depth, uv, view, 0.08, layers=(n, n))
         means.append(float(err.mean()))
-    assert all(b < a for a, b in zip(means, means[1:])), means
+    assert all(b < a for a, b in itertools.pairwise(means)), means
     assert means[-1] < 0.05, means
 
 
@@ -74,7 +76,7 @@ def test_parallax_error_grows_with_tan_theta(rng):
         uv, view = _rays(rng, 300, theta)
         err, _ = _err("parallax", depth, uv, view, 0.05)
         means.append(float(err.mean()))
-    assert all(b > a for a, b in zip(means, means[1:])), means
+    assert all(b > a for a, b in itertools.pairwise(means)), means
 
 
 @pytest.mark.parametrize("tilt", [0.0, 85.0])

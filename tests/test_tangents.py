@@ -13,7 +13,6 @@ from bumptool.conventions import decode_normals, encode_normals
 from bumptool.tangents import bitangents, compute_tangents, fallback_tangents
 from bumptool.vertex_normals import vertex_normals
 
-
 # ---------------------------------------------------------------- fixtures
 
 def grid_surface(fn, nu, nv, u_range=(0.0, 1.0), v_range=(0.0, 1.0)):
@@ -82,7 +81,7 @@ def naive_tangents(pos, nrm, uv, faces, weighting="angle"):
 
 
 def per_vertex(res):
-    return {(int(s), float(w)): t for s, w, t in zip(res.source, res.signs, res.tangents)}
+    return {(int(s), float(w)): t for s, w, t in zip(res.source, res.signs, res.tangents, strict=True)}
 
 
 def check_invariants(res, normals):
@@ -355,11 +354,11 @@ def test_check_tangents_matches_slow_reference(rng):
 def test_good_tangents_accepted_ours_and_mikktspace():
     """Our own tangents and MikkTSpace's (an independent implementation) pass on mirrored and xatlas meshes."""
     import trimesh
+    from oracles import mikktspace_tangents
 
     from bumptool.meshes import Mesh
     from bumptool.tangents import tangents_are_good
     from bumptool.unwrap import unwrap_mesh
-    from oracles import mikktspace_tangents
 
     pos, nrm, uv, faces = mirrored_strip(8)
     pos = pos + np.column_stack([0 * pos[:, :2], 0.05 * np.sin(3 * pos[:, 0]) * np.cos(2 * pos[:, 1])])

@@ -99,8 +99,8 @@ def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     t0 = time.perf_counter()
     first = build_scene(scene, jobs=jobs)
     cold = time.perf_counter() - t0
-    rows = [{"series": "first build", "setting": f"{assets} assets, -j {jobs}", "seconds": cold, "error": float(len(first["failed"])),
-             "error_unit": "steps", "steps": len(first["steps"])}]
+    rows = [{"series": "first build", "setting": f"{assets} assets, -j {jobs}", "seconds": cold,
+             "error": float(len(first["failed"])), "error_unit": "steps", "steps": len(first["steps"])}]
     t0 = time.perf_counter()
     again = build_scene(scene, jobs=2)
     inproc = time.perf_counter() - t0
@@ -120,7 +120,7 @@ def _noop_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     rows.append({"series": "no-op rebuild", "setting": f"{assets} assets, CLI", "seconds": cli,
                  "error": float(ran), "error_unit": "steps", "interpreter_start_s": startup,
                  "beyond_start_s": cli - startup})
-    for r in rows:
+    for _ in rows:
         if progress:
             progress()
     return rows
@@ -177,7 +177,7 @@ def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
         cli(1, "warm")  # fills numba's on-disk caches so neither timed run compiles
     repeats = 1 if quick else 2  # the best of two, alternating -j 1 and -j 2, to damp a busy machine
     times = {1: math.inf, 2: math.inf}
-    for rep in range(repeats):
+    for _ in range(repeats):
         for jobs in (1, 2):
             shutil.rmtree(tmp / f"j{jobs}", ignore_errors=True)
             shutil.rmtree(tmp / f"cache-j{jobs}", ignore_errors=True)
@@ -199,4 +199,5 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     """No-op rebuild, per-step overhead and -j speedup rows (see the module docstring)."""
     with tempfile.TemporaryDirectory(prefix="bumptool-bench-build-") as d:
         tmp = Path(d)
-        return _noop_rows(tmp, quick, progress) + _overhead_rows(tmp, quick, progress) + _speedup_rows(tmp, quick, progress)
+        return (_noop_rows(tmp, quick, progress) + _overhead_rows(tmp, quick, progress)
+                + _speedup_rows(tmp, quick, progress))

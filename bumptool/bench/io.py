@@ -67,8 +67,9 @@ HALF_BOUND = 2.0 ** -12
 PLOTS.extend([
     {"name": "formats", "x": "format", "y": "seconds", "xlabel": "file format (4096^2, detailed content)",
      "ylabel": "seconds per write / read", "aggregate": None, "pareto": False, "logy": False, "logx": False},
-    {"name": "formats_size", "x": "format", "y": "write_bytes_per_px", "xlabel": "file format (4096^2, detailed content)",
-     "ylabel": "file bytes per pixel", "aggregate": None, "pareto": False, "logy": False, "logx": False}])
+    {"name": "formats_size", "x": "format", "y": "write_bytes_per_px",
+     "xlabel": "file format (4096^2, detailed content)", "ylabel": "file bytes per pixel", "aggregate": None,
+     "pareto": False, "logy": False, "logx": False}])
 
 
 def format_rows(kind: str, values: np.ndarray, tmp: Path, *, progress=None) -> list[dict]:

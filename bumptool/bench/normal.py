@@ -15,8 +15,8 @@ Speed rows: the compute core (``height_to_normal_codes``, 16-bit codes) on a
 4096^2 float32 height (1024^2 in quick mode), one numba thread and all threads;
 ``mpix_per_s`` from the best wall time, and ``mpix_per_cpu_s`` from the best
 process CPU time (on a loaded machine the wall figure includes waiting for a
-core; for one thread the CPU figure is what the kernel costs). ``error`` there is the max code difference against the float
-path re-encoded (0 or 1 = agreement).
+core; for one thread the CPU figure is what the kernel costs). ``error`` there
+is the max code difference against the float path re-encoded (0 or 1 = agreement).
 """
 
 from __future__ import annotations

@@ -35,8 +35,9 @@ import platform
 import subprocess
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from bumptool import __version__
 from bumptool.errors import BumptoolError
@@ -100,7 +101,7 @@ def machine_info() -> dict[str, Any]:
         "bumptool": __version__,
         "versions": versions,
         "git": _git_commit(),
-        "date": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "date": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
     }
 
 
@@ -161,7 +162,7 @@ def run_subject(subject: str, *, quick: bool, progress: Callable[[], None] | Non
         "quick": bool(quick),
         "status": "ok",
         "machine": machine if machine is not None else machine_info(),
-        "started": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "started": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
         "seconds": 0.0,
         "load_before": load_average(),
         "load_after": None,
@@ -286,7 +287,8 @@ def summary_table(records: list[dict[str, Any]]) -> str:
     widths = [max(len(line[i]) for line in lines if line[2] or line is head) for i in range(len(head))]
     out = []
     for n, line in enumerate(lines):
-        cells = [c.ljust(w) if i < 2 or i == len(line) - 1 else c.rjust(w) for i, (c, w) in enumerate(zip(line, widths))]
+        cells = [c.ljust(w) if i < 2 or i == len(line) - 1 else c.rjust(w)
+                 for i, (c, w) in enumerate(zip(line, widths, strict=False))]
         if not line[2] and n > 0:  # skipped/failed: one free-text cell
             cells = [line[0].ljust(widths[0]), line[1]]
         out.append("  ".join(cells).rstrip())

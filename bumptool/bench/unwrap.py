@@ -64,7 +64,8 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
             _, r = unwrap_mesh(mesh, max_chart_area=(area / k if k else 0.0), max_cost=cost)
             label = ("area unlimited" if not k else f"area/{k}") + f", cost {cost:g}"
             rows.append({"series": name, "setting": label, "triangles": mesh.face_count, "seconds": r["seconds"],
-                         "error": 1.0 - r["utilisation"], "error_unit": "1 - utilisation", "utilisation": r["utilisation"], "stretch_l2": r["stretch_l2"],
+                         "error": 1.0 - r["utilisation"], "error_unit": "1 - utilisation",
+                         "utilisation": r["utilisation"], "stretch_l2": r["stretch_l2"],
                          "stretch_linf": r["stretch_linf"], "charts": r["charts"], "flipped": r["flipped"],
                          "chart_area_divisor": k, "max_cost": cost})
             if progress:

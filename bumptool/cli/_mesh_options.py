@@ -38,7 +38,8 @@ def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--texels-per-unit", type=finite_float, default=0.0, metavar="T",
                         help="texel density per model unit (default 0: derived from --resolution)")
     parser.add_argument("--max-chart-area", type=finite_float, default=None, metavar="A",
-                        help="largest chart in model units^2 (default: 1/32 of the mesh area; 0 = unlimited, xatlas's default)")
+                        help="largest chart in model units^2 "
+                             "(default: 1/32 of the mesh area; 0 = unlimited, xatlas's default)")
     parser.add_argument("--max-cost", type=finite_float, default=DEFAULT_MAX_COST, metavar="C",
                         help=f"xatlas chart-growing cost limit (default {DEFAULT_MAX_COST})")
 

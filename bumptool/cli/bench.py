@@ -79,7 +79,7 @@ def _expected_rows(out_dir: Path, subject: str, quick: bool) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the subjects, print the table (or one JSON report); exit 1 if a subject failed or an --only one is missing."""
+    """Run the subjects, print the table (or one JSON report); exit 1 if a subject failed."""
     from bumptool.bench import runner
     from bumptool.cli.common import Report, emit_json, options_of
     from bumptool.errors import BumptoolError

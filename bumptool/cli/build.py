@@ -24,8 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dask", metavar="ADDRESS",
                         help="run on an existing Dask cluster, e.g. tcp://scheduler:8786 (needs bumptool[dask]; "
                              "inputs and outputs on a shared filesystem)")
-    parser.add_argument("--dry-run", action="store_true", help="print the plan (each step, why, cached or not); write nothing")
-    parser.add_argument("--cache", metavar="DIR", help="cache folder, may be shared or read-only (default: DIR/.bumptool-cache)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print the plan (each step, why, cached or not); write nothing")
+    parser.add_argument("--cache", metavar="DIR",
+                        help="cache folder, may be shared or read-only (default: DIR/.bumptool-cache)")
     parser.add_argument("--previews", choices=PREVIEW_MODES, default=None,
                         help="previews of the techniques in use (default), of all techniques, or none")
 

@@ -13,11 +13,12 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 from bumptool.errors import BumptoolError, UsageError
 
@@ -72,7 +73,8 @@ class Report:
 def add_common_options(parser: argparse.ArgumentParser) -> None:
     """-v and --json, accepted after any subcommand."""
     parser.add_argument("-v", "--verbose", action="store_true", help="show tracebacks and more detail on errors")
-    parser.add_argument("--json", action="store_true", help="print a machine-readable report on stdout (JSON Lines in batch mode)")
+    parser.add_argument("--json", action="store_true",
+                        help="print a machine-readable report on stdout (JSON Lines in batch mode)")
 
 
 def add_batch_options(parser: argparse.ArgumentParser) -> None:
@@ -184,7 +186,8 @@ def print_warnings(report: Report) -> None:
 
 
 def run_files(args: argparse.Namespace, command: str, patterns: list[str], template: str | None,
-              work: Callable[[str, str | None, Report], None], *, default_output: Callable[[str], str] | None = None) -> int:
+              work: Callable[[str, str | None, Report], None], *,
+              default_output: Callable[[str], str] | None = None) -> int:
     """Run ``work(input, output, report)`` on one file or on a batch.
 
     Single mode (one plain input, no placeholders): errors propagate to main,
@@ -235,7 +238,7 @@ def run_files(args: argparse.Namespace, command: str, patterns: list[str], templ
 
     pool = ThreadPoolExecutor(max_workers=jobs)
     try:
-        futures = [pool.submit(one, i, o) for i, o in zip(inputs, outputs)]
+        futures = [pool.submit(one, i, o) for i, o in zip(inputs, outputs, strict=True)]
         for fut in as_completed(futures):
             report = fut.result()
             with lock:

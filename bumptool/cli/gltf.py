@@ -25,7 +25,8 @@ bumptool gltf asset.glb -o fixed.glb          # fix my asset: bad tangents recom
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("inputs", nargs="+", metavar="MESH", help="OBJ, PLY, STL, OFF, glTF or GLB; globs allowed")
     parser.add_argument("-o", "--output", metavar="OUT",
-                        help=".glb or .gltf (+ .bin of the same stem); default {dir}/{stem}.glb, a template in batch mode")
+                        help=".glb or .gltf (+ .bin of the same stem); default {dir}/{stem}.glb, "
+                             "a template in batch mode")
     parser.add_argument("--normal-map", metavar="PNG", help="tangent-space normal map (OpenGL, or marked DirectX)")
     parser.add_argument("--height", metavar="PNG",
                         help="height map: stored as the parallax texture (and the normal map if none is given)")

@@ -23,21 +23,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"relief depth for --height (default: the file's bumptool:depth, else {DEFAULT_DEPTH})")
     parser.add_argument("--convention", choices=NORMAL_CONVENTIONS, default=None,
                         help="decode the map as this convention for --height (default: the file's, else opengl)")
-    parser.add_argument("--normal", action="store_true", help="treat FILE as a normal map even if it does not look like one")
+    parser.add_argument("--normal", action="store_true",
+                        help="treat FILE as a normal map even if it does not look like one")
 
 
 def _print_human(path: str, r: dict) -> None:
     print(f"{path}: {r['size'][0]}x{r['size'][1]}, {len(r['channels'])} channels ({','.join(r['channels'])}), "
           f"{r['bits']}-bit {'float' if r['float'] else 'integer'} {r['format']}")
     ranges = "  ".join(f"{name}[{c['min']:.4g}, {c['max']:.4g}]" if c["min"] is not None else f"{name}[none]"
-                       for name, c in zip(r["channels"], r["channel_stats"]))
+                       for name, c in zip(r["channels"], r["channel_stats"], strict=True))
     print(f"  range: {ranges}")
     print(f"  NaN: {r['nan']}  inf: {r['inf']}")
     if r["metadata"]:
         print("  metadata: " + ", ".join(f"{k}={v}" for k, v in sorted(r["metadata"].items())))
     if "non_unit_share" in r:
         g = r["convention_guess"]
-        print(f"  normal map: {100 * r['non_unit_share']:.2f}% texels not unit length (tolerance {r['unit_tolerance']})")
+        print(f"  normal map: {100 * r['non_unit_share']:.2f}% texels not unit length "
+              f"(tolerance {r['unit_tolerance']})")
         print(f"  convention guess: {g['convention']} (curl score {g['score']:.3f})")
     t = r.get("tiling")
     if t:

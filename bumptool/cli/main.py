@@ -111,7 +111,8 @@ def _main(argv: list[str] | None) -> int:
     except Exception as e:  # a bug: still one line unless -v
         if args.verbose:
             traceback.print_exc()
-        print(f"bumptool: error: internal error: {type(e).__name__}: {e} (run with -v for a traceback)", file=sys.stderr)
+        print(f"bumptool: error: internal error: {type(e).__name__}: {e} (run with -v for a traceback)",
+              file=sys.stderr)
         return 1
 
 

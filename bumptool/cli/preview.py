@@ -10,7 +10,7 @@ HELP = "render each bump/normal/parallax technique on the CPU and measure it aga
 EXAMPLE = """
 bumptool pack samples/textures/bricks_height.png -o bricks_pack.png
 bumptool preview bricks_pack.png --diffuse samples/textures/bricks_color.png -o out/preview
-bumptool preview --height samples/textures/bricks_height.png -o out/grazing --tilt 80 --layers auto --technique steep,pom,reference
+bumptool preview --height bricks_height.png -o out/grazing --tilt 80 --layers auto --technique steep,pom,reference
 bumptool preview bricks_pack.png --mesh samples/meshes/crate.glb --tilt 30 -o out/crate
 """
 
@@ -35,7 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         DEFAULT_TILT,
     )
 
-    p.add_argument("packed", nargs="?", metavar="PACKED", help="RGBA pack from `bumptool pack` (normal RGB + depth alpha)")
+    p.add_argument("packed", nargs="?", metavar="PACKED",
+                   help="RGBA pack from `bumptool pack` (normal RGB + depth alpha)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--height", metavar="H", help="heightmap (white = high) instead of PACKED")
     p.add_argument("--normal", metavar="N", help="normal map to go with --height (default: computed from the height)")
@@ -54,7 +55,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"target error per layer step for --layers auto (default {DEFAULT_TARGET_TEXELS})")
     p.add_argument("--shading", choices=SHADINGS, default="seed",
                    help="lighting model (default: the notes' fragment shader)")
-    p.add_argument("--size", default=str(DEFAULT_SIZE), metavar="W[xH]", help=f"image size in pixels (default {DEFAULT_SIZE})")
+    p.add_argument("--size", default=str(DEFAULT_SIZE), metavar="W[xH]",
+                   help=f"image size in pixels (default {DEFAULT_SIZE})")
     p.add_argument("--tilt", type=finite_float, default=DEFAULT_TILT, metavar="DEG",
                    help=f"square tilt away from the camera, degrees (default {DEFAULT_TILT:g})")
     p.add_argument("--fov", type=finite_float, default=DEFAULT_FOV, metavar="DEG",
@@ -64,7 +66,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--light", type=_light, default=None, metavar="X,Y,Z",
                    help="point light position in world space (default 0.5,2,-1)")
     p.add_argument("--mesh", metavar="M",
-                   help="render this mesh (OBJ/PLY/glTF/GLB with UVs; tangents computed if absent) instead of the square")
+                   help="render this mesh (OBJ/PLY/glTF/GLB with UVs; tangents computed if absent) "
+                        "instead of the square")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,7 +98,10 @@ def run(args: argparse.Namespace) -> int:
 
         for name, entry in result["techniques"].items():
             e = entry["error_texels"]
-            err = "exact" if e is None else (f"mean {e['mean']:.3f} p99 {e['p99']:.3f} tx" if e["mean"] is not None else "-")
+            if e is None:
+                err = "exact"
+            else:
+                err = f"mean {e['mean']:.3f} p99 {e['p99']:.3f} tx" if e["mean"] is not None else "-"
             print(f"{name:15s} {err:28s} {entry['fetches_per_pixel']['mean']:8.1f} fetch/px "
                   f"{entry['ms_per_mpix']:9.1f} ms/Mpix", file=sys.stderr)
     return 0

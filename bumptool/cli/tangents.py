@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, add_unwrap_options, fill_report,
-                                        unwrap_options)
+from bumptool.cli._mesh_options import (
+    add_load_options,
+    add_tangent_options,
+    add_unwrap_options,
+    fill_report,
+    unwrap_options,
+)
 from bumptool.cli.common import add_batch_options, run_files
 
 HELP = "compute tangents (w = +-1, mirrored UVs split) and write glTF, PLY or OBJ"

@@ -144,7 +144,8 @@ def material_specs_from_gltf(mesh, path) -> tuple[list[MaterialSpec | None], np.
 
 def build_material(*, normal_map=None, height=None, packed=None, base_color=None, depth=None,
                    alpha="depth", technique=None, base_color_factor=(1.0, 1.0, 1.0, 1.0),
-                   inherited: dict | None = None, invert=False, channel="auto") -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
+                   inherited: dict | None = None, invert=False,
+                   channel="auto") -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
     """Read the texture files into a :class:`MaterialSpec` (None if there are no textures).
 
     The normal texture comes from ``normal_map``, else the RGB of ``packed``,

@@ -20,6 +20,11 @@ class SceneError(BumptoolError):
     all_errors: list[str] = []
 
 
+_PART = r"""(?:[A-Za-z0-9_-]+|"[^"]*"|'[^']*')"""
+_KEY_LINE = re.compile(rf"^({_PART}(?:\s*\.\s*{_PART})*)\s*=")
+"""A ``key =`` line: bare or quoted parts joined by dots (group 1 = the dotted key)."""
+
+
 def key_lines(text: str) -> dict[tuple[str, ...], int]:
     """Map each table header and key (as a tuple of names) to its 1-based line number."""
     out: dict[tuple[str, ...], int] = {}
@@ -34,7 +39,7 @@ def key_lines(text: str) -> dict[tuple[str, ...], int]:
             for i in range(1, len(table) + 1):  # [materials.x] also places 'materials' (for errors about it)
                 out.setdefault(table[:i], number)
             continue
-        m = re.match(r'^((?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\')(?:\s*\.\s*(?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\'))*)\s*=', line)
+        m = _KEY_LINE.match(line)
         if m:
             key = table + _split_key(m.group(1))
             for i in range(len(table) + 1, len(key) + 1):

@@ -19,8 +19,9 @@ import concurrent.futures as cf
 import os
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from bumptool.errors import BumptoolError, UsageError
 
@@ -168,7 +169,8 @@ class DaskExecutor:
             if scheme in ("tcp", "tls"):
                 parse_host_port(location)
         except (ValueError, TypeError) as e:
-            raise UsageError(f"not a Dask scheduler address ({e}); expected e.g. tcp://scheduler:8786", address) from None
+            raise UsageError(f"not a Dask scheduler address ({e}); expected e.g. tcp://scheduler:8786",
+                             address) from None
         try:
             self.client = distributed.Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as e:
@@ -206,7 +208,8 @@ class DaskExecutor:
                     f"with every worker, at the same paths (docs/scene.md)", self.address)
 
     def submit(self, function, spec):
-        return self.client.submit(execute_step, function, spec, pure=False, key=f"bumptool-{spec['id']}-{os.urandom(4).hex()}")
+        key = f"bumptool-{spec['id']}-{os.urandom(4).hex()}"
+        return self.client.submit(execute_step, function, spec, pure=False, key=key)
 
     def wait_first(self, running: set) -> set:
         done, _ = self.client.sync(self._wait, list(running), return_when="FIRST_COMPLETED")

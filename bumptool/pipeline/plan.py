@@ -21,12 +21,19 @@ Steps are listed in dependency order (a step's dependencies come before it).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from bumptool.pipeline.scene import (
-    HEIGHT_TECHNIQUES, NORMAL_MAP_TECHNIQUES, PARALLAX_TECHNIQUES, TECHNIQUES, Material, Scene, check_outputs,
+    HEIGHT_TECHNIQUES,
+    NORMAL_MAP_TECHNIQUES,
+    PARALLAX_TECHNIQUES,
+    TECHNIQUES,
+    Material,
+    Scene,
+    check_outputs,
 )
 
 STEP_KINDS = ("normal", "pack", "preview", "gltf")
@@ -114,7 +121,8 @@ def make_plan(scene: Scene, out_dir: Path, *, previews: str | None = None,
     used = {mesh.material for mesh in scene.meshes.values()}
     for m in scene.materials.values():
         if m.name not in used:
-            plan.skip(f"mesh output for material {m.name!r}", "no mesh uses this material (its textures and previews are still built)")
+            plan.skip(f"mesh output for material {m.name!r}",
+                      "no mesh uses this material (its textures and previews are still built)")
     for mesh in scene.meshes.values():
         _plan_mesh(plan, mesh, scene.materials[mesh.material], probe, owners)
     check_outputs(scene, owners, plan.out_dir)
@@ -139,7 +147,8 @@ def _plan_material(plan: Plan, m: Material, mode: str, owners: list[tuple[str, s
             why=f"technique {t!r} shades with a normal map; built from {Path(_source(m)).name}"))
         owners.append((rel, owner))
     elif t in NORMAL_MAP_TECHNIQUES:
-        plan.skip(f"normal map for material {m.name!r}", f"the material brings its own ({m.normal.name}), used as it is")
+        plan.skip(f"normal map for material {m.name!r}",
+                  f"the material brings its own ({m.normal.name}), used as it is")
     else:
         plan.skip(f"normal map for material {m.name!r}", f"technique {t!r} uses no normal map")
     if t in PARALLAX_TECHNIQUES:
@@ -228,7 +237,8 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
         unwrap, step.notes["unwrap"] = "never", f"not needed: material {m.name!r} has no textures"
     elif info.get("uvs") is False:
         if mesh.unwrap == "never":
-            step.error = step.error or f"{mesh.source}: mesh has no UVs, material {m.name!r} is textured and the scene says unwrap = \"never\""
+            step.error = step.error or (f"{mesh.source}: mesh has no UVs, material {m.name!r} is textured "
+                                        'and the scene says unwrap = "never"')
         unwrap, step.notes["unwrap"] = "auto", f"material {m.name!r} is textured and {src} has no UVs"
     elif info.get("uvs") is None:
         unwrap, step.notes["unwrap"] = "auto", f"if {src} has no UVs (not probed)"
@@ -242,7 +252,8 @@ def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str
             step.notes["tangents"] = f"kept: {src} has good tangents"
             plan.skip(f"tangents of mesh {mesh.name!r}", f"{src}'s own tangents are good and kept")
         elif info.get("tangents"):
-            step.notes["tangents"] = f"computed: material {m.name!r} has a normal map and the unwrap replaces {src}'s UVs"
+            step.notes["tangents"] = (f"computed: material {m.name!r} has a normal map "
+                                      f"and the unwrap replaces {src}'s UVs")
         elif info.get("tangents_stored"):
             step.notes["tangents"] = (f"computed: material {m.name!r} has a normal map and {src}'s tangents "
                                       f"are not usable ({info['tangents_reason']})")

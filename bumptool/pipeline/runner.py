@@ -14,14 +14,15 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
+from bumptool.errors import BumptoolError
+from bumptool.fileio import write_bytes_atomic
 from bumptool.pipeline.cache import DEFAULT_CACHE_NAME, Cache, State, clean_stale, folder_lock, step_key
 from bumptool.pipeline.plan import Plan, Step, make_plan
 from bumptool.pipeline.scene import load_scene
-from bumptool.errors import BumptoolError
-from bumptool.fileio import write_bytes_atomic
 
 REPORT_NAME = "build-report.json"
 REASONS = {
@@ -99,7 +100,6 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         return info
 
     plan = make_plan(scene, out, previews=previews, probe=cached_probe)
-    steps = plan.by_id()
     algorithms = _algorithms()
     keys: dict[str, str] = {}
     for s in plan.steps:
@@ -259,7 +259,8 @@ def _try_restore(cache: Cache, manifest: dict, s: Step, key: str, state: State, 
     return True
 
 
-def _record_outputs(s: Step, results: dict, key: str, state: State, cache: Cache | None, out: Path, records) -> str | None:
+def _record_outputs(s: Step, results: dict, key: str, state: State, cache: Cache | None, out: Path,
+                    records) -> str | None:
     """Check and fingerprint what a step wrote; store it in the cache. Returns an error or None."""
     written = [Path(p) for p in results.get("outputs", [])] or [out / r for r in s.outputs]
     for rel in s.outputs:
@@ -310,7 +311,7 @@ def _json(obj) -> str:
 def _report(plan: Plan, records: dict[str, dict], warnings: list[str], cache, ex, t_plan: float, t_start: float,
             *, dry_run: bool, rehashed: list[str]) -> dict[str, Any]:
     steps = [records[s.id] for s in plan.steps]
-    for s, r in zip(plan.steps, steps):
+    for r in steps:
         r.setdefault("status", "up-to-date")
         if r["status"] in REASONS:
             r.setdefault("reason", REASONS[r["status"]])

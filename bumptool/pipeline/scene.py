@@ -179,7 +179,8 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
 
         value = _value(ck, root, key, value, "float+", None)
         if value is not None and value > MAX_DEPTH:
-            return ck.error(key, f"a depth scale is a fraction of the texture width, at most {MAX_DEPTH:g}; found {value!r}")
+            return ck.error(key, f"a depth scale is a fraction of the texture width, at most {MAX_DEPTH:g}; "
+                                 f"found {value!r}")
         return value
     if kind == "depth":
         if isinstance(value, str):
@@ -198,7 +199,8 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
         choices = choices()
     if choices and value not in choices:
         what = "technique" if choices is TECHNIQUES else "value"
-        return ck.error(key, f"unknown {what} {value!r}; expected one of {', '.join(choices)}{did_you_mean(value, choices)}")
+        return ck.error(key, f"unknown {what} {value!r}; expected one of {', '.join(choices)}"
+                             f"{did_you_mean(value, choices)}")
     return value
 
 
@@ -274,7 +276,8 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         if isinstance(raw.get("depth"), str) and depth_map is None:
             continue  # the missing depth map was reported
         if depth_map is not None and raw.get("height") is not None:
-            ck.error(key + ("depth",), "give either height (white = high) or depth (a depth map, white = deep), not both")
+            ck.error(key + ("depth",),
+                     "give either height (white = high) or depth (a depth map, white = deep), not both")
         scale = vals.get("depth_scale") if depth_map is not None else depth_value
         if scale is None:
             scale = vals.get("depth_scale", defaults.depth)
@@ -290,9 +293,11 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
             bits=vals.get("bits", defaults.bits), previews=vals.get("previews"), line=ck.line_of(key),
         )
         if technique in HEIGHT_TECHNIQUES and m.height is None:
-            ck.error(key + ("technique",), f"technique {technique!r} needs a height map (height = \"...\") or a depth map (depth = \"...\")")
+            ck.error(key + ("technique",),
+                     f'technique {technique!r} needs a height map (height = "...") or a depth map (depth = "...")')
         elif technique == "normal" and m.height is None and m.normal is None:
-            ck.error(key + ("technique",), "technique 'normal' needs a normal map (normal = \"...\") or a height map (height = \"...\")")
+            ck.error(key + ("technique",),
+                     """technique 'normal' needs a normal map (normal = "...") or a height map (height = "...")""")
         scene.materials[name] = m
 
     raw_meshes = _table(ck, ("meshes",), data.get("meshes", {}))
@@ -369,5 +374,6 @@ def check_outputs(scene: Scene, outputs: list[tuple[str, str]], out_dir: Path) -
                          f"cycle: this input is an output of the same build ({produced[p]})")
     for mesh in scene.meshes.values():
         if mesh.source in produced:
-            ck.error(("meshes", mesh.name, "source"), f"cycle: this input is an output of the same build ({produced[mesh.source]})")
+            ck.error(("meshes", mesh.name, "source"),
+                     f"cycle: this input is an output of the same build ({produced[mesh.source]})")
     ck.raise_if_any()

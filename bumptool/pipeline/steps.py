@@ -28,7 +28,8 @@ from pathlib import Path
 
 from bumptool.fileio import TEMP_MARK
 
-ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 3}  # 2: stored tangents kept when good; 3: bump/emboss heights; preview 2: W:H surface, sheet cells fit labels
+# gltf 2: stored tangents kept when good; 3: bump/emboss heights; preview 2: W:H surface, sheet cells fit labels
+ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 3}
 """Per-kind algorithm versions; part of every step key."""
 
 PREVIEW_DROPPED = ("report.json",)

@@ -26,8 +26,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT,  # noqa: F401
-                                       DEFAULT_SIZE, DEFAULT_TILT)
+from bumptool.preview.defaults import DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE, DEFAULT_TILT  # noqa: F401
 from bumptool.preview.render import GBuffer
 
 

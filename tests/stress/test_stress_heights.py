@@ -16,7 +16,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -95,7 +95,8 @@ def test_constant_height_is_flat(shape, value, depth, kernel, edges):
 @given(h=height_fields(), depth=depths, kernel=st.sampled_from(KERNELS), bits=st.sampled_from([8, 16]),
        convention=st.sampled_from(["opengl", "directx"]))
 def test_integer_codes_in_range_and_up(h, depth, kernel, bits, convention):
-    """The fused 8/16-bit encoder gives codes in range whose blue half is >= mid-grey (z > 0), matching the float path."""
+    """The fused 8/16-bit encoder gives codes in range whose blue half is >= mid-grey (z > 0), matching the float
+    path."""
     codes = height_to_normal_codes(h, bits=bits, depth=depth, kernel=kernel, convention=convention)
     m = (1 << bits) - 1
     assert codes.dtype == (np.uint8 if bits == 8 else np.uint16) and codes.shape == h.shape + (3,)

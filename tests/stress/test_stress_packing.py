@@ -52,7 +52,8 @@ def height_codes(draw, bits, shape=None):
        alpha=st.sampled_from(["depth", "height"]), depth=st.sampled_from([1e-3, 0.05, 0.5]),
        convention=st.sampled_from(["opengl", "directx"]))
 def test_pack_rgb_equals_normal_map_at_every_alpha(data, in_bits, out_bits, alpha, depth, convention):
-    """A pack's RGB equals `normal`'s output bit for bit, alpha = round((1 - h) m) (or h), also where alpha is 0 or 1."""
+    """A pack's RGB equals `normal`'s output bit for bit, alpha = round((1 - h) m) (or h), also where alpha is 0
+    or 1."""
     hc = data.draw(height_codes(in_bits))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

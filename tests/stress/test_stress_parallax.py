@@ -91,8 +91,8 @@ def ray_geometry(depth: np.ndarray, view: np.ndarray, scale: float):
 
 def layer_counts(technique: str, layers, view, vz, scale, width) -> np.ndarray:
     mode, lo, hi = layer_rule(technique, layers)
-    return np.array([tq.layer_count(mode, lo, hi, float(x), float(y), float(z), scale, width,
-                                    tq.DEFAULT_TARGET_TEXELS) for x, y, z in zip(view[:, 0], view[:, 1], vz)])
+    return np.array([tq.layer_count(mode, lo, hi, float(x), float(y), float(z), scale, width, tq.DEFAULT_TARGET_TEXELS)
+                     for x, y, z in zip(view[:, 0], view[:, 1], vz, strict=True)])
 
 
 def check_rays(depth, uv, view, scale, layers) -> None:
@@ -186,7 +186,8 @@ def test_rays_grazing_a_ridge(layers):
 
 
 def test_flat_fields_are_exact():
-    """On D = 0 parallax, offset-limited, steep and pom return t; on D = 1 parallax, pom, pom-zink hit t - offset exactly.
+    """On D = 0 parallax, offset-limited, steep and pom return t; on D = 1 parallax, pom, pom-zink hit
+    t - offset exactly.
 
     (relief ends within its binary-search tolerance of t, and pom-zink with one layer, a ray shorter than
     the auto target, never tests k = 1 and returns the floor: both are inside their bounds above.)

@@ -81,7 +81,8 @@ def test_normal_storage_error_bound(fx, fy, phase, depth, kernel, bits):
 
 
 def test_normal_storage_bound_is_nearly_reached_through_files():
-    """Through real PNG files (decoded by pypng) the worst 8-bit error is 40-100% of the bound and 16-bit is ~257x smaller."""
+    """Through real PNG files (decoded by pypng) the worst 8-bit error is 40-100% of the bound and 16-bit is ~257x
+    smaller."""
     from bumptool.images import write_image
     from bumptool.textures import make_normal_map
 

@@ -113,7 +113,8 @@ def nasty_meshes(draw, *, with_scale=False):
 @settings(max_examples=150, deadline=None)
 @given(mesh=nasty_meshes(), weighting=st.sampled_from(["angle", "area"]))
 def test_guarantees_hold_on_pathological_meshes(mesh, weighting):
-    """Zero-area faces, collinear/identical UVs, mirrors, fins, isolated vertices, 1e-6..1e6: unit T, T.N ~ 0, w = +-1, no NaN."""
+    """Zero-area faces, collinear/identical UVs, mirrors, fins, isolated vertices, 1e-6..1e6:
+    unit T, T.N ~ 0, w = +-1, no NaN."""
     p, n, uv, f = mesh
     res = compute_tangents(p, n, uv, f, weighting=weighting)
     check_guarantees(res, n, p, f)  # (T . N is not checked where N was zero: it falls back to the mesh's)
@@ -122,7 +123,8 @@ def test_guarantees_hold_on_pathological_meshes(mesh, weighting):
 @settings(max_examples=80, deadline=None)
 @given(mesh=nasty_meshes(with_scale=True), seed=st.integers(0, 10_000))
 def test_pathological_meshes_rotate_with_the_mesh(mesh, seed):
-    """On the pathological meshes too, a rigid transform rotates every non-fallback tangent and keeps signs and splits."""
+    """On the pathological meshes too, a rigid transform rotates every non-fallback tangent and keeps signs and
+    splits."""
     p, n, uv, f, scale, offset = mesh
     rng = np.random.default_rng(seed)
     rot = random_rotation(rng)
