@@ -4,8 +4,10 @@
 * :func:`mikktspace_tangents`: MikkTSpace (npm ``mikktspace``, the reference C
   code compiled to WebAssembly).
 
-Both locate their package with ``conftest.npm_package()``, so they skip
-locally when the oracles are not installed and fail in CI (``CI`` set).
+Where an oracle is not installed both fail in CI (``CI`` set). Locally the
+validator leaves its check out and the test carries on, so every structural
+assert still runs (the test is then reported skipped, naming the check it
+could not make); MikkTSpace, whose answer the test needs, skips the test.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import os
 import subprocess
 
 import numpy as np
-from conftest import npm_package
+from conftest import npm_package, npm_package_or_defer
 
 _VALIDATE_JS = r"""
 const fs = require('fs');
@@ -40,14 +42,18 @@ PROBLEM_INFOS = ("UNUSED_OBJECT", "UNUSED_MESH_TANGENT", "UNUSED_MESH_WEIGHTS", 
 """Validator infos/hints that point at a real problem: tests treat them like warnings."""
 
 
-def validate_gltf(path: str | os.PathLike) -> dict:
+def validate_gltf(path: str | os.PathLike) -> dict | None:
     """Run the Khronos glTF-Validator on ``path`` (.gltf with its .bin, or .glb).
 
     Returns the validator's parsed report plus flat counts: ``errors``,
     ``warnings``, ``infos``, ``hints``, ``problem_infos`` (infos/hints whose code
     is in :data:`PROBLEM_INFOS`) and ``messages`` (``"CODE pointer: message"``).
+    None when the validator is not installed (outside CI): the check is left
+    out and reported at the end of the test.
     """
-    pkg = npm_package("gltf-validator")
+    pkg = npm_package_or_defer("gltf-validator")
+    if pkg is None:
+        return None
     proc = subprocess.run(["node", "-e", _VALIDATE_JS, str(pkg), os.fspath(path)],
                           capture_output=True, text=True, timeout=120)
     if proc.returncode != 0:
@@ -64,9 +70,11 @@ def validate_gltf(path: str | os.PathLike) -> dict:
     return report
 
 
-def assert_valid_gltf(path: str | os.PathLike) -> dict:
-    """validate_gltf, then assert 0 errors, 0 warnings and no problem infos."""
+def assert_valid_gltf(path: str | os.PathLike) -> dict | None:
+    """validate_gltf, then assert 0 errors, 0 warnings and no problem infos (None: validator absent)."""
     report = validate_gltf(path)
+    if report is None:
+        return None
     bad = report["errors"] + report["warnings"] + report["problem_infos"]
     assert bad == 0, f"{path}: " + "; ".join(report["messages"])
     return report

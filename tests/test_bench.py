@@ -14,7 +14,7 @@ import numpy as np
 import png  # pypng: a PNG decoder independent of matplotlib and OIIO
 import pytest
 
-from bumptool.bench import SUBJECTS, runner
+from bumptool.bench import SUBJECTS, plots, runner
 from bumptool.errors import BumptoolError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -73,7 +73,7 @@ def _rows_ok(*, quick, progress=None):
 
 @pytest.fixture
 def fakes(monkeypatch):
-    """Five fake subjects: one good, one with a NaN, one raising, one calling sys.exit, one missing."""
+    """Four fake subjects: one good, one with a NaN, one raising, one calling sys.exit."""
     _fake(monkeypatch, "fake_ok", _rows_ok)
     _fake(monkeypatch, "fake_nan", lambda *, quick, progress=None: [
         {"series": "a", "setting": "x", "seconds": 0.1, "error": float("nan"), "error_unit": "deg"}])
@@ -87,7 +87,7 @@ def fakes(monkeypatch):
         raise SystemExit(3)
 
     _fake(monkeypatch, "fake_exit", leave)
-    monkeypatch.setattr(runner, "SUBJECTS", ("fake_ok", "fake_nan", "fake_boom", "fake_exit", "fake_missing"))
+    monkeypatch.setattr(runner, "SUBJECTS", ("fake_ok", "fake_nan", "fake_boom", "fake_exit"))
 
 
 def test_quick_smoke_every_implemented_subject(cli, tmp_path):
@@ -95,32 +95,32 @@ def test_quick_smoke_every_implemented_subject(cli, tmp_path):
     out = tmp_path / "bench"
     r = cli("bench", "--quick", "-o", out, "--json")
     report = json.loads(r.out)
-    implemented = runner.available_subjects()
-    assert implemented == list(SUBJECTS)  # every subject of issue 6 has its module
-    failed = {s: v.get("error") for s, v in report["results"].items() if v["status"] == "failed"}
+    assert list(report["results"]) == list(SUBJECTS)
+    failed = {s: v.get("error") for s, v in report["results"].items() if v["status"] != "ok"}
     assert not failed, failed
     assert r.code == 0, r.err
     for subject in SUBJECTS:
-        path = out / f"{subject}.json"
-        if subject not in implemented:
-            assert not path.exists()
-            assert report["results"][subject]["status"] == "skipped"
-            continue
-        record = _strict_json(path)
+        record = _strict_json(out / f"{subject}.json")
         assert record["subject"] == subject and record["quick"] is True and record["status"] == "ok"
         assert record["rows"], f"{subject}: no rows"
         assert record["machine"]["cores"] >= 1 and record["machine"]["versions"]["numpy"] == np.__version__
         for row in record["rows"]:
-            for key, kind in (("series", str), ("setting", str), ("error_unit", str)):
+            for key, kind in (("series", str), ("setting", str)):
                 assert isinstance(row[key], kind), (subject, row)
+            assert ("error" in row) == ("error_unit" in row), (subject, row)  # both, or a speed-only row
+            assert isinstance(row.get("error_unit", ""), str), (subject, row)
             assert row["seconds"] >= 0 and math.isfinite(row["seconds"]), (subject, row)
         assert all(math.isfinite(x) for x in _numbers(record["rows"])), subject
+        if subject == "parallax":  # the all-techniques total is a time, with no error to plot
+            totals = [row for row in record["rows"] if row.get("kind") == "speed-all"]
+            assert totals and all("error" not in row for row in totals)
+            assert not any(row in plots.error_rows(record) for row in totals)
         w, h = _png_size(out / f"{subject}.png")
         assert w > 100 and h > 100
 
 
 def test_runner_isolates_bad_subjects(cli, tmp_path, fakes):
-    """A NaN row or a raising subject fails the run (exit 1) without stopping the others; a missing one is skipped."""
+    """A NaN row or a raising subject fails the run (exit 1) without stopping the others."""
     out = tmp_path / "b"
     r = cli("bench", "--quick", "-o", out)
     assert r.code == 1
@@ -133,8 +133,6 @@ def test_runner_isolates_bad_subjects(cli, tmp_path, fakes):
     boom = _strict_json(out / "fake_boom.json")
     assert boom["status"] == "failed" and "RuntimeError: kaput" in boom["error"]
     assert _strict_json(out / "fake_exit.json")["error"] == "SystemExit: 3"  # a subject's sys.exit is contained
-    assert not (out / "fake_missing.json").exists()
-    assert "fake_missing: skipped" in r.err
     assert "fake_boom: RuntimeError: kaput" in r.err
     assert "exact" in r.out and "fast" in r.out  # the table names each series
 
@@ -190,6 +188,22 @@ def test_validate_rows_names_each_problem():
     assert "'big' is not a number" in text and "p99 = inf is not finite" in text and "row 5: str" in text
     assert runner.validate_rows([])[1] == ["sweep returned no rows"]
     assert runner.validate_rows(None)[1][0].startswith("sweep returned NoneType")
+
+
+def test_speed_only_rows_have_no_error():
+    """A row without error and error_unit is a valid speed-only row: no error in the JSON, none in the
+    error-against-time figure, its time in the table. A row with only one of the two fields is a problem."""
+    rows = [{"series": "kernel", "setting": "1", "seconds": 0.5, "error": 0.1, "error_unit": "deg"},
+            {"series": "total", "setting": "all", "seconds": 2.5}]
+    clean, problems = runner.validate_rows(rows)
+    assert problems == [] and "error" not in clean[1]
+    assert plots.error_rows({"rows": clean}) == [clean[0]]
+    table = runner.summary_table([{"subject": "s", "status": "ok", "rows": clean}])
+    total = next(line for line in table.splitlines() if " total " in line)
+    assert total.split()[2:] == ["1", "2.5"]
+    for half in ({"error": 0.2}, {"error_unit": "deg"}):
+        _, problems = runner.validate_rows([{"series": "a", "setting": "b", "seconds": 1.0, **half}])
+        assert len(problems) == 1 and "missing field" in problems[0]
 
 
 def test_pareto_front_matches_brute_force():

@@ -299,21 +299,15 @@ def test_read_only_cache_still_builds(scene, tmp_path, monkeypatch):
     assert not Cache(cache).lookup(_key_of(r, "preview:rivets"))  # nothing was stored
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores folder permissions")
-def test_read_only_cache_by_permissions(scene, tmp_path):
-    """A cache folder without write permission is used read-only."""
+def test_read_only_cache_by_permissions(scene, tmp_path, deny_writes):
+    """A cache folder without write permission (writes refused with PermissionError, root too) is used read-only."""
     cache = tmp_path / "ro"
     build(scene, out_dir=tmp_path / "a", cache_dir=cache)
-    for p in [cache, *cache.rglob("*")]:
-        if p.is_dir():
-            p.chmod(0o555)
-    try:
-        r = build(scene, out_dir=tmp_path / "b", cache_dir=cache)
-        assert r["ok"] and not r["cache_writable"] and by_status(r, "restored") == ALL_STEPS
-    finally:
-        for p in [cache, *cache.rglob("*")]:
-            if p.is_dir():
-                p.chmod(0o755)
+    before = sorted((p.relative_to(cache), p.stat().st_mtime_ns) for p in cache.rglob("*"))
+    deny_writes(cache)
+    r = build(scene, out_dir=tmp_path / "b", cache_dir=cache)
+    assert r["ok"] and not r["cache_writable"] and by_status(r, "restored") == ALL_STEPS
+    assert sorted((p.relative_to(cache), p.stat().st_mtime_ns) for p in cache.rglob("*")) == before
 
 
 def _key_of(report: dict, step_id: str) -> str:

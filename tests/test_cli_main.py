@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import subprocess
 import sys
+from pathlib import Path
+
+import pytest
 
 from bumptool import __version__
+from bumptool.cli import main as main_module
 from bumptool.cli.main import COMMANDS, build_parser
 
 
@@ -59,9 +64,35 @@ def test_python_dash_m_works():
     assert r.returncode == 0 and __version__ in r.stdout
 
 
-def test_commands_listed():
-    """The command table names the subcommands the README documents."""
-    assert set(COMMANDS) >= {"normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview", "build", "bench"}
+def _registered() -> list[str]:
+    return list(build_parser()._subparsers._group_actions[0].choices)
+
+
+def test_every_command_module_is_registered():
+    """The parser offers exactly COMMANDS, and every command module in bumptool/cli/ is one of them."""
+    assert _registered() == list(COMMANDS)
+    cli_dir = Path(main_module.__file__).parent
+    modules = {p.stem for p in cli_dir.glob("*.py")
+               if not p.stem.startswith("_") and p.stem not in ("main", "common")}
+    assert modules == set(COMMANDS)
+    for name in COMMANDS:
+        module = importlib.import_module(f"bumptool.cli.{name}")
+        assert module.HELP and module.EXAMPLE.strip().startswith("bumptool "), name
+        assert callable(module.add_arguments) and callable(module.run), name
+
+
+def test_a_missing_command_module_fails_loudly(monkeypatch):
+    """A command whose module is gone is an ImportError naming it, not a command silently dropped."""
+    monkeypatch.setattr(main_module, "COMMANDS", (*COMMANDS, "vanished"))
+    with pytest.raises(ImportError, match="vanished"):
+        build_parser()
+
+
+def test_readme_documents_every_command():
+    """The README shows each command in use (`bumptool NAME ...`)."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    missing = [name for name in COMMANDS if f"bumptool {name} " not in readme]
+    assert not missing, missing
 
 
 def test_argparse_usage_errors_are_one_line(cli):

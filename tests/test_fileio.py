@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import pytest
 
 from bumptool.errors import BumptoolError
@@ -45,17 +43,16 @@ def test_missing_folder_is_a_named_error(tmp_path):
     assert str(target) in str(e.value)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
-def test_unwritable_folder_is_a_named_error(tmp_path):
-    """A read-only folder gives a clear error, not a traceback."""
+def test_unwritable_folder_is_a_named_error(tmp_path, deny_writes):
+    """A read-only folder (writes refused with PermissionError, as for root too) gives a clear error naming the
+    output, not a traceback, and leaves nothing in it."""
     folder = tmp_path / "ro"
     folder.mkdir()
-    folder.chmod(0o500)
-    try:
-        with pytest.raises(BumptoolError):
-            write_bytes_atomic(folder / "a.bin", b"x")
-    finally:
-        folder.chmod(0o700)
+    deny_writes(folder)
+    with pytest.raises(BumptoolError) as e:
+        write_bytes_atomic(folder / "a.bin", b"x")
+    assert str(folder / "a.bin") in str(e.value)
+    assert list(folder.iterdir()) == []
 
 
 def test_remove_stale_temps(tmp_path):

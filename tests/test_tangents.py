@@ -367,9 +367,11 @@ def test_good_tangents_accepted_ours_and_mikktspace():
     p = np.asarray(ico.vertices) * (1 + 0.05 * np.random.default_rng(5).standard_normal((len(ico.vertices), 1)))
     f = np.asarray(ico.faces, np.int64)
     atlas, _ = unwrap_mesh(Mesh(p, f, vertex_normals(p, f)))
-    for m in (strip, _split_mesh(atlas.positions, atlas.normals, atlas.uvs, atlas.faces)):
+    meshes = (strip, _split_mesh(atlas.positions, atlas.normals, atlas.uvs, atlas.faces))
+    for m in meshes:  # ours first: these asserts run whether or not the oracle is installed
         ok, why = tangents_are_good(m)
         assert ok, why
+    for m in meshes:
         mk = mikktspace_tangents(m.positions, m.normals, m.uvs, m.faces)  # per corner, float32
         t = np.zeros((m.vertex_count, 4))
         t[m.faces.reshape(-1)] = mk

@@ -1,9 +1,9 @@
 """Benchmarks of run time against error: one subject module per area.
 
-``bumptool bench`` (:mod:`bumptool.bench.runner`) discovers the subject modules
-``bumptool/bench/<subject>.py`` for the subjects in :data:`SUBJECTS` and runs
-those that exist; a missing one is skipped with a note. Each subject module is
-owned by the engineer of that area and provides::
+``bumptool bench`` (:mod:`bumptool.bench.runner`) runs the subject module
+``bumptool/bench/<subject>.py`` of each subject in :data:`SUBJECTS`
+(:data:`bumptool.names.BENCH_SUBJECTS`); a module that cannot be imported fails
+its subject. Each subject module provides::
 
     SUBJECT = "normal"
 
@@ -18,6 +18,9 @@ Each row is a JSON-safe dict with at least
     Human label of the point ("2048 px, 16-bit").
 ``seconds`` : float
     Wall time of what the row measures.
+
+and, unless it is a speed-only row (which then stays out of the error plots),
+
 ``error`` : float
     The subject's headline error, in ``error_unit``.
 ``error_unit`` : str

@@ -170,7 +170,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
         else:
             done(_row("speed", f"{name}, {size}^2", r, ref, gbuf, tex, kind="speed", technique=name, size=size))
     done({"series": "speed", "setting": f"all techniques, {size}^2 (kernels only)", "seconds": total,
-          "error": 0.0, "error_unit": "texels", "kind": "speed-all", "size": size})
+          "kind": "speed-all", "size": size})  # speed only: no error field, so not in the error plot
     rows.extend(_mesh_rows(quick, tex, progress))
     return rows
 

@@ -6,7 +6,8 @@ safe in threads. Every figure names the machine and the date it was measured
 on, and is written atomically.
 
 The default figure ``<subject>.png`` has one panel per error unit, error
-against seconds, every row as a faint point and each series' Pareto front
+against seconds (speed-only rows, which have no ``error``, stay out of it:
+:func:`error_rows`), every row as a faint point and each series' Pareto front
 (the settings no other setting of that series beats on both time and error)
 as a line. Extra figures come from the subject's ``PLOTS`` (see
 :mod:`bumptool.bench`) and from well-known row fields the subject's plots do
@@ -79,11 +80,16 @@ def specs_for(record: dict[str, Any]) -> list[dict[str, Any]]:
     return specs
 
 
+def error_rows(record: dict[str, Any]) -> list[dict[str, Any]]:
+    """The rows of the error-against-time figure: those with a finite ``seconds`` and ``error``."""
+    return [r for r in record.get("rows", []) if _num(r.get("seconds")) and _num(r.get("error"))]
+
+
 def plot_record(record: dict[str, Any], out_dir: str | os.PathLike) -> list[str]:
     """Write ``<subject>.png`` and the extra figures of ``record`` into ``out_dir``; return their paths."""
     require_matplotlib()
     subject = record["subject"]
-    rows = [r for r in record.get("rows", []) if _num(r.get("seconds")) and _num(r.get("error"))]
+    rows = error_rows(record)
     if not rows:
         return []
     footer = machine_label(record)

@@ -1,19 +1,18 @@
 """Run the benchmark subjects, check their rows, record the machine, write JSON and plots.
 
 The runner imports a subject module (``bumptool.bench.<subject>``) only when
-it runs it, so a subject whose module is not written yet is skipped with a
-note and costs nothing. Each subject's record is written to
-``DIR/<subject>.json``::
+it runs it. Each subject's record is written to ``DIR/<subject>.json``::
 
     {"subject": "normal", "quick": false, "status": "ok" | "failed",
      "machine": {...}, "started": ISO-8601 UTC, "seconds": wall seconds,
      "load_before": [1, 5, 15 min], "load_after": [...],
-     "rows": [{"series", "setting", "seconds", "error", "error_unit", ...}],
+     "rows": [{"series", "setting", "seconds", ["error", "error_unit"], ...}],
      "problems": [str], "warnings": [str], "error": str (failed only),
      "plots": [plot specs], "outputs": [paths]}
 
-Rows are validated: the five required fields with their types, and every
-number finite. A non-finite value is replaced by ``null`` in the JSON and
+Rows are validated: the required fields with their types (``error`` and
+``error_unit`` together, or neither for a speed-only row), and every number
+finite. A non-finite value is replaced by ``null`` in the JSON and
 reported in ``problems`` (the run then counts as failed), so the JSON stays
 strict JSON. numpy scalars are converted to Python numbers.
 
@@ -27,7 +26,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import importlib
-import importlib.util
 import json
 import math
 import os
@@ -47,8 +45,10 @@ from bumptool.names import BENCH_SUBJECTS as SUBJECTS
 QUICK_BUDGET_SECONDS = 10.0
 """The interface's limit for one subject's ``quick`` sweep; slower ones get a warning."""
 
-REQUIRED_FIELDS = {"series": str, "setting": str, "seconds": float, "error": float, "error_unit": str}
+REQUIRED_FIELDS = {"series": str, "setting": str, "seconds": float}
 """Fields every row must have, with their types (float means any finite real number)."""
+ERROR_FIELDS = {"error": float, "error_unit": str}
+"""Fields a row has both of, or neither (a speed-only row: it measures time, not an error)."""
 
 _VERSIONED = ("numpy", "numba", "OpenImageIO", "scipy", "trimesh", "xatlas", "pymeshlab", "matplotlib")
 
@@ -56,19 +56,6 @@ _VERSIONED = ("numpy", "numba", "OpenImageIO", "scipy", "trimesh", "xatlas", "py
 def module_name(subject: str) -> str:
     """The import name of a subject's module: ``bumptool.bench.<subject>``."""
     return f"bumptool.bench.{subject}"
-
-
-def is_available(subject: str) -> bool:
-    """True if the subject's module exists (found without importing it)."""
-    try:
-        return importlib.util.find_spec(module_name(subject)) is not None
-    except (ImportError, ValueError):
-        return False
-
-
-def available_subjects() -> list[str]:
-    """The subjects of :data:`SUBJECTS` whose module exists, in run order."""
-    return [s for s in SUBJECTS if is_available(s)]
 
 
 def machine_info() -> dict[str, Any]:
@@ -116,7 +103,8 @@ def load_average() -> list[float] | None:
 def validate_rows(rows: Any) -> tuple[list[dict[str, Any]], list[str]]:
     """Check and clean a sweep's rows; return ``(rows, problems)``.
 
-    Each row must be a dict with :data:`REQUIRED_FIELDS`; numbers must be
+    Each row must be a dict with :data:`REQUIRED_FIELDS` and either both or
+    none of :data:`ERROR_FIELDS`; numbers must be
     finite (a non-finite one becomes None and is named in ``problems``);
     numpy scalars and arrays become Python numbers and lists; values that are
     not JSON-safe become their ``str`` and are reported.
@@ -131,7 +119,10 @@ def validate_rows(rows: Any) -> tuple[list[dict[str, Any]], list[str]]:
             continue
         label = f"row {i} ({row.get('series', '?')}, {row.get('setting', '?')})"
         out = {str(k): _jsonable(v, f"{label}: {k}", problems) for k, v in row.items()}
-        for key, kind in REQUIRED_FIELDS.items():
+        fields = dict(REQUIRED_FIELDS)
+        if any(k in out for k in ERROR_FIELDS):
+            fields.update(ERROR_FIELDS)
+        for key, kind in fields.items():
             value = out.get(key)
             if key not in out:
                 problems.append(f"{label}: missing field {key!r}")
@@ -153,9 +144,8 @@ def run_subject(subject: str, *, quick: bool, progress: Callable[[], None] | Non
     """Import and run one subject's sweep; return its record (see the module docstring).
 
     Never raises for a failing subject: an exception in the subject's import
-    or sweep gives ``status = "failed"`` with the error and traceback in the
-    record. A missing module gives ``status = "skipped"``. KeyboardInterrupt
-    propagates.
+    (a missing module included) or sweep gives ``status = "failed"`` with the
+    error and traceback in the record. KeyboardInterrupt propagates.
     """
     record: dict[str, Any] = {
         "subject": subject,
@@ -172,10 +162,6 @@ def run_subject(subject: str, *, quick: bool, progress: Callable[[], None] | Non
         "plots": [],
         "outputs": [],
     }
-    if not is_available(subject):
-        record["status"] = "skipped"
-        record["note"] = f"no subject module {module_name(subject)} yet"
-        return record
     t0 = time.perf_counter()
     try:
         module = importlib.import_module(module_name(subject))
@@ -231,7 +217,7 @@ def run_bench(out_dir: str | os.PathLike, *, quick: bool = False, only: list[str
 
     on_start(subject) may return the per-row progress callback for that
     subject; on_done(record) is called after each subject's files are written.
-    Skipped subjects write nothing. Plots need matplotlib: without it this
+    Plots need matplotlib: without it this
     raises BumptoolError naming ``pip install 'bumptool[bench]'`` before any
     subject runs. Returns the records in run order.
     """
@@ -249,14 +235,13 @@ def run_bench(out_dir: str | os.PathLike, *, quick: bool = False, only: list[str
     for subject in subjects:
         progress = on_start(subject) if on_start else None
         record = run_subject(subject, quick=quick, progress=progress, machine=machine)
-        if record["status"] != "skipped":
-            if plots and record["rows"]:
-                try:
-                    record["outputs"] = _plots.plot_record(record, out_dir)
-                except Exception as e:  # noqa: BLE001 - a bad plot must not lose the measurements
-                    record["warnings"].append(f"plot failed: {type(e).__name__}: {e}")
-            record["outputs"].insert(0, str(Path(out_dir) / f"{subject}.json"))
-            write_record(record, out_dir)
+        if plots and record["rows"]:
+            try:
+                record["outputs"] = _plots.plot_record(record, out_dir)
+            except Exception as e:  # noqa: BLE001 - a bad plot must not lose the measurements
+                record["warnings"].append(f"plot failed: {type(e).__name__}: {e}")
+        record["outputs"].insert(0, str(Path(out_dir) / f"{subject}.json"))
+        write_record(record, out_dir)
         if on_done:
             on_done(record)
         records.append(record)
@@ -264,14 +249,14 @@ def run_bench(out_dir: str | os.PathLike, *, quick: bool = False, only: list[str
 
 
 def summary_table(records: list[dict[str, Any]]) -> str:
-    """A short plain-text table: per subject and series, the fastest row and the most accurate row."""
+    """A short plain-text table: per subject and series, the fastest row and the most accurate row.
+
+    A speed-only series (no ``error``) shows its fastest time and blank error cells.
+    """
     head = ("subject", "series", "rows", "fastest s", "its error", "best error", "its s", "unit")
     lines: list[tuple[str, ...]] = [head]
     for record in records:
         subject = record["subject"]
-        if record["status"] == "skipped":
-            lines.append((subject, "(skipped: " + record.get("note", "") + ")", "", "", "", "", "", ""))
-            continue
         if record["status"] == "failed":
             lines.append((subject, "(failed: " + record.get("error", "")[:70] + ")", "", "", "", "", "", ""))
             if not record["rows"]:
@@ -279,6 +264,10 @@ def summary_table(records: list[dict[str, Any]]) -> str:
         for series, rows in group_by_series(record["rows"]).items():
             good = [r for r in rows if _num(r.get("seconds")) and _num(r.get("error"))]
             if not good:
+                timed = [r for r in rows if _num(r.get("seconds"))]
+                if timed:
+                    fast = min(timed, key=lambda r: r["seconds"])
+                    lines.append((subject, series, str(len(rows)), fmt_number(fast["seconds"]), "", "", "", ""))
                 continue
             fast = min(good, key=lambda r: (r["seconds"], r["error"]))
             best = min(good, key=lambda r: (r["error"], r["seconds"]))
@@ -289,7 +278,7 @@ def summary_table(records: list[dict[str, Any]]) -> str:
     for n, line in enumerate(lines):
         cells = [c.ljust(w) if i < 2 or i == len(line) - 1 else c.rjust(w)
                  for i, (c, w) in enumerate(zip(line, widths, strict=False))]
-        if not line[2] and n > 0:  # skipped/failed: one free-text cell
+        if not line[2] and n > 0:  # failed: one free-text cell
             cells = [line[0].ljust(widths[0]), line[1]]
         out.append("  ".join(cells).rstrip())
         if n == 0:

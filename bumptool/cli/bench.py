@@ -92,8 +92,6 @@ def run(args: argparse.Namespace) -> int:
     bars: dict[str, _RowProgress] = {}
 
     def on_start(subject: str):
-        if not runner.is_available(subject):
-            return None
         bars[subject] = _RowProgress(subject, _expected_rows(out_dir, subject, args.quick), tty)
         return bars[subject]
 
@@ -104,9 +102,7 @@ def run(args: argparse.Namespace) -> int:
         report.seconds[subject] = record["seconds"]
         report.outputs.extend(record.get("outputs", []))
         report.results[subject] = {"status": record["status"], "rows": len(record["rows"])}
-        if record["status"] == "skipped":
-            print(f"bumptool: bench: {subject}: skipped ({record.get('note', '')})", file=sys.stderr)
-        elif record["status"] == "failed":
+        if record["status"] == "failed":
             report.results[subject]["error"] = record.get("error")
             print(f"bumptool: error: bench: {subject}: {record.get('error')}", file=sys.stderr)
             if args.verbose and record.get("traceback"):
@@ -119,18 +115,12 @@ def run(args: argparse.Namespace) -> int:
     records = runner.run_bench(out_dir, quick=args.quick, only=args.only, plots=args.plots,
                                on_start=on_start, on_done=on_done)
     report.seconds["total"] = round(time.perf_counter() - t0, 3)
-    missing = [r["subject"] for r in records if r["status"] == "skipped"]
     failed = [r["subject"] for r in records if r["status"] == "failed"]
-    asked_missing = [s for s in missing if args.only]
-    report.ok = not failed and not asked_missing
-    if asked_missing:
-        report.error = f"subject(s) not implemented: {', '.join(asked_missing)}"
-        print(f"bumptool: error: bench: {report.error}", file=sys.stderr)
+    report.ok = not failed
     if args.json:
         emit_json(report.to_dict())
     else:
         print(runner.summary_table(records))
-        print(f"bumptool: bench: {len(records) - len(missing) - len(failed)} subject(s) done, "
-              f"{len(failed)} failed, {len(missing)} skipped, {report.seconds['total']:.1f} s -> {out_dir}",
-              file=sys.stderr)
+        print(f"bench: {len(records) - len(failed)} subject(s) done, {len(failed)} failed, "
+              f"{report.seconds['total']:.1f} s -> {out_dir}")
     return 0 if report.ok else 1

@@ -2,9 +2,10 @@
 
 Exit codes: 0 success, 1 the work failed, 2 usage error. A user error is one
 line on stderr, ``bumptool: error: FILE: what is wrong``; ``-v`` adds the
-traceback. Each subcommand lives in ``bumptool/cli/<name>.py`` and provides
-``HELP``, ``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``;
-heavy libraries are imported inside ``run`` so start-up stays fast.
+traceback. Each subcommand of :data:`COMMANDS` lives in ``bumptool/cli/<name>.py``
+and provides ``HELP``, ``EXAMPLE``, ``add_arguments(parser)`` and
+``run(args) -> int``; a missing module is an error, never a silently dropped
+command. Heavy libraries are imported inside ``run`` so start-up stays fast.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
             module = importlib.import_module(f"bumptool.cli.{name}")
         except ModuleNotFoundError as e:
             if e.name == f"bumptool.cli.{name}":
-                continue  # not written yet
+                raise ImportError(f"command {name!r} has no module bumptool/cli/{name}.py (broken install?)") from e
             raise
         p = sub.add_parser(
             name,
