@@ -1,7 +1,8 @@
 """Triangle meshes at the boundary: load, validate, optionally clean, fill in normals.
 
 Files are read with trimesh **without** its silent processing (``process=False``:
-no merging, no reordering). UVs, normals and material names that the file has
+no merging, no reordering); glTF/GLB with the glTF home
+(:mod:`bumptool.gltf.flatten`). UVs, normals and material names that the file has
 are kept, and so are stored tangents (glTF TANGENT, PLY tx ty tz tw; read by
 :mod:`bumptool.stored_tangents`); a glTF/GLB scene is flattened with its node
 transforms applied.
@@ -28,7 +29,7 @@ import numpy as np
 
 from bumptool.errors import BumptoolError
 from bumptool.names import MESH_SUFFIXES as MESH_EXTENSIONS
-from bumptool.stored_tangents import gltf_material_indices, gltf_tangents, ply_tangents, transform_tangents
+from bumptool.stored_tangents import ply_tangents, transform_tangents
 from bumptool.vertex_normals import vertex_normals
 
 DEFAULT_MERGE_DISTANCE = 1e-6
@@ -85,15 +86,15 @@ def _format_of(path: Path) -> str:
 
 def _raw_attributes(path: Path, fmt: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[str],
                                                   dict[str, int | None]]:
-    """Vertex normals, glTF tangents and glTF material indices in the file, by geometry name (trimesh drops them).
+    """Vertex normals in an OBJ/PLY file, by geometry name (trimesh drops them).
 
-    Returns (normals by name, tangents by name, problems reading the tangents,
-    glTF material index by name).
+    Returns (normals by name, {}, [], {}): the shape the trimesh path expects
+    (glTF tangents and materials come from :mod:`bumptool.gltf.flatten`).
     """
     import trimesh
     from trimesh.exchange.load import mesh_loaders
 
-    if fmt not in ("obj", "ply", "gltf", "glb"):
+    if fmt not in ("obj", "ply"):
         return {}, {}, [], {}
     with open(path, "rb") as fo:
         raw = mesh_loaders[fmt](fo, file_type=fmt, resolver=trimesh.resolvers.FilePathResolver(str(path)))
@@ -102,13 +103,7 @@ def _raw_attributes(path: Path, fmt: str) -> tuple[dict[str, np.ndarray], dict[s
     for name, kw in geoms.items():
         if isinstance(kw, dict) and kw.get("vertex_normals") is not None:
             out[name] = np.asarray(kw["vertex_normals"], dtype=np.float64)
-    tangents: dict[str, np.ndarray] = {}
-    problems: list[str] = []
-    materials: dict[str, int | None] = {}
-    if fmt in ("gltf", "glb"):
-        tangents, problems = gltf_tangents(path, geoms)
-        materials = gltf_material_indices(path, list(geoms))
-    return out, tangents, problems, materials
+    return out, {}, [], {}
 
 
 def _uv_of(geom) -> np.ndarray | None:
@@ -138,6 +133,8 @@ def _material_of(geom) -> dict:
 
 
 def _read(path: Path, fmt: str) -> Mesh:
+    if fmt in ("gltf", "glb"):
+        return _read_gltf(path)
     import trimesh
 
     try:
@@ -192,7 +189,28 @@ def _read(path: Path, fmt: str) -> Mesh:
         raise BumptoolError(f"mesh has no faces (the file holds a {type(loaded).__name__})", path)
     if not pieces:
         raise BumptoolError("mesh has no faces", path)
+    return _combine(path, pieces, part_materials, mirrored, tangent_problems)
 
+
+def _read_gltf(path: Path) -> Mesh:
+    """glTF/GLB through the glTF home: the default scene's triangle primitives in world space."""
+    from bumptool.gltf.document import read_document
+    from bumptool.gltf.flatten import flatten_document
+
+    doc = read_document(path, keep_broken_images=True)  # a mesh reader needs no image
+    parts = flatten_document(doc)
+    if not parts:
+        raise BumptoolError("mesh has no faces (no triangle primitive in the default scene)", path)
+    pieces = [(p.positions, p.faces, p.normals, p.uvs, p.material, p.tangents) for p in parts]
+    problems = [f"meshes[{p.mesh}].primitives[{p.primitive}]: {q}" for p in parts for q in p.problems]
+    mesh = _combine(path, pieces, [p.material_index for p in parts], sum(p.mirrored for p in parts), problems)
+    if doc.warnings:
+        mesh.notes["gltf"] = list(doc.warnings)
+    return mesh
+
+
+def _combine(path: Path, pieces: list, part_materials: list, mirrored: int, tangent_problems: list) -> Mesh:
+    """One Mesh from parts (positions, faces, normals|None, uvs|None, material, tangents|None)."""
     notes: dict[str, Any] = {"parts": len(pieces)}
     if mirrored:
         notes["mirrored_nodes"] = mirrored

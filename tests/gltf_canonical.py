@@ -91,7 +91,7 @@ def canonical_document(doc: Document) -> dict:
                 prim["targets"] = [{k: expand(v) for k, v in t.items()} for t in sprim["targets"]]
             prim.pop("indices", None)
             _strip(prim, "primitive")
-    for s, skin in enumerate(out.get("skins") or []):
+    for skin in out.get("skins") or []:
         if "inverseBindMatrices" in skin:
             skin["inverseBindMatrices"] = _values(doc, skin["inverseBindMatrices"])
     for anim in out.get("animations") or []:
@@ -161,7 +161,7 @@ def _first_difference(a, b, where: str = "") -> str | None:
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return f"{where}: {len(a)} items in the input, {len(b)} in the output"
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=False)):
             d = _first_difference(x, y, f"{where}/{i}")
             if d:
                 return d
@@ -181,8 +181,8 @@ def assert_lossless(in_path, out_path, *, added_attributes=("TANGENT",), read_op
     read_options = read_options or {}
     a = canonical(in_path, **read_options)
     b = canonical(out_path, **read_options)
-    for mesh_a, mesh_b in zip(a.get("meshes") or [], b.get("meshes") or []):
-        for pa, pb in zip(mesh_a.get("primitives") or [], mesh_b.get("primitives") or []):
+    for mesh_a, mesh_b in zip(a.get("meshes") or [], b.get("meshes") or [], strict=False):
+        for pa, pb in zip(mesh_a.get("primitives") or [], mesh_b.get("primitives") or [], strict=False):
             for name in added_attributes:
                 if name not in pa.get("attributes", {}):
                     pb.get("attributes", {}).pop(name, None)

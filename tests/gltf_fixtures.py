@@ -154,24 +154,28 @@ class Builder:
         folder.mkdir(parents=True, exist_ok=True)
         doc = json.loads(json.dumps(self.json))
         files = []
-        for i, (uri, data) in self.external_images.items():
-            (folder / uri).write_bytes(data)
-            files.append(folder / uri)
-        blob = bytes(self.bin)
+        binary = bytearray(self.bin)
+        if fmt == "glb":
+            for i, (_uri, data) in sorted(self.external_images.items()):  # GLB fixtures embed every image
+                del doc["images"][i]["uri"]
+                binary.extend(b"\0" * ((-len(binary)) % 4))
+                doc.setdefault("bufferViews", []).append({"buffer": 0, "byteOffset": len(binary),
+                                                          "byteLength": len(data)})
+                binary.extend(data)
+                doc["images"][i]["bufferView"] = len(doc["bufferViews"]) - 1
+                doc["images"][i]["mimeType"] = "image/png"
+        elif fmt == "gltf":
+            for uri, data in self.external_images.values():
+                (folder / uri).parent.mkdir(parents=True, exist_ok=True)
+                (folder / uri).write_bytes(data)
+                files.append(folder / uri)
+        elif fmt == "embedded":
+            for i, (_uri, data) in self.external_images.items():
+                doc["images"][i]["uri"] = "data:image/png;base64," + base64.b64encode(data).decode()
+        blob = bytes(binary)
         if blob:
             doc["buffers"] = [{"byteLength": len(blob)}]
         if fmt == "glb":
-            for i, (uri, data) in sorted(self.external_images.items()):  # GLB fixtures embed every image
-                del doc["images"][i]["uri"]
-                self.bin.extend(b"\0" * ((-len(self.bin)) % 4))
-                doc.setdefault("bufferViews", []).append({"buffer": 0, "byteOffset": len(self.bin),
-                                                          "byteLength": len(data)})
-                self.bin.extend(data)
-                doc["images"][i]["bufferView"] = len(doc["bufferViews"]) - 1
-                doc["images"][i]["mimeType"] = "image/png"
-            blob = bytes(self.bin)
-            if blob:
-                doc["buffers"] = [{"byteLength": len(blob)}]
             j = json.dumps(doc, separators=(",", ":")).encode()
             j += b" " * ((-len(j)) % 4)
             body = struct.pack("<II", len(j), 0x4E4F534A) + j
@@ -191,9 +195,6 @@ class Builder:
             if blob:
                 doc["buffers"][0] = {"uri": "data:application/octet-stream;base64,"
                                      + base64.b64encode(blob).decode(), "byteLength": len(blob)}
-            for i, (uri, data) in self.external_images.items():
-                doc["images"][i]["uri"] = "data:image/png;base64," + base64.b64encode(data).decode()
-            files = []
             path = folder / f"{stem}.gltf"
             path.write_text(json.dumps(doc, indent=2))
         else:
@@ -532,7 +533,6 @@ def external_bin(folder, fmt: str = "gltf") -> Fixture:
     b.add("meshes", {"primitives": [_mesh_prim(b, pos, nrm, uv, idx, material=mat)]})
     b.add("nodes", {"mesh": 0})
     _scene(b, [0])
-    (Path(folder) / "tex dir").mkdir(parents=True, exist_ok=True)
     return b.write(folder, "external", fmt)
 
 

@@ -101,7 +101,7 @@ def test_writes_are_deterministic(tmp_path, fn, out_ext):
         outs.append(write_document(read_document(fx), tmp_path / name / f"x{out_ext}"))
     a, b = outs
     assert [p.replace("/a/", "/") for p in a] == [p.replace("/b/", "/") for p in b]
-    for pa, pb in zip(a, b):
+    for pa, pb in zip(a, b, strict=True):
         assert Path(pa).read_bytes() == Path(pb).read_bytes(), pa
 
 
@@ -368,3 +368,136 @@ def test_canonical_sees_a_changed_vertex(tmp_path):
     write_document(doc, out)
     with pytest.raises(AssertionError, match="POSITION"):
         assert_lossless(fx, out)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# flatten_document (the read-only view meshes.load_mesh uses)
+
+TRIMESH_AGREES = [F.box, F.textured_box, F.skinned, F.animations, F.cameras_lights, F.interleaved, F.external_bin,
+                  F.texcoord1_transform, F.vendor_extension, F.all_texture_slots, F.tiny_scale, F.huge_scale,
+                  F.mirrored_uvs, F.shared_multinode]
+"""Fixtures trimesh reads right (float accessors, no morph weights, no instancing): it is the second reader."""
+
+
+def _trimesh_parts(path):
+    import trimesh
+
+    scene = trimesh.load(str(path), process=False, maintain_order=True, force="scene")
+    out = []
+    for node in scene.graph.nodes_geometry:
+        matrix, name = scene.graph[node]
+        geom = scene.geometry[name]
+        if hasattr(geom, "faces"):
+            v = np.asarray(geom.vertices, np.float64) @ np.asarray(matrix)[:3, :3].T + np.asarray(matrix)[:3, 3]
+            uv = getattr(geom.visual, "uv", None)
+            out.append((v, np.asarray(uv, np.float64) if uv is not None else None))
+    return out
+
+
+@pytest.mark.parametrize("fn", [pytest.param(f, id=f.__name__) for f in TRIMESH_AGREES])
+def test_flatten_agrees_with_trimesh(tmp_path, fn):
+    from bumptool.gltf.flatten import flatten_document
+
+    fx = fn(tmp_path, "glb")
+    ours = flatten_document(read_document(fx))
+    theirs = _trimesh_parts(fx)
+    assert len(ours) == len(theirs)
+    unmatched = list(range(len(theirs)))
+    for part in ours:  # node order may differ: match each part to one of trimesh's
+        k = next(k for k in unmatched if theirs[k][0].shape == part.positions.shape
+                 and np.allclose(theirs[k][0], part.positions, rtol=1e-6, atol=1e-9 * np.abs(part.positions).max()))
+        unmatched.remove(k)
+        if part.uvs is not None:
+            np.testing.assert_allclose(part.uvs, theirs[k][1], atol=1e-7)  # both v-up
+
+
+def test_flatten_applies_transforms_morphs_instances_and_quantization(tmp_path):
+    from bumptool.gltf.flatten import flatten_document
+
+    pos, nrm, uv, _ = F.cube()
+    q = flatten_document(read_document(F.quantized(tmp_path, "glb")))[0]
+    np.testing.assert_allclose(q.positions, pos, atol=1e-12)  # int16 x node scale 1/2000
+    np.testing.assert_allclose(q.normals / np.linalg.norm(q.normals, axis=1, keepdims=True), nrm, atol=1e-12)
+    np.testing.assert_allclose(q.uvs[:, 1], 1 - np.round(uv[:, 1] * 65535) / 65535, atol=1e-7)
+    gpos, *_ = F.grid(2)
+    m = flatten_document(read_document(F.morph_targets(tmp_path, "glb")))[0]
+    np.testing.assert_allclose(m.positions[:, 2], 0.5 * 0.25 * gpos[:, 0], atol=1e-7)  # default weights 0.5, 0
+    inst = flatten_document(read_document(F.instancing(tmp_path, "glb")))
+    assert len(inst) == 5
+    for k, part in enumerate(inst):
+        np.testing.assert_allclose(part.positions, pos * 0.2 + [k, 0, 0], atol=1e-6)
+    shared = flatten_document(read_document(F.shared_multinode(tmp_path, "glb")))
+    mirrored = [p for p in shared if p.mirrored]
+    assert [p.node for p in mirrored] == [2, 2]
+    for p in mirrored:  # winding reversed under the mirror: the faces still point outwards
+        tri = p.positions[p.faces]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        centre = p.positions.mean(axis=0)
+        assert (np.einsum("ij,ij->i", n, tri.mean(axis=1) - centre) > 0).all()
+
+
+def test_load_mesh_reads_gltf_through_the_document(tmp_path):
+    from bumptool.meshes import load_mesh
+
+    mesh = load_mesh(F.quantized(tmp_path, "glb").path)
+    pos, *_ = F.cube()
+    np.testing.assert_allclose(mesh.positions, pos, atol=1e-12)
+    assert mesh.tangents is not None and mesh.notes["file_tangents"] == "read"
+    assert mesh.material["textures"] == ["baseColorTexture", "normalTexture"]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# compressed primitives
+
+draco_only = pytest.mark.skipif(not F.draco_available(), reason="DracoPy not installed (pip install DracoPy)")
+
+
+@draco_only
+@pytest.mark.parametrize("out_ext", [".glb", ".gltf"])
+def test_draco_decoded_for_real(tmp_path, out_ext):
+    from bumptool.gltf.compression import decode_compressed
+
+    fx = F.draco(tmp_path / "in", "glb")
+    pos, nrm, uv, idx = fx.draco_truth
+    doc = read_document(fx)
+    mesh = doc.json["meshes"][0]
+    prim = mesh["primitives"][0]
+    decode_compressed(doc, mesh, prim)
+    assert "extensions" not in prim and "KHR_draco_mesh_compression" not in doc.json.get("extensionsUsed", [])
+    assert "extensionsRequired" not in doc.json
+    assert any("Draco-compressed" in w for w in doc.warnings)
+    tri = primitive_triangles(doc, prim)
+    got = doc.accessor(prim["attributes"]["POSITION"])[tri.reshape(-1)]
+    want = pos[idx]
+    np.testing.assert_allclose(got, want, atol=2.0 / 2 ** 16)  # 16-bit quantization over a range of 1
+    np.testing.assert_allclose(doc.accessor(prim["attributes"]["TEXCOORD_0"])[tri.reshape(-1)], uv[idx], atol=1e-4)
+    out = tmp_path / f"o{out_ext}"
+    write_document(doc, out)
+    assert _unexpected(out) == []
+    assert_lossless(fx, out, added_attributes=())  # canonical decodes the input's Draco too
+
+
+@draco_only
+def test_draco_carried_verbatim_when_not_decoded(tmp_path):
+    fx = F.draco(tmp_path, "glb")
+    out = tmp_path / "o.glb"
+    write_document(read_document(fx), out)
+    assert read_document(out).json["meshes"] == read_document(fx).json["meshes"]
+    assert_lossless(fx, out, added_attributes=())
+    assert _unexpected(out) == []
+
+
+@draco_only
+def test_draco_without_the_decoder_is_one_line(tmp_path, monkeypatch):
+    import sys
+
+    from bumptool.gltf.compression import decode_compressed
+
+    fx = F.draco(tmp_path, "glb")
+    doc = read_document(fx)
+    monkeypatch.setitem(sys.modules, "DracoPy", None)  # import DracoPy -> ImportError
+    mesh = doc.json["meshes"][0]
+    with pytest.raises(BumptoolError) as e:
+        decode_compressed(doc, mesh, mesh["primitives"][0])
+    assert str(e.value) == (f"{fx.path}: meshes[0].primitives[0] is Draco-compressed (KHR_draco_mesh_compression) "
+                            "and the Draco decoder is not installed: pip install DracoPy")

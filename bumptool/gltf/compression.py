@@ -136,7 +136,8 @@ def decode_compressed(doc, mesh: dict, prim: dict) -> None:
     if not prim["extensions"]:
         del prim["extensions"]
     _drop_unused_extension(doc.json, DRACO)
-    doc.warnings.append(f"{where}: {label} was Draco-compressed; decoded with DracoPy and written uncompressed")
+    doc.warnings.append(f"{where}: {label} was Draco-compressed; decoded with DracoPy "
+                        "(an output holds it uncompressed)")
 
 
 def _fill_accessor(doc, index: int, values: np.ndarray, label: str, name: str) -> None:
@@ -149,7 +150,8 @@ def _fill_accessor(doc, index: int, values: np.ndarray, label: str, name: str) -
     if width is None or values.shape[1] != width:
         raise BumptoolError(f"{label}: Draco {name} has {values.shape[1]} components, accessors[{index}] is "
                             f"{acc.get('type')}", doc.source)
-    if name == "indices" and len(values) and int(values.max()) >= {5121: 2 ** 8, 5123: 2 ** 16}.get(ctype, 2 ** 32):
+    limit = {5121: 2 ** 8, 5123: 2 ** 16}.get(ctype, 2 ** 32)
+    if name == "indices" and len(values) and int(values.max()) >= limit:
         ctype = 5125
     if acc.get("normalized") and values.dtype.kind == "f":
         add = doc.add_accessor(values, component_type=ctype, normalized=True,

@@ -582,7 +582,7 @@ def _json_bytes(json_doc: dict, *, indent: int | None) -> bytes:
     return text.encode("utf-8")
 
 
-def glb_bytes(json_doc: dict, blob: bytes) -> bytes:
+def _glb_bytes(json_doc: dict, blob: bytes) -> bytes:
     """A GLB file: JSON chunk (padded with spaces) + BIN chunk (padded with zeros) when ``blob`` is non-empty."""
     j = _json_bytes(json_doc, indent=None)
     j += b" " * ((-len(j)) % 4)
@@ -619,7 +619,7 @@ def write_document(doc: Document, out_path) -> list[str]:
                                         out_dir=out.parent if str(out.parent) else Path("."))
         files: list[tuple[Path, bytes]] = []
         if glb:
-            files.append((out, glb_bytes(json_out, blob)))
+            files.append((out, _glb_bytes(json_out, blob)))
         else:
             files.append((out, _json_bytes(json_out, indent=2) + b"\n"))
             if blob:

@@ -1,0 +1,313 @@
+"""Hostile glTF inputs (issues 12.3, 14.2-3, 14.6): one test per case, through the CLI where it is wired.
+
+A bad file gives exit 1, exactly one stderr line ``bumptool: error: FILE:
+...`` naming the file and the JSON member, no traceback, and nothing left
+in the output folder (no output, no temp). The fixtures are the hand-built
+ones of tests/gltf_fixtures.py, broken here byte by byte.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import sys
+
+import gltf_fixtures as F
+import numpy as np
+import pytest
+
+from bumptool.errors import BumptoolError
+from bumptool.gltf.document import read_document, write_document
+
+pytestmark = pytest.mark.stress
+
+COMMANDS = {"gltf": ["gltf"], "tangents": ["tangents"]}
+
+
+def _assert_one_line_error(r, path, message, out_dir):
+    assert r.code == 1, (r.code, r.err)
+    lines = r.err.splitlines()
+    assert len(lines) == 1, r.err
+    assert lines[0].startswith(f"bumptool: error: {path}: "), lines[0]
+    assert message in lines[0], lines[0]
+    assert "Traceback" not in r.err and "internal error" not in r.err
+    assert list(out_dir.iterdir()) == [], "output or temp file left behind"
+
+
+def _edit_json(path, fn):
+    j = json.loads(path.read_text())
+    fn(j)
+    path.write_text(json.dumps(j))
+
+
+def _run_bad(tmp_path, cli, command, make, message):
+    """Build the hostile asset with ``make(asset_dir) -> path``, run ``command`` on it, check the error line."""
+    asset = tmp_path / "asset"
+    asset.mkdir()
+    src = make(asset)
+    out = tmp_path / "out"
+    out.mkdir()
+    before = sorted(p.name for p in asset.iterdir())
+    r = cli(*COMMANDS[command], src, "-o", out / "o.glb")
+    _assert_one_line_error(r, src, message, out)
+    assert sorted(p.name for p in asset.iterdir()) == before
+
+
+def _outside(asset):
+    (asset.parent / "outside.bin").write_bytes(b"\0" * 4096)
+    (asset.parent / "outside.png").write_bytes(F.checker_png())
+
+
+def _buffer_uri(uri):
+    def make(asset):
+        fx = F.box(asset, "gltf")
+        _outside(asset)
+        if uri == "link.bin":
+            (asset / "link.bin").symlink_to(asset.parent / "outside.bin")
+        _edit_json(fx.path, lambda j: j["buffers"][0].__setitem__("uri", uri))
+        return fx.path
+    return make
+
+
+def _image_uri(uri):
+    def make(asset):
+        fx = F.external_bin(asset, "gltf")
+        _outside(asset)
+        if uri == "link.png":
+            (asset / "link.png").symlink_to(asset.parent / "outside.png")
+        _edit_json(fx.path, lambda j: j["images"][0].__setitem__("uri", uri))
+        return fx.path
+    return make
+
+
+def _glb_bytes_edit(edit):
+    def make(asset):
+        fx = F.box(asset, "glb")
+        fx.path.write_bytes(edit(fx.path.read_bytes()))
+        return fx.path
+    return make
+
+
+def _bad_chunk_length(data):
+    return data[:12] + struct.pack("<I", len(data) * 2) + data[16:]
+
+
+def _bad_total_length(data):
+    return data[:8] + struct.pack("<I", len(data) + 100) + data[12:]
+
+
+def _accessor_past_buffer(asset):
+    fx = F.box(asset, "gltf")
+    _edit_json(fx.path, lambda j: j["accessors"][1].__setitem__("count", j["accessors"][1]["count"] + 1))
+    return fx.path
+
+
+def _view_past_buffer(asset):
+    fx = F.box(asset, "gltf")
+    _edit_json(fx.path, lambda j: j["bufferViews"][2].__setitem__("byteOffset", 10 ** 6))
+    return fx.path
+
+
+def _short_bin(asset):
+    fx = F.box(asset, "gltf")
+    (asset / "box.bin").write_bytes((asset / "box.bin").read_bytes()[:100])
+    return fx.path
+
+
+def _missing_bin(asset):
+    fx = F.box(asset, "gltf")
+    (asset / "box.bin").unlink()
+    return fx.path
+
+
+def _bad_base64(asset):
+    fx = F.box(asset, "embedded")
+    _edit_json(fx.path, lambda j: j["buffers"][0].__setitem__("uri", "data:application/gltf-buffer;base64,%%%"))
+    return fx.path
+
+
+def _index_out_of_range(asset):
+    b = F.Builder()
+    pos, nrm, _uv, idx = F.cube()
+    idx = idx.copy()
+    idx[5] = 999
+    b.add("meshes", {"primitives": [F._mesh_prim(b, pos, nrm, None, idx)]})
+    b.add("nodes", {"mesh": 0})
+    F._scene(b, [0])
+    return b.write(asset, "oob", "glb").path
+
+
+def _not_json(asset):
+    p = asset / "asset.gltf"
+    p.write_text('{"asset": {"version": "2.0"}, "meshes": [')
+    return p
+
+
+def _node_cycle(asset):
+    fx = F.shared_multinode(asset, "gltf")
+    _edit_json(fx.path, lambda j: j["nodes"][1].__setitem__("children", [0]))
+    return fx.path
+
+
+BAD = {
+    "buffer_uri_absolute": (_buffer_uri("/etc/passwd"), "buffer 0 uri '/etc/passwd' points outside the asset folder"),
+    "buffer_uri_dotdot": (_buffer_uri("../outside.bin"), "buffer 0 uri '../outside.bin' points outside"),
+    "buffer_uri_symlink_out": (_buffer_uri("link.bin"), "buffer 0 uri 'link.bin' points outside the asset folder"),
+    "buffer_uri_percent_slash": (_buffer_uri("%2Fetc%2Fpasswd"), "points outside the asset folder"),
+    "buffer_uri_scheme": (_buffer_uri("file:///etc/passwd"), "is not a relative file path"),
+    "image_uri_absolute": (_image_uri("/etc/passwd"), "image 0 uri '/etc/passwd' points outside the asset folder"),
+    "image_uri_dotdot": (_image_uri("../../etc/hostname"), "image 0 uri '../../etc/hostname' points outside"),
+    "image_uri_symlink_out": (_image_uri("link.png"), "image 0 uri 'link.png' points outside the asset folder"),
+    "truncated_glb": (_glb_bytes_edit(lambda d: d[:len(d) // 2]), "truncated GLB: the header says"),
+    "glb_header_only": (_glb_bytes_edit(lambda d: d[:10]), "truncated GLB: 10 bytes"),
+    "glb_bad_chunk_length": (_glb_bytes_edit(_bad_chunk_length), "bad GLB chunk 0: its length"),
+    "glb_bad_total_length": (_glb_bytes_edit(_bad_total_length), "truncated GLB: the header says"),
+    "glb_bad_magic": (_glb_bytes_edit(lambda d: b"gLTF" + d[4:]), "not a GLB file (no 'glTF' magic)"),
+    "glb_version_1": (_glb_bytes_edit(lambda d: d[:4] + struct.pack("<I", 1) + d[8:]), "GLB version 1"),
+    "accessor_past_buffer": (_accessor_past_buffer, "accessors[1] (count 25"),
+    "bufferview_past_buffer": (_view_past_buffer, "bufferViews[2] (bytes 1000000"),
+    "bin_shorter_than_bytelength": (_short_bin, "buffers[0] holds 100 bytes"),
+    "missing_bin": (_missing_bin, "buffer 0 uri 'box.bin': no such file"),
+    "bad_base64": (_bad_base64, "buffer 0 data: URI is not valid base64"),
+    "index_out_of_range": (_index_out_of_range, "holds index 999, the primitive has 24 vertices"),
+    "not_json": (_not_json, "is not valid JSON"),
+    "node_cycle": (_node_cycle, "is its own ancestor"),
+}
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_gltf_one_line(tmp_path, cli, case, command):
+    make, message = BAD[case]
+    _run_bad(tmp_path, cli, command, make, message)
+
+
+def test_allow_outside_reads_a_dotdot_buffer(tmp_path):
+    """The same ``..`` buffer reads with allow_outside (the library side of --allow-outside)."""
+    asset = tmp_path / "asset"
+    fx = F.box(asset, "gltf")
+    (tmp_path / "outside.bin").write_bytes((asset / "box.bin").read_bytes())
+    _edit_json(fx.path, lambda j: j["buffers"][0].__setitem__("uri", "../outside.bin"))
+    with pytest.raises(BumptoolError, match="points outside"):
+        read_document(fx)
+    np.testing.assert_array_equal(read_document(fx, allow_outside=True).accessor(0), fx.expected[0])
+
+
+def _broken_image(asset, data):
+    fx = F.textured_box(asset, "glb")
+    doc = read_document(fx)
+    raw = fx.path.read_bytes()
+    view = doc.json["bufferViews"][doc.json["images"][1]["bufferView"]]
+    start = 20 + struct.unpack_from("<I", raw, 12)[0] + 8 + view.get("byteOffset", 0)
+    n = view["byteLength"]
+    fx.path.write_bytes(raw[:start] + (data * n)[:n] + raw[start + n:])
+    return fx.path
+
+
+@pytest.mark.parametrize("garbage", [b"\x00garbage", b"\x89PNG\r\n\x1a\n" + b"\x00" * 30])
+def test_broken_embedded_image(tmp_path, garbage):
+    """Garbage or a corrupt PNG in an embedded image: an error naming the image, a warning when kept."""
+    src = _broken_image(tmp_path, garbage)
+    with pytest.raises(BumptoolError) as e:
+        read_document(src)
+    assert str(e.value).startswith(f"{src}: image 1 (embedded) ") and "\n" not in str(e.value)
+    doc = read_document(src, keep_broken_images=True)
+    assert doc.warnings == [f"{src}: {str(e.value).split(': ', 1)[1].split(' (--keep')[0]}; kept as it is "
+                            "(--keep-broken-images)"]
+
+
+def _draco_asset(tmp_path):
+    asset = tmp_path / "asset"
+    fx = F.draco(asset, "glb")
+    out = tmp_path / "out"
+    out.mkdir()
+    return fx, out
+
+
+draco_only = pytest.mark.skipif(not F.draco_available(), reason="DracoPy not installed (pip install DracoPy)")
+
+
+@draco_only
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_draco_without_decoder(tmp_path, cli, monkeypatch, command):
+    """No DracoPy: one line saying how to install it, never zeros (issue 14.2)."""
+    fx, out = _draco_asset(tmp_path)
+    monkeypatch.setitem(sys.modules, "DracoPy", None)
+    r = cli(*COMMANDS[command], fx, "-o", out / "o.glb")
+    _assert_one_line_error(r, fx.path, "meshes[0].primitives[0] is Draco-compressed (KHR_draco_mesh_compression) "
+                                       "and the Draco decoder is not installed: pip install DracoPy", out)
+
+
+@draco_only
+def test_draco_decoded_for_real(tmp_path, cli):
+    """With DracoPy: exit 0, the output holds the cube's real corners (not zeros), no Draco left, no library line."""
+    fx, out = _draco_asset(tmp_path)
+    r = cli("tangents", fx, "-o", out / "o.glb")
+    assert r.code == 0, r.err
+    assert all(line.startswith("bumptool: warning: ") for line in r.err.splitlines()), r.err
+    doc = read_document(out / "o.glb")
+    assert "KHR_draco_mesh_compression" not in json.dumps(doc.json)
+    from bumptool.gltf.document import primitive_triangles
+
+    pos, _nrm, _uv, idx = fx.draco_truth
+    corners = []
+    for mesh in doc.json["meshes"]:
+        for prim in mesh["primitives"]:
+            tri = primitive_triangles(doc, prim)
+            corners.append(doc.accessor(prim["attributes"]["POSITION"])[tri.reshape(-1)])
+    got = np.concatenate(corners)
+    assert len(got) == len(idx)
+    np.testing.assert_allclose(np.sort(got, axis=0), np.sort(pos[idx], axis=0), atol=2.0 / 2 ** 16)
+
+
+def test_output_is_a_folder_touches_nothing(tmp_path):
+    """``-o o.gltf`` where o.gltf is a folder: one line, and an existing o.bin is not touched (issue 14.6)."""
+    doc = read_document(F.box(tmp_path / "in", "glb"))
+    out = tmp_path / "out"
+    (out / "o.gltf").mkdir(parents=True)
+    (out / "o.bin").write_bytes(b"keep me")
+    with pytest.raises(BumptoolError) as e:
+        write_document(doc, out / "o.gltf")
+    assert str(e.value) == f"{out / 'o.gltf'}: is a folder; give a file name for the glTF output"
+    assert (out / "o.bin").read_bytes() == b"keep me"
+    assert sorted(p.name for p in out.iterdir()) == ["o.bin", "o.gltf"]
+    (out / "p.bin").mkdir()
+    with pytest.raises(BumptoolError, match="the buffer file beside it, p.bin, is a folder"):
+        write_document(doc, out / "p.gltf")
+    assert sorted(p.name for p in out.iterdir()) == ["o.bin", "o.gltf", "p.bin"]
+
+
+def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
+    """A write that fails half way (ENOSPC simulated on the .bin) leaves neither file nor temp behind."""
+    import builtins
+    import errno
+
+    doc = read_document(F.box(tmp_path / "in", "glb"))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "o.bin").write_bytes(b"old")
+    real_open = builtins.open
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.f.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    def fake_open(path, mode="r", *a, **k):
+        f = real_open(path, mode, *a, **k)
+        return Full(f) if "w" in mode and str(path).endswith(".bin") else f
+
+    monkeypatch.setattr(builtins, "open", fake_open)
+    with pytest.raises(BumptoolError, match="No space left on device"):
+        write_document(doc, out / "o.gltf")
+    monkeypatch.undo()
+    assert sorted(p.name for p in out.iterdir()) == ["o.bin"]
+    assert (out / "o.bin").read_bytes() == b"old"
