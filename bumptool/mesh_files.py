@@ -102,7 +102,10 @@ def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool
     glTF output of a mesh with UVs and no material gets the checker base-colour
     texture (:func:`checker_texture`) so that its UVs are used and visible.
     """
+    from bumptool.meshes import check_finite_output
+
     ext = Path(path).suffix.lower()
+    check_finite_output(mesh, path)
     if ext not in OUTPUT_EXTENSIONS:
         raise BumptoolError(f"output must end in one of {', '.join(OUTPUT_EXTENSIONS)}, got {ext or '(none)'!r}",
                             path)
@@ -133,11 +136,11 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
     :func:`bumptool.unwrap.unwrap_mesh`, or None), vertices_in/out, faces.
     """
     from bumptool.gltf import MaterialSpec
-    from bumptool.meshes import load_mesh
+    from bumptool.meshes import load_mesh, load_warnings
     from bumptool.unwrap import unwrap_mesh
 
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
-    warnings: list[str] = []
+    warnings: list[str] = load_warnings(mesh)
     vertices_in = mesh.vertex_count
     report = None
     if mesh.uvs is not None and not force:
@@ -183,11 +186,11 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     Returns outputs, warnings, stats.
     """
     from bumptool.gltf import build_material, tangent_decision
-    from bumptool.meshes import load_mesh
+    from bumptool.meshes import load_mesh, load_warnings
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
-    warnings: list[str] = []
+    warnings: list[str] = load_warnings(mesh)
     vertices_in = mesh.vertex_count
     had_tangents = mesh.tangents is not None
     unwrap_report = None

@@ -1,7 +1,8 @@
 """Triangle meshes at the boundary: load, validate, optionally clean, fill in normals.
 
-Files are read with trimesh **without** its silent processing (``process=False``:
-no merging, no reordering). UVs, normals and material names that the file has
+OBJ and PLY are read by :mod:`bumptool.mesh_readers` (strict, line-numbered
+errors, no trimesh import); STL, OFF and glTF/GLB with trimesh **without** its
+silent processing (``process=False``: no merging, no reordering). UVs, normals and material names that the file has
 are kept, and so are stored tangents (glTF TANGENT, PLY tx ty tz tw; read by
 :mod:`bumptool.stored_tangents`); a glTF/GLB scene is flattened with its node
 transforms applied.
@@ -12,6 +13,10 @@ Design notes
 * trimesh 5 recomputes ``vertex_normals`` from the faces even when the file
   stored its own, so the normals are taken from the format loader's raw
   keyword arguments instead (``trimesh.exchange.load.mesh_loaders``).
+* Degenerate faces (a repeated index, or |cross| <= 1e-10 x the longest edge
+  squared: coincident or collinear corners) are dropped on load and counted
+  in ``notes["degenerate_faces_dropped"]``; :func:`load_warnings` turns that
+  into a warning. A mesh of nothing but degenerate faces is an error.
 * ``clean=True`` uses pymeshlab. UVs travel through it as wedge (per-corner)
   coordinates so that merging close vertices never welds a UV seam; vertices
   are split again afterwards wherever their corners disagree.
@@ -27,11 +32,18 @@ from typing import Any
 import numpy as np
 
 from bumptool.errors import BumptoolError
-from bumptool.stored_tangents import gltf_material_indices, gltf_tangents, ply_tangents, transform_tangents
-from bumptool.vertex_normals import vertex_normals
+from bumptool.stored_tangents import (
+    gltf_material_indices,
+    gltf_tangents,
+    ply_tangents,
+    transform_tangents,
+)
+from bumptool.vertex_normals import unit_scaled, vertex_normals
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 DEFAULT_MERGE_DISTANCE = 1e-6
+DEGENERATE_RELATIVE_AREA = 1e-10
+"""A face is degenerate when |cross(e1, e2)| <= this x its longest edge squared (height/length ~ 1e-10)."""
 """Relative to the bounding-box diagonal: vertices closer than this merge under ``clean``."""
 
 
@@ -68,11 +80,11 @@ class Mesh:
 
     @property
     def vertex_count(self) -> int:
-        return int(len(self.positions))
+        return len(self.positions)
 
     @property
     def face_count(self) -> int:
-        return int(len(self.faces))
+        return len(self.faces)
 
 
 def _format_of(path: Path) -> str:
@@ -228,6 +240,88 @@ def _read(path: Path, fmt: str) -> Mesh:
                 np.concatenate(part_l) if len(pieces) > 1 else None, notes)
 
 
+def _read_own(path: Path, fmt: str) -> Mesh:
+    """OBJ or PLY through :mod:`bumptool.mesh_readers`, as a Mesh (no trimesh)."""
+    from bumptool.mesh_readers import read_obj, read_ply
+
+    d = read_obj(path) if fmt == "obj" else read_ply(path)
+    notes = dict(d["notes"])
+    if d["normals"] is not None:
+        notes["normals"] = "file"
+    tangents = d.get("tangents")
+    if tangents is not None:
+        notes["file_tangents"] = "read"
+    return Mesh(d["positions"], d["faces"], d["normals"], d["uvs"], tangents, os.fspath(path), d["material"],
+                d["parts"], notes)
+
+
+def degenerate_faces(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: faces with a repeated index or zero area (coincident or collinear corners).
+
+    Zero area means |cross(e1, e2)| <= :data:`DEGENERATE_RELATIVE_AREA` x the
+    face's longest edge squared, computed in float64 on positions re-centred
+    and scaled by a power of two near their largest coordinate (so it does not depend on the
+    model's units or its distance from the origin).
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    tri = unit_scaled(positions)[faces]
+    e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]], axis=1)
+    longest = np.einsum("fkd,fkd->fk", e, e).max(axis=1)
+    cross = np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    return repeated | (cross <= DEGENERATE_RELATIVE_AREA * longest)
+
+
+def drop_degenerate_faces(mesh: Mesh, path: str | os.PathLike | None = None) -> Mesh:
+    """``mesh`` without its degenerate faces (:func:`degenerate_faces`); vertices are kept as they are.
+
+    The count goes to ``notes["degenerate_faces_dropped"]`` (see :func:`load_warnings`).
+    Raises BumptoolError naming ``path`` when every face is degenerate.
+    """
+    bad = degenerate_faces(mesh.positions, mesh.faces)
+    n = int(bad.sum())
+    if n == 0:
+        return mesh
+    path = path if path is not None else (mesh.source or None)
+    if n == len(bad):
+        raise BumptoolError(f"all {n} faces are degenerate (zero area: coincident or collinear corners)", path)
+    keep = ~bad
+    return Mesh(mesh.positions, mesh.faces[keep], mesh.normals, mesh.uvs, mesh.tangents, mesh.source,
+                mesh.material, None if mesh.parts is None else mesh.parts[keep],
+                dict(mesh.notes, degenerate_faces_dropped=n))
+
+
+def load_warnings(mesh: Mesh) -> list[str]:
+    """The user-facing warnings for what :func:`load_mesh` changed or left out (from ``mesh.notes``)."""
+    notes, src = mesh.notes, mesh.source or "mesh"
+    out = []
+    if notes.get("degenerate_faces_dropped"):
+        out.append(f"{src}: {notes['degenerate_faces_dropped']} degenerate faces (zero area) were dropped")
+    for key in ("uvs_dropped", "file_normals_dropped"):
+        if notes.get(key):
+            out.append(f"{src}: {notes[key]}")
+    if notes.get("zero_normals_recomputed"):
+        out.append(f"{src}: {notes['zero_normals_recomputed']} zero-length file normals were recomputed")
+    return out
+
+
+def check_finite_output(mesh: Mesh, out_path: str | os.PathLike | None = None) -> None:
+    """Raise BumptoolError if any positions, normals, UVs or tangents of ``mesh`` are NaN or inf.
+
+    Called before every mesh write so that a non-finite value is never
+    written; the error names the input file (or ``out_path``) and the attribute.
+    """
+    where = mesh.source or out_path
+    for name in ("positions", "normals", "uvs", "tangents"):
+        arr = getattr(mesh, name)
+        if arr is None:
+            continue
+        bad = ~np.isfinite(np.asarray(arr, dtype=np.float64)).all(axis=-1)
+        if bad.any():
+            raise BumptoolError(f"refusing to write {int(bad.sum())} non-finite (NaN or inf) {name}, "
+                                f"first at vertex {int(np.argmax(bad))}", where)
+
+
 def validate_mesh(mesh: Mesh, path: str | os.PathLike | None = None) -> None:
     """Raise BumptoolError naming ``path`` if the mesh cannot be used.
 
@@ -359,8 +453,9 @@ def load_mesh(path: str | os.PathLike, *, clean: bool = False, crease_angle: flo
         raise BumptoolError("no such file", path)
     if path.is_dir():
         raise BumptoolError("is a folder, not a mesh file", path)
-    mesh = _read(path, fmt)
+    mesh = _read_own(path, fmt) if fmt in ("obj", "ply") else _read(path, fmt)
     validate_mesh(mesh, path)
+    mesh = drop_degenerate_faces(mesh, path)
     if clean:
         mesh, _ = clean_mesh(mesh, merge_distance=merge_distance)
         if len(mesh.faces) == 0:

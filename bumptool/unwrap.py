@@ -16,8 +16,11 @@ Design notes
 * Separate parts (objects of a file, or connected components) are added as
   separate xatlas meshes: xatlas builds their charts in parallel on its own
   thread pool, then packs them into one atlas.
-* Defaults (``max_chart_area``, ``max_cost``) come from the benchmark in
-  docs/benchmarks.md ("Unwrap and tangents").
+* Positions are re-centred and divided by :func:`model_scale` (a power of
+  two near the median edge) before xatlas, whose tolerances are absolute.
+* The presets in :data:`QUALITY` come from the unwrap benchmark
+  (``bumptool bench --only unwrap``; docs/tangents.md, "Unwrap").
+* No chart from xatlas is an error, never NaN UVs.
 """
 
 from __future__ import annotations
@@ -31,14 +34,22 @@ from bumptool.errors import BumptoolError
 
 DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
-DEFAULT_MAX_COST = 2.0
-"""xatlas's own default; see docs/benchmarks.md."""
-DEFAULT_CHART_AREA_FRACTION = 1.0 / 32.0
-"""max_chart_area = this fraction of the mesh's surface area (0 = unlimited).
+QUALITY: dict[str, dict] = {
+    "fast": {"chart_area_fraction": 1.0 / 32.0, "max_costs": (2.0,), "brute_force": False},
+    "balanced": {"chart_area_fraction": 0.0, "max_costs": (2.0,), "brute_force": False},
+    "max": {"chart_area_fraction": 0.0, "max_costs": (2.0, 4.0), "brute_force": False},
+}
+"""Chart and pack settings per ``--quality``, chosen by the unwrap benchmark (docs/tangents.md, "Unwrap").
 
-From the unwrap benchmark (docs/benchmarks.md): about 2x faster than xatlas's
-unlimited default over sphere, torus and scan-like meshes, with lower
-stretch; utilisation is better on a sphere but worse on a torus."""
+``chart_area_fraction``: xatlas ``max_chart_area`` = this x the mesh's surface
+area (0 = unlimited, xatlas's default). ``max_costs``: xatlas ``max_cost``
+values tried; with more than one, each is charted and packed and the layout
+that covers most of the square is kept (ties: the first). ``brute_force``:
+xatlas's exhaustive packing search. All presets use ``max_iterations`` 1,
+``fix_winding`` and no chart rotation (rotation mirrored charts in every
+benchmark run, even with ``fix_winding``)."""
+DEFAULT_QUALITY = "balanced"
+DEFAULT_MAX_ITERATIONS = 1
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14
 
@@ -64,7 +75,7 @@ def uv_stats(positions: np.ndarray, uvs: np.ndarray, faces: np.ndarray) -> dict[
     area_uv = 0.5 * np.abs(det)
     zero = area_uv <= UV_ZERO_AREA
     ok = ~zero & (area3 > 0)
-    out = {"faces": int(len(faces)), "flipped": int(np.count_nonzero((det < 0) & ~zero)),
+    out = {"faces": len(faces), "flipped": int(np.count_nonzero((det < 0) & ~zero)),
            "zero_area": int(np.count_nonzero(zero)), "stretch_l2": float("inf"), "stretch_linf": float("inf")}
     if not ok.any():
         return out
@@ -80,6 +91,26 @@ def uv_stats(positions: np.ndarray, uvs: np.ndarray, faces: np.ndarray) -> dict[
     out["stretch_l2"] = float(l2)
     out["stretch_linf"] = float(big.max())
     return out
+
+
+def uv_coverage(uvs: np.ndarray, faces: np.ndarray) -> float:
+    """The share of the unit UV square that the UV triangles cover (sum of |area|; charts do not overlap)."""
+    uv = np.asarray(uvs, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
+    d1, d2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    return float(0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum())
+
+
+def _atlas_coverage(atlas, mesh_count: int) -> float:
+    """:func:`uv_coverage` of an xatlas result over all its meshes, with u and v scaled by the longer side."""
+    w, h = int(atlas.width), int(atlas.height)
+    side = float(max(w, h, 1))
+    total = 0.0
+    for k in range(mesh_count):
+        _, idx, uv = atlas.get_mesh(k)
+        idx = idx.astype(np.int64).reshape(-1, 3)
+        idx = idx[(idx != INVALID).all(axis=1)]
+        total += uv_coverage(uv.astype(np.float64) * np.array([w, h]) / side, idx)
+    return total
 
 
 def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, original_faces: np.ndarray):
@@ -98,46 +129,101 @@ def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, orig
     return idx, np.concatenate([uv, np.zeros((len(extra), 2))]), np.concatenate([src, extra]), int(bad.sum())
 
 
+def face_components(faces: np.ndarray, vertex_count: int) -> np.ndarray:
+    """(F,) int64 connected-component label of each face (faces sharing a vertex are connected).
+
+    Labels are 0, 1, ... in the order of each component's smallest vertex
+    index (deterministic). Union-find by min-label hooking with full path
+    shortcuts, vectorised in numpy: O(log) rounds over the edges, and no
+    scipy import (which would cost about 0.3 s of start-up on the unwrap path).
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    parent = np.arange(vertex_count, dtype=np.int64)
+    a = np.concatenate([f[:, 0], f[:, 1]])
+    b = np.concatenate([f[:, 1], f[:, 2]])
+    while True:
+        pa, pb = parent[a], parent[b]
+        differ = pa != pb
+        if not differ.any():
+            break
+        lo, hi = np.minimum(pa[differ], pb[differ]), np.maximum(pa[differ], pb[differ])
+        np.minimum.at(parent, hi, lo)
+        while True:  # shortcut every chain to its root
+            grand = parent[parent]
+            if np.array_equal(grand, parent):
+                break
+            parent = grand
+    roots = parent[f[:, 0]]
+    _, labels = np.unique(roots, return_inverse=True)
+    return labels.reshape(-1).astype(np.int64)
+
+
 def _parts(mesh, part_mode: str) -> np.ndarray:
     if part_mode == "none":
         return np.zeros(len(mesh.faces), np.int64)
     if mesh.parts is not None and len(np.unique(mesh.parts)) > 1:
         return np.asarray(mesh.parts, np.int64)
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    return face_components(mesh.faces, len(mesh.positions))
 
-    f = mesh.faces
-    n = len(mesh.positions)
-    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
-    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return labels[f[:, 0]].astype(np.int64)
+
+def model_scale(positions: np.ndarray, faces: np.ndarray) -> float:
+    """The power of two nearest the median edge length of ``faces`` (model units); 1.0 if every edge is 0.
+
+    :func:`unwrap_mesh` divides positions by it before xatlas, whose
+    tolerances are absolute (it welds vertices closer than 1e-4 and drops
+    faces with an area below FLT_EPSILON): a 7 mm model would otherwise lose
+    every face, and a 10 km one would be welded nowhere it should be. A
+    power of two keeps the division exact, so a model scaled by 2^k unwraps
+    to the same bytes.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.concatenate([p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 1]], p[f[:, 0]] - p[f[:, 2]]])
+    length = np.linalg.norm(e, axis=1)
+    length = length[(length > 0) & np.isfinite(length)]
+    if not len(length):
+        return 1.0
+    return float(2.0 ** np.round(np.log2(np.median(length))))
 
 
 def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DEFAULT_PADDING,
                 texels_per_unit: float = 0.0, max_chart_area: float | None = None,
-                max_cost: float = DEFAULT_MAX_COST, max_iterations: int = 1, parts: str = "auto"):
+                max_cost: float | None = None, max_iterations: int | None = None,
+                quality: str = DEFAULT_QUALITY, parts: str = "auto"):
     """Unwrap ``mesh`` with xatlas; returns ``(new_mesh, report)``.
 
     Parameters
     ----------
     mesh : :class:`~bumptool.meshes.Mesh` (its UVs, if any, are replaced).
     resolution : atlas size in texels (the longer side); padding : texels between charts.
-    texels_per_unit : texel density; 0 lets xatlas derive it from ``resolution``.
-    max_chart_area : in model units squared; None = the mesh area times
-        :data:`DEFAULT_CHART_AREA_FRACTION`; 0 = unlimited (xatlas default).
-    max_cost : xatlas chart-growing cost limit (lower: more, flatter charts).
+    texels_per_unit : texel density in texels per model unit; 0 lets xatlas derive it from ``resolution``.
+    quality : a key of :data:`QUALITY` ("fast", "balanced", "max"): the chart
+        and pack settings chosen by the unwrap benchmark; the options below
+        override single values of it.
+    max_chart_area : in model units squared; None = the preset's fraction of the
+        mesh area; 0 = unlimited (xatlas's default).
+    max_cost : xatlas chart-growing cost limit (lower: more, flatter charts); None = the preset's.
+    max_iterations : xatlas chart-growing iterations; None = the preset's.
     parts : "auto" unwraps file objects / connected components as separate
         xatlas meshes (charted in parallel, packed together); "none" as one.
+
+    The mesh is re-centred and divided by :func:`model_scale` before xatlas
+    (model-unit options are converted to match), so the result does not
+    depend on the model's units.
 
     Returns
     -------
     new_mesh : vertices split along chart seams (``source`` vertex attributes
         copied), UVs in [0, 1] v up, tangents dropped.
-    report : JSON-safe: charts, atlases, utilisation, stretch_l2, stretch_linf,
-        flipped, zero_area, degenerate_faces, vertices_in, vertices_out,
-        width, height, seconds, options.
+    report : JSON-safe: charts, atlases, utilisation, coverage (UV area in
+        the unit square), stretch_l2, stretch_linf, flipped, zero_area,
+        degenerate_faces, vertices_in, vertices_out, width, height, seconds,
+        options.
+
+    Raises
+    ------
+    BumptoolError naming ``mesh.source`` when xatlas makes no chart (nothing
+    can be unwrapped) or returns non-finite UVs. Never returns NaN UVs.
     """
     try:
         import xatlas
@@ -145,43 +231,64 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         raise BumptoolError("unwrap needs xatlas: pip install xatlas") from e
     from bumptool.meshes import Mesh
 
+    if quality not in QUALITY:
+        raise BumptoolError(f"unknown unwrap quality {quality!r}; expected one of {', '.join(QUALITY)}")
+    preset = QUALITY[quality]
+    costs = tuple(preset["max_costs"]) if max_cost is None else (float(max_cost),)
+    max_iterations = DEFAULT_MAX_ITERATIONS if max_iterations is None else max_iterations
     t0 = time.perf_counter()
     pos = np.asarray(mesh.positions, dtype=np.float64)
+    if not len(mesh.faces):
+        raise BumptoolError("mesh has no faces to unwrap", mesh.source or None)
     centre = pos.mean(axis=0)
-    p32 = (pos - centre).astype(np.float32)  # re-centred: float32 keeps its precision
+    scale = model_scale(pos, mesh.faces)
+    p32 = ((pos - centre) / scale).astype(np.float32)  # re-centred and unit-scaled: float32 keeps its precision
     part_of_face = _parts(mesh, parts)
     part_ids = np.unique(part_of_face)
     area = 0.5 * np.linalg.norm(np.cross(pos[mesh.faces[:, 1]] - pos[mesh.faces[:, 0]],
                                          pos[mesh.faces[:, 2]] - pos[mesh.faces[:, 0]]), axis=1)
     if max_chart_area is None:
-        max_chart_area = float(area.sum() * DEFAULT_CHART_AREA_FRACTION)
-    atlas = xatlas.Atlas()
-    local = []  # per part: (face ids, vertex ids)
+        max_chart_area = float(area.sum() * preset["chart_area_fraction"])
+    local = []  # per part: (face ids, vertex ids, positions, local faces, normals)
     for pid in part_ids:
         fids = np.flatnonzero(part_of_face == pid)
         vids, inv = np.unique(mesh.faces[fids].reshape(-1), return_inverse=True)
         nrm = None if mesh.normals is None else np.ascontiguousarray(mesh.normals[vids], dtype=np.float32)
-        atlas.add_mesh(np.ascontiguousarray(p32[vids]), inv.reshape(-1, 3).astype(np.uint32), nrm)
-        local.append((fids, vids))
-    co = xatlas.ChartOptions()
-    co.fix_winding = True
-    co.max_chart_area = float(max_chart_area)
-    co.max_cost = float(max_cost)
-    co.max_iterations = int(max_iterations)
+        local.append((fids, vids, np.ascontiguousarray(p32[vids]), inv.reshape(-1, 3).astype(np.uint32), nrm))
     po = xatlas.PackOptions()
     po.rotate_charts = False
+    po.bruteForce = bool(preset["brute_force"])
     po.padding = int(padding)
     po.resolution = int(resolution)
-    po.texels_per_unit = float(texels_per_unit)
+    po.texels_per_unit = float(texels_per_unit) * scale
     t1 = time.perf_counter()
-    atlas.generate(co, po)
+    best = None
+    for cost in costs:
+        cand = xatlas.Atlas()
+        for _, _, p, f, nrm in local:
+            cand.add_mesh(p, f, nrm)
+        co = xatlas.ChartOptions()
+        co.fix_winding = True
+        co.max_chart_area = float(max_chart_area) / scale**2
+        co.max_cost = float(cost)
+        co.max_iterations = int(max_iterations)
+        cand.generate(co, po)
+        if int(cand.chart_count) == 0 or int(cand.atlas_count) == 0:
+            continue
+        cover = _atlas_coverage(cand, len(local)) if len(costs) > 1 else 0.0
+        if best is None or cover > best[0]:
+            best = (cover, cost, cand)
     t_gen = time.perf_counter() - t1
+    if best is None:
+        raise BumptoolError(f"xatlas made no charts from the {len(mesh.faces)} faces "
+                            "(are they all degenerate or slivers?); nothing was unwrapped", mesh.source or None)
+    _, max_cost, atlas = best
     w, h = int(atlas.width), int(atlas.height)
     side = float(max(w, h, 1))
     new_src, new_uv, new_faces = [], [], np.empty((len(mesh.faces), 3), np.int64)
     offset = 0
     degenerate = 0
-    for k, (fids, vids) in enumerate(local):
+    for k, (fids, vids, *_) in enumerate(local):
         vmap, idx, uv = atlas.get_mesh(k)
         vmap = vmap.astype(np.int64)
         idx = idx.astype(np.int64).reshape(-1, 3)
@@ -194,21 +301,25 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         offset += len(src)
     src = np.concatenate(new_src)
     uvs = np.concatenate(new_uv)
+    if not np.isfinite(uvs).all():
+        raise BumptoolError(f"xatlas returned {int((~np.isfinite(uvs).all(axis=1)).sum())} non-finite UVs; "
+                            "nothing was written", mesh.source or None)
     out = Mesh(pos[src], new_faces, None if mesh.normals is None else mesh.normals[src], uvs, None,
                mesh.source, mesh.material, mesh.parts, dict(mesh.notes))
     stats = uv_stats(out.positions, out.uvs, out.faces)
     util = [float(atlas.get_utilization(i)) for i in range(int(atlas.atlas_count))]
     report = {
         "charts": int(atlas.chart_count), "atlases": int(atlas.atlas_count),
-        "utilisation": float(np.mean(util)) if util else 0.0,
+        "utilisation": float(np.mean(util)) if util else 0.0, "coverage": uv_coverage(out.uvs, out.faces),
         "stretch_l2": stats["stretch_l2"], "stretch_linf": stats["stretch_linf"],
         "flipped": stats["flipped"], "zero_area": stats["zero_area"], "degenerate_faces": degenerate,
         "vertices_in": mesh.vertex_count, "vertices_out": out.vertex_count, "faces": out.face_count,
-        "parts": int(len(part_ids)), "width": w, "height": h,
+        "parts": len(part_ids), "width": w, "height": h, "model_scale": scale,
         "seconds": round(time.perf_counter() - t0, 6), "seconds_generate": round(t_gen, 6),
-        "options": {"resolution": resolution, "padding": padding, "texels_per_unit": texels_per_unit,
-                    "max_chart_area": max_chart_area, "max_cost": max_cost, "fix_winding": True,
-                    "rotate_charts": False},
+        "options": {"quality": quality, "resolution": resolution, "padding": padding,
+                    "texels_per_unit": texels_per_unit, "max_chart_area": max_chart_area, "max_cost": max_cost,
+                    "max_iterations": max_iterations, "fix_winding": True,
+                    "rotate_charts": False, "brute_force": bool(preset["brute_force"])},
     }
     out.notes["unwrap"] = {k: v for k, v in report.items() if k != "options"}
     return out, report

@@ -14,14 +14,31 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 """Given to a vertex whose faces are all degenerate (deterministic, never NaN)."""
 
 
+def unit_scaled(positions: np.ndarray) -> np.ndarray:
+    """Positions (float64) re-centred on their mean and multiplied by the power of two that brings max |p| into [0.5, 1).
+
+    Scaling by a power of two is exact, so every ratio (normal directions,
+    angles, relative areas) is unchanged bit for bit.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    if not len(p):
+        return p.copy()
+    p = p - p.mean(axis=0)
+    big = float(np.abs(p).max())
+    if big > 0 and np.isfinite(big):
+        p = p * 2.0 ** -(np.frexp(big)[1])  # exact (ldexp), max |p| in [0.5, 1)
+    return p
+
+
 def face_frames(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit face normals (F, 3) (zero for zero-area faces) and corner angles (F, 3) in radians.
 
     Positions are re-centred on their mean first so that far-from-origin
-    meshes keep their precision.
+    meshes keep their precision, then scaled by a power of two (exact) that
+    brings the largest coordinate near 1, so that neither a 1e-160 nor a
+    1e160 model under- or overflows in the cross products.
     """
-    p = np.asarray(positions, dtype=np.float64)
-    p = p - p.mean(axis=0)
+    p = unit_scaled(positions)
     tri = p[np.asarray(faces, dtype=np.int64)]  # (F, 3, 3)
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     length = np.linalg.norm(cross, axis=1, keepdims=True)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from bumptool.errors import BumptoolError
-from bumptool.meshes import Mesh, load_mesh
 from bumptool.mesh_files import write_mesh
+from bumptool.meshes import Mesh, load_mesh
 from bumptool.vertex_normals import crease_normals, vertex_normals
 
 QUAD_OBJ = """v 0 0 0
@@ -333,7 +333,12 @@ def test_unwrap_skip_carries_good_tangents_and_drops_bad(tmp_path):
     res = unwrap_file(src, tmp_path / "u.ply")
     assert res["skipped"] and np.array_equal(load_mesh(tmp_path / "u.ply").tangents, load_mesh(src).tangents)
     mesh.tangents[2, 1] = math.nan
-    write_mesh(mesh, src)
+    with pytest.raises(BumptoolError, match="refusing to write 1 non-finite .*tangents"):
+        write_mesh(mesh, tmp_path / "never.ply")  # bumptool never writes NaN ...
+    assert not (tmp_path / "never.ply").exists()
+    from bumptool.mesh_files import write_ply
+
+    write_ply(mesh, src)  # ... but another tool may have: the raw writer makes such a file
     assert not np.isfinite(load_mesh(src).tangents).all()  # loading keeps them as stored
     res = unwrap_file(src, tmp_path / "u2.glb")
     assert any("left out" in w and "not finite" in w for w in res["warnings"])

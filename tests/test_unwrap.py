@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bumptool.meshes import Mesh, load_mesh
-from bumptool.unwrap import uv_stats, unwrap_mesh
+from bumptool.unwrap import unwrap_mesh, uv_stats
 from bumptool.vertex_normals import vertex_normals
 
 

@@ -1,72 +1,232 @@
-"""Benchmark subject ``unwrap``: xatlas speed against utilisation and stretch, per chart limit.
+"""Benchmark subject ``unwrap``: xatlas chart/pack options against coverage, stretch and time.
 
-Meshes: an icosphere (smooth), a torus, a noisy scan-like sphere and a
-CAD-like box assembly (flat faces, sharp edges, subdivided). Settings:
-``max_chart_area`` = unlimited (xatlas's default) or the mesh area / k, and
-``max_cost`` 2 (xatlas's default) or 1. ``error`` = 1 - utilisation, the
-wasted fraction of the atlas (lower is better, like every bench error);
-``utilisation``, ``stretch_l2``, ``stretch_linf``, ``charts`` and ``flipped``
-too. bumptool's defaults
-(:data:`bumptool.unwrap.DEFAULT_CHART_AREA_FRACTION`,
-:data:`~bumptool.unwrap.DEFAULT_MAX_COST`) were picked from this sweep.
+Four meshes (issue 10): a 20k-triangle icosphere, a torus (96 x 48
+sections), a capped cylinder (128 sections, subdivided twice) and
+``samples/meshes/rock.ply``.
+
+Two kinds of rows, both measured in the same run:
+
+* **sweep** (series = the mesh): one row per chart/pack setting, in-process,
+  ``seconds`` = xatlas's ``generate`` plus bumptool's post-processing.
+  Settings: xatlas's defaults (what ``xatlas.parametrize`` uses), the
+  ``--quality`` presets of :data:`bumptool.unwrap.QUALITY`, and single
+  changes of ``max_chart_area``, ``max_cost``, ``max_iterations``, chart
+  rotation (with ``fix_winding``), brute-force packing and resolution.
+* **whole process** (series = "<mesh>, whole process"): a plain
+  ``xatlas.parametrize`` script (xatlas-python's README example: trimesh
+  loads, ``xatlas.export`` writes an OBJ) against ``bumptool unwrap IN -o
+  OUT.obj --quality Q``, each a subprocess, best of ``repeats`` wall times.
+  ``ratio`` = bumptool's time / the script's.
+
+``error`` = 1 - coverage, where coverage is the share of the unit UV square
+that the UV triangles cover as written. For xatlas's own UVs (normalised
+separately in u and v) a second figure, ``coverage_square_texels``, is what
+its charts cover with square texels (as bumptool writes them).
+``flipped`` counts mirrored UV triangles. Stretch is Sander et al.'s (1 =
+isometric; :func:`bumptool.unwrap.uv_stats`).
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
 import numpy as np
 
 SUBJECT = "unwrap"
-PLOTS = [{"name": "stretch", "x": "seconds", "y": "stretch_l2", "xlabel": "seconds", "ylabel": "L2 stretch",
-          "aggregate": None, "pareto": False, "logx": True, "logy": False}]
+PLOTS = [
+    {"name": "stretch", "x": "seconds", "y": "stretch_l2", "xlabel": "seconds", "ylabel": "L2 stretch",
+     "aggregate": None, "pareto": True, "logx": True, "logy": False},
+    {"name": "coverage", "x": "seconds", "y": "error", "xlabel": "seconds (log)",
+     "ylabel": "1 - coverage of the UV square", "title": "unwrap: Pareto fronts of coverage against time",
+     "aggregate": None, "pareto": True, "logx": True, "logy": False},
+]
+
+PLAIN_SCRIPT = """\
+import sys
+import trimesh
+import xatlas
+mesh = trimesh.load_mesh(sys.argv[1])
+vmapping, indices, uvs = xatlas.parametrize(mesh.vertices, mesh.faces)
+xatlas.export(sys.argv[2], mesh.vertices[vmapping], indices, uvs)
+"""
+"""The peer: xatlas-python's README example, unchanged but for the file names."""
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def bench_meshes(quick: bool) -> dict:
-    """name -> Mesh, procedural (about 2-5k triangles in quick mode, 20k in full)."""
+    """name -> Mesh: icosphere, torus, capped cylinder, rock (smaller in quick mode)."""
     import trimesh
 
-    from bumptool.meshes import Mesh
+    from bumptool.meshes import Mesh, load_mesh
     from bumptool.vertex_normals import vertex_normals
 
-    sub = 3 if quick else 5
-    ico = trimesh.creation.icosphere(subdivisions=sub)
-    rng = np.random.default_rng(11)
-    noisy = ico.vertices * (1 + 0.005 * rng.standard_normal((len(ico.vertices), 1)))  # ~1/4 edge
-    sections = (48, 24) if quick else (160, 64)
-    torus = trimesh.creation.torus(1.0, 0.35, major_sections=sections[0], minor_sections=sections[1])
-    parts = [trimesh.creation.box(extents=(2.0, 1.0, 0.2)), trimesh.creation.box(extents=(0.3, 0.3, 1.5))]
-    parts[1].apply_translation([0.6, 0.0, 0.85])
-    parts.append(trimesh.creation.box(extents=(0.3, 0.3, 1.5)))
-    parts[2].apply_translation([-0.6, 0.0, 0.85])
-    cad = trimesh.util.concatenate(parts)
-    for _ in range(3 if quick else 5):
-        cad = cad.subdivide()
+    ico = trimesh.creation.icosphere(subdivisions=3 if quick else 5)
+    torus = trimesh.creation.torus(1.0, 0.35, major_sections=48 if quick else 96, minor_sections=24 if quick else 48)
+    cyl = trimesh.creation.cylinder(radius=0.5, height=2.0, sections=64 if quick else 128)
+    for _ in range(1 if quick else 2):
+        cyl = cyl.subdivide()
     out = {}
-    for name, (p, f) in {"sphere": (ico.vertices, ico.faces), "torus": (torus.vertices, torus.faces),
-                         "scan": (noisy, ico.faces), "cad": (cad.vertices, cad.faces)}.items():
-        p = np.asarray(p, float)
-        f = np.asarray(f, np.int64)
-        out[name] = Mesh(p, f, vertex_normals(p, f))
+    for name, tm in (("icosphere", ico), ("torus", torus), ("cylinder", cyl)):
+        p, f = np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64)
+        out[name] = Mesh(p, f, vertex_normals(p, f), source=f"{name}.obj")
+    out["rock"] = load_mesh(REPO / "samples" / "meshes" / "rock.ply")
     return out
 
 
-def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """One row per mesh x (max_chart_area, max_cost) setting."""
+def _layout_row(mesh, chart: dict, pack: dict) -> dict:
+    """xatlas with explicit options on a re-centred, unit-scaled mesh; coverage, stretch, flips, charts."""
+    import xatlas
+
+    from bumptool.unwrap import INVALID, model_scale, uv_coverage, uv_stats
+
+    t0 = time.perf_counter()
+    scale = model_scale(mesh.positions, mesh.faces)
+    p = ((mesh.positions - mesh.positions.mean(axis=0)) / scale).astype(np.float32)
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(p, mesh.faces.astype(np.uint32))
+    co, po = xatlas.ChartOptions(), xatlas.PackOptions()
+    for k, v in chart.items():
+        setattr(co, k, v if k != "max_chart_area" else v / scale**2)
+    for k, v in pack.items():
+        setattr(po, k, v)
+    atlas.generate(co, po)
+    vmap, idx, uv = atlas.get_mesh(0)
+    seconds = time.perf_counter() - t0
+    idx = idx.astype(np.int64).reshape(-1, 3)
+    idx = idx[(idx != INVALID).all(axis=1)]
+    w, h = int(atlas.width), int(atlas.height)
+    uv = uv.astype(np.float64)
+    square = uv * np.array([w, h]) / max(w, h, 1)
+    stats = uv_stats(mesh.positions[vmap.astype(np.int64)], uv, idx)
+    cover = uv_coverage(uv, idx)
+    return {"seconds": seconds, "error": 1.0 - cover, "coverage": cover,
+            "coverage_square_texels": uv_coverage(square, idx), "charts": int(atlas.chart_count),
+            "stretch_l2": stats["stretch_l2"], "stretch_linf": stats["stretch_linf"], "flipped": stats["flipped"],
+            "width": w, "height": h}
+
+
+def _settings(quick: bool) -> list[tuple[str, dict | None, dict | None, str | None]]:
+    """(label, chart options, pack options, quality preset) per sweep point; area as a fraction of the mesh's."""
+    ours = {"fix_winding": True}
+    pack = {"padding": 2, "resolution": 1024, "rotate_charts": False}
+    rows = [("xatlas defaults (parametrize)", {}, {}, None)]
+    rows += [(f"bumptool --quality {q}", None, None, q) for q in (("balanced",) if quick else ("fast", "balanced", "max"))]
+    if quick:
+        return rows + [("area/32, cost 2", {**ours, "area_fraction": 1 / 32}, pack, None)]
+    for k in (4, 8, 16, 32, 64):
+        rows.append((f"area/{k}, cost 2", {**ours, "area_fraction": 1 / k}, pack, None))
+    rows += [
+        ("cost 4", {**ours, "max_cost": 4.0}, pack, None),
+        ("cost 1", {**ours, "max_cost": 1.0}, pack, None),
+        ("area/16, cost 4", {**ours, "area_fraction": 1 / 16, "max_cost": 4.0}, pack, None),
+        ("2 iterations", {**ours, "max_iterations": 2}, pack, None),
+        ("area/16, 2 iterations", {**ours, "area_fraction": 1 / 16, "max_iterations": 2}, pack, None),
+        ("rotate charts + fix_winding", ours, {**pack, "rotate_charts": True}, None),
+        ("brute-force packing", ours, {**pack, "bruteForce": True}, None),
+        ("resolution 512, padding 1", ours, {**pack, "resolution": 512, "padding": 1}, None),
+        ("resolution 2048, padding 4", ours, {**pack, "resolution": 2048, "padding": 4}, None),
+    ]
+    return rows
+
+
+def _surface_area(mesh) -> float:
+    p, f = mesh.positions, mesh.faces
+    return float(0.5 * np.linalg.norm(np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]]), axis=1).sum())
+
+
+def _sweep_rows(meshes: dict, quick: bool, progress) -> list[dict]:
     from bumptool.unwrap import unwrap_mesh
 
-    settings = [(0, 2.0), (32, 2.0)] if quick else [(0, 2.0), (8, 2.0), (16, 2.0), (24, 2.0), (32, 2.0), (64, 2.0),
-                                                        (0, 1.0), (32, 1.0)]
     rows = []
-    for name, mesh in bench_meshes(quick).items():
-        area = 0.5 * np.linalg.norm(np.cross(mesh.positions[mesh.faces[:, 1]] - mesh.positions[mesh.faces[:, 0]],
-                                             mesh.positions[mesh.faces[:, 2]] - mesh.positions[mesh.faces[:, 0]]),
-                                    axis=1).sum()
-        for k, cost in settings:
-            _, r = unwrap_mesh(mesh, max_chart_area=(area / k if k else 0.0), max_cost=cost)
-            label = ("area unlimited" if not k else f"area/{k}") + f", cost {cost:g}"
-            rows.append({"series": name, "setting": label, "triangles": mesh.face_count, "seconds": r["seconds"],
-                         "error": 1.0 - r["utilisation"], "error_unit": "1 - utilisation", "utilisation": r["utilisation"], "stretch_l2": r["stretch_l2"],
-                         "stretch_linf": r["stretch_linf"], "charts": r["charts"], "flipped": r["flipped"],
-                         "chart_area_divisor": k, "max_cost": cost})
+    for name, mesh in meshes.items():
+        for label, chart, pack, quality in _settings(quick):
+            if quality is not None:
+                _, r = unwrap_mesh(mesh, quality=quality)
+                row = {"seconds": r["seconds"], "error": 1.0 - r["coverage"], "coverage": r["coverage"],
+                       "coverage_square_texels": r["coverage"], "charts": r["charts"], "stretch_l2": r["stretch_l2"],
+                       "stretch_linf": r["stretch_linf"], "flipped": r["flipped"], "width": r["width"],
+                       "height": r["height"]}
+            else:
+                chart = dict(chart)
+                frac = chart.pop("area_fraction", None)
+                if frac:
+                    chart["max_chart_area"] = _surface_area(mesh) * frac
+                row = _layout_row(mesh, chart, pack)
+            rows.append({"series": name, "setting": label, "kind": "sweep", "triangles": mesh.face_count, **row,
+                         "error_unit": "1 - coverage"})
             if progress:
                 progress()
     return rows
+
+
+def _timed(cmd: list[str], repeats: int, env: dict) -> tuple[float, subprocess.CompletedProcess]:
+    best, proc = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, check=False)
+        best = min(best, time.perf_counter() - t0)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
+    return best, proc
+
+
+def _obj_layout(path: Path) -> dict:
+    """Coverage, flips and stretch of the UVs in an OBJ written by either side."""
+    from bumptool.meshes import load_mesh
+    from bumptool.unwrap import uv_coverage, uv_stats
+
+    m = load_mesh(path)
+    s = uv_stats(m.positions, m.uvs, m.faces)
+    return {"coverage": uv_coverage(m.uvs, m.faces), "flipped": s["flipped"], "stretch_l2": s["stretch_l2"],
+            "stretch_linf": s["stretch_linf"]}
+
+
+def _whole_process_rows(meshes: dict, quick: bool, progress) -> list[dict]:
+    from bumptool.mesh_files import write_mesh
+
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    repeats = 1 if quick else 3
+    qualities = ("balanced",) if quick else ("fast", "balanced", "max")
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bumptool-bench-unwrap-") as tmp:
+        tmp = Path(tmp)
+        script = tmp / "plain_xatlas.py"
+        script.write_text(PLAIN_SCRIPT, encoding="utf-8")
+        for name, mesh in meshes.items():
+            src = tmp / (f"{name}.ply" if name == "rock" else f"{name}.obj")
+            write_mesh(type(mesh)(mesh.positions, mesh.faces), src)  # positions and faces only, like the samples
+            series = f"{name}, whole process"
+            out = tmp / f"{name}_plain.obj"
+            plain_s, _ = _timed([sys.executable, str(script), str(src), str(out)], repeats, env)
+            plain = _obj_layout(out)
+            rows.append({"series": series, "setting": "plain xatlas.parametrize script", "kind": "whole process",
+                         "seconds": plain_s, "error": 1.0 - plain["coverage"], "error_unit": "1 - coverage",
+                         "triangles": mesh.face_count, "ratio": 1.0, "peer_seconds": plain_s,
+                         "peer_coverage": plain["coverage"], **plain})
+            if progress:
+                progress()
+            for q in qualities:
+                out = tmp / f"{name}_{q}.obj"
+                ours_s, _ = _timed([sys.executable, "-m", "bumptool", "unwrap", str(src), "-o", str(out),
+                                    "--quality", q], repeats, env)
+                got = _obj_layout(out)
+                rows.append({"series": series, "setting": f"bumptool unwrap --quality {q}", "kind": "whole process",
+                             "seconds": ours_s, "error": 1.0 - got["coverage"], "error_unit": "1 - coverage",
+                             "triangles": mesh.face_count, "ratio": ours_s / plain_s, "peer_seconds": plain_s,
+                             "peer_coverage": plain["coverage"],
+                             "coverage_vs_peer": got["coverage"] - plain["coverage"], **got})
+                if progress:
+                    progress()
+    return rows
+
+
+def sweep(*, quick: bool, progress=None) -> list[dict]:
+    """Sweep rows per mesh x setting, then whole-process rows (plain script against bumptool) per mesh."""
+    meshes = bench_meshes(quick)
+    return _sweep_rows(meshes, quick, progress) + _whole_process_rows(meshes, quick, progress)

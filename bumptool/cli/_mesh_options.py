@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import finite_float, positive_int
-from bumptool.unwrap import DEFAULT_MAX_COST, DEFAULT_PADDING, DEFAULT_RESOLUTION
+from bumptool.unwrap import (
+    DEFAULT_PADDING,
+    DEFAULT_QUALITY,
+    DEFAULT_RESOLUTION,
+    QUALITY,
+)
 
 
 def add_load_options(parser: argparse.ArgumentParser) -> None:
@@ -37,10 +42,12 @@ def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
                         help=f"texels between charts (default {DEFAULT_PADDING})")
     parser.add_argument("--texels-per-unit", type=finite_float, default=0.0, metavar="T",
                         help="texel density per model unit (default 0: derived from --resolution)")
+    parser.add_argument("--quality", choices=tuple(QUALITY), default=DEFAULT_QUALITY,
+                        help=f"xatlas chart/pack preset (default {DEFAULT_QUALITY}); costs in docs/tangents.md")
     parser.add_argument("--max-chart-area", type=finite_float, default=None, metavar="A",
-                        help="largest chart in model units^2 (default: 1/32 of the mesh area; 0 = unlimited, xatlas's default)")
-    parser.add_argument("--max-cost", type=finite_float, default=DEFAULT_MAX_COST, metavar="C",
-                        help=f"xatlas chart-growing cost limit (default {DEFAULT_MAX_COST})")
+                        help="largest chart in model units^2 (default: the --quality preset's; 0 = unlimited)")
+    parser.add_argument("--max-cost", type=finite_float, default=None, metavar="C",
+                        help="xatlas chart-growing cost limit (default: the --quality preset's)")
 
 
 def unwrap_options(args: argparse.Namespace) -> dict:
@@ -49,10 +56,11 @@ def unwrap_options(args: argparse.Namespace) -> dict:
 
     if args.padding < 0:
         raise UsageError(f"--padding must be >= 0, got {args.padding}")
-    if args.texels_per_unit < 0 or (args.max_chart_area is not None and args.max_chart_area < 0) or args.max_cost <= 0:
+    if args.texels_per_unit < 0 or (args.max_chart_area is not None and args.max_chart_area < 0) or (
+            args.max_cost is not None and args.max_cost <= 0):
         raise UsageError("--texels-per-unit and --max-chart-area must be >= 0 and --max-cost > 0")
     return {"resolution": args.resolution, "padding": args.padding, "texels_per_unit": args.texels_per_unit,
-            "max_chart_area": args.max_chart_area, "max_cost": args.max_cost}
+            "max_chart_area": args.max_chart_area, "max_cost": args.max_cost, "quality": args.quality}
 
 
 def fill_report(report, res: dict) -> None:

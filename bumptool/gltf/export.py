@@ -283,6 +283,10 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
         inherited=inherited, invert=invert, channel=channel)
+    if not isinstance(mesh_path, Mesh):
+        from bumptool.meshes import load_warnings
+
+        warnings[:0] = load_warnings(mesh)
     if several:
         warnings.insert(0, several)
     elif is_gltf and multi is None and mesh.material.get("part_materials") and mesh.parts is None:

@@ -1,0 +1,268 @@
+"""Readers for Wavefront OBJ and PLY meshes: strict, line-numbered errors, numpy only.
+
+:func:`read_obj` and :func:`read_ply` return the raw arrays of a file (before
+validation, normals filling or cleanup, which :func:`bumptool.meshes.load_mesh`
+does). They replace trimesh on these two formats for three reasons: an error
+must name the line that is wrong (``f 0 1 2`` is "line 7: face index 0"), a
+file is read as it is (no merging, no reordering, no invented material), and
+``import trimesh`` alone costs about 0.35 s (it pulls in scipy.spatial), which
+is more than a whole small unwrap. PLY parsing is the ``plyfile`` library's.
+
+Conventions: OBJ ``vt`` and PLY ``s t`` / ``u v`` / ``texture_u texture_v``
+are v up, as bumptool's; polygons are split into fans (0, i, i + 1), which is
+what every other reader does.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bumptool.errors import BumptoolError
+
+PLY_UV_PROPERTIES = (("s", "t"), ("u", "v"), ("texture_u", "texture_v"), ("texture_s", "texture_t"))
+PLY_NORMAL_PROPERTIES = ("nx", "ny", "nz")
+PLY_TANGENT_PROPERTIES = ("tx", "ty", "tz", "tw")
+PLY_FACE_PROPERTIES = ("vertex_indices", "vertex_index")
+
+
+def _floats(tokens: list[str], n: int, lineno: int, path, what: str, *, minimum: int | None = None) -> list[float]:
+    need = n if minimum is None else minimum
+    if len(tokens) < need:
+        raise BumptoolError(f"line {lineno}: {what} needs {need} numbers, got {len(tokens)}", path)
+    try:
+        vals = [float(t) for t in tokens[:n]]
+    except ValueError:
+        raise BumptoolError(f"line {lineno}: {what} has a value that is not a number: "
+                            f"{' '.join(tokens[:n])!r}", path) from None
+    return vals + [0.0] * (n - len(vals))
+
+
+def _obj_index(token: str, count: int, lineno: int, path, what: str) -> int:
+    """A 1-based (or negative, relative) OBJ index -> 0-based; 0 and non-integers are errors naming the line."""
+    try:
+        i = int(token)
+    except ValueError:
+        raise BumptoolError(f"line {lineno}: face {what} index {token!r} is not an integer", path) from None
+    if i == 0:
+        raise BumptoolError(f"line {lineno}: face {what} index 0 (OBJ indices start at 1)", path)
+    return i - 1 if i > 0 else count + i
+
+
+def _parse_mtl(paths: list[Path]) -> dict[str, list[float]]:
+    colors: dict[str, list[float]] = {}
+    for p in paths:
+        try:
+            lines = p.read_text(encoding="utf-8", errors="replace").splitlines()
+        except OSError:
+            continue
+        current = None
+        for line in lines:
+            tok = line.split()
+            if not tok:
+                continue
+            if tok[0] == "newmtl" and len(tok) > 1:
+                current = " ".join(tok[1:])
+                colors.setdefault(current, [1.0, 1.0, 1.0, 1.0])
+            elif current is not None and tok[0] == "Kd" and len(tok) >= 4:
+                try:
+                    colors[current][:3] = [float(x) for x in tok[1:4]]
+                except ValueError:
+                    pass
+            elif current is not None and tok[0] in ("d", "Tr") and len(tok) >= 2:
+                try:
+                    a = float(tok[1])
+                except ValueError:
+                    continue
+                colors[current][3] = a if tok[0] == "d" else 1.0 - a
+    return colors
+
+
+def read_obj(path: str | os.PathLike) -> dict[str, Any]:
+    """Parse a Wavefront OBJ file.
+
+    Returns a dict: positions (N, 3) float64, faces (F, 3) int64, uvs (N, 2)
+    or None, normals (N, 3) or None, parts (F,) int32 or None (one part per
+    ``usemtl`` material, as trimesh did), material (name and
+    ``base_color_factor`` from the .mtl's Kd/d, or {}), notes.
+
+    When faces only name positions (``f 1 2 3``) the vertices are the file's
+    ``v`` lines in order. When they also name ``vt``/``vn`` indices, each
+    distinct (v, vt, vn) corner is one vertex, in order of first use (the
+    file's order when the three indices agree everywhere). If only some
+    corners have UVs (or normals) the mesh has none, and ``notes`` says so.
+
+    Raises BumptoolError naming the file and the line: index 0, an index out
+    of range, a face with fewer than 3 corners, a coordinate that is not a number.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8", errors="replace")
+    except OSError as e:
+        raise BumptoolError(f"cannot read: {e.strerror or e}", path) from None
+    v: list[list[float]] = []
+    vt: list[list[float]] = []
+    vn: list[list[float]] = []
+    corners: list[tuple[int, int, int]] = []
+    corner_line: list[int] = []
+    face_part: list[int] = []
+    materials: list[str] = []  # usemtl name of each part
+    part_of: dict[str, int] = {}
+    mtllibs: list[str] = []
+    current = ""  # usemtl in force
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        tok = raw.split()
+        if not tok or tok[0].startswith("#"):
+            continue
+        key = tok[0]
+        if key == "v":
+            v.append(_floats(tok[1:], 3, lineno, path, "vertex"))
+        elif key == "vt":
+            vt.append(_floats(tok[1:], 2, lineno, path, "texture coordinate", minimum=1))
+        elif key == "vn":
+            vn.append(_floats(tok[1:], 3, lineno, path, "normal"))
+        elif key == "f":
+            if len(tok) < 4:
+                raise BumptoolError(f"line {lineno}: a face needs at least 3 corners, got {len(tok) - 1}", path)
+            face: list[tuple[int, int, int]] = []
+            for t in tok[1:]:
+                s = t.split("/")
+                vi = _obj_index(s[0], len(v), lineno, path, "vertex")
+                ti = _obj_index(s[1], len(vt), lineno, path, "texture") if len(s) > 1 and s[1] else -1
+                ni = _obj_index(s[2], len(vn), lineno, path, "normal") if len(s) > 2 and s[2] else -1
+                if vi < 0 or (len(s) > 1 and s[1] and ti < 0) or (len(s) > 2 and s[2] and ni < 0):
+                    raise BumptoolError(f"line {lineno}: relative index {t!r} points before the first element",
+                                        path)
+                face.append((vi, ti, ni))
+            if current not in part_of:
+                part_of[current] = len(materials)
+                materials.append(current)
+            part = part_of[current]
+            for k in range(1, len(face) - 1):  # fan
+                corners += [face[0], face[k], face[k + 1]]
+                corner_line += [lineno] * 3
+                face_part.append(part)
+        elif key == "usemtl":
+            current = " ".join(tok[1:])
+        elif key == "mtllib":
+            mtllibs += tok[1:]
+    if not corners:
+        raise BumptoolError("mesh has no faces" if v else "mesh has no faces (no 'v' and 'f' lines: is it an OBJ?)",
+                            path)
+    c = np.asarray(corners, dtype=np.int64)
+    lines = np.asarray(corner_line, dtype=np.int64)
+    for col, arr, what in ((0, v, "vertex"), (1, vt, "texture"), (2, vn, "normal")):
+        bad = c[:, col] >= len(arr)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise BumptoolError(f"line {lines[k]}: face {what} index {c[k, col] + 1} is out of range "
+                                f"(the file has {len(arr)})", path)
+    notes: dict[str, Any] = {}
+    has_t = c[:, 1] >= 0
+    has_n = c[:, 2] >= 0
+    use_t, use_n = bool(has_t.all()), bool(has_n.all())
+    if has_t.any() and not use_t:
+        notes["uvs_dropped"] = "only some face corners have UVs; the mesh is treated as having none"
+    if has_n.any() and not use_n:
+        notes["file_normals_dropped"] = "only some face corners have normals; they are computed instead"
+    P = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+    T = np.asarray(vt, dtype=np.float64).reshape(-1, 2)
+    N = np.asarray(vn, dtype=np.float64).reshape(-1, 3)
+    same = (not use_t or (np.array_equal(c[:, 1], c[:, 0]) and len(T) == len(P))) and \
+           (not use_n or (np.array_equal(c[:, 2], c[:, 0]) and len(N) == len(P)))
+    if same:
+        positions, faces = P, c[:, 0]
+        uvs = T if use_t else None
+        normals = N if use_n else None
+    else:
+        key = np.stack([c[:, 0], c[:, 1] if use_t else np.zeros(len(c), np.int64),
+                        c[:, 2] if use_n else np.zeros(len(c), np.int64)], axis=1)
+        uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")  # first-use order
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        uniq = uniq[order]
+        faces = rank[inverse.reshape(-1)]
+        positions = P[uniq[:, 0]]
+        uvs = T[uniq[:, 1]] if use_t else None
+        normals = N[uniq[:, 2]] if use_n else None
+    colors = _parse_mtl([path.parent / m for m in mtllibs]) if mtllibs else {}
+    used = [m for m in materials if m]
+    material: dict[str, Any] = {}
+    if used:
+        material["name"] = used[0]
+        if used[0] in colors:
+            material["base_color_factor"] = [float(x) for x in colors[used[0]]]
+    parts = np.asarray(face_part, dtype=np.int32) if len(materials) > 1 else None
+    notes["parts"] = len(materials)
+    return {"positions": positions, "faces": faces.reshape(-1, 3), "uvs": uvs, "normals": normals,
+            "parts": parts, "material": material, "notes": notes}
+
+
+def read_ply(path: str | os.PathLike) -> dict[str, Any]:
+    """Parse an ASCII or binary PLY file (``plyfile``).
+
+    Returns positions, faces (polygons as fans), uvs (``s t``, ``u v``,
+    ``texture_u texture_v`` or ``texture_s texture_t``) or None, normals
+    (``nx ny nz``) or None, tangents (``tx ty tz tw``, as stored) or None,
+    parts None, material {}, notes. Raises BumptoolError naming the file.
+    """
+    from plyfile import PlyData
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as fo:
+            ply = PlyData.read(fo)
+    except OSError as e:
+        raise BumptoolError(f"cannot read: {e.strerror or e}", path) from None
+    except Exception as e:  # noqa: BLE001 - any parser failure is a bad file
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise BumptoolError(f"cannot read as PLY: {msg}", path) from None
+    names = [el.name for el in ply.elements]
+    if "vertex" not in names:
+        raise BumptoolError("cannot read as PLY: no 'vertex' element", path)
+    vert = ply["vertex"].data
+    props = set(vert.dtype.names or ())
+    if not {"x", "y", "z"} <= props:
+        raise BumptoolError("cannot read as PLY: the vertex element has no x y z", path)
+
+    def cols(keys):
+        return np.stack([np.asarray(vert[k], dtype=np.float64) for k in keys], axis=1)
+
+    positions = cols(("x", "y", "z"))
+    if "face" not in names:
+        raise BumptoolError("mesh has no faces", path)
+    face = ply["face"].data
+    fkey = next((k for k in PLY_FACE_PROPERTIES if k in (face.dtype.names or ())), None)
+    if fkey is None:
+        raise BumptoolError("cannot read as PLY: the face element has no vertex_indices", path)
+    lists = face[fkey]
+    if len(lists) == 0:
+        raise BumptoolError("mesh has no faces", path)
+    try:
+        if lists.dtype != object:  # fixed-length lists come back as a 2-D array
+            groups = [(np.arange(len(lists)), np.asarray(lists, dtype=np.int64).reshape(len(lists), -1))]
+        else:
+            counts = np.fromiter((len(p) for p in lists), dtype=np.int64, count=len(lists))
+            groups = [(np.flatnonzero(counts == n), np.stack([np.asarray(lists[i], dtype=np.int64)
+                                                              for i in np.flatnonzero(counts == n)]).reshape(-1, n))
+                      for n in np.unique(counts)]
+    except (TypeError, ValueError) as e:
+        raise BumptoolError(f"cannot read as PLY: bad face list ({e})", path) from None
+    tri_of, tris = [], []
+    for ids, arr in groups:
+        if arr.shape[1] < 3:
+            raise BumptoolError(f"face {int(ids[0])} has {arr.shape[1]} corners; a face needs at least 3", path)
+        for k in range(1, arr.shape[1] - 1):  # fan (0, k, k + 1)
+            tris.append(np.stack([arr[:, 0], arr[:, k], arr[:, k + 1]], axis=1))
+            tri_of.append(ids * 1024 + k)
+    order = np.argsort(np.concatenate(tri_of), kind="stable")  # file order, each polygon's fan together
+    faces = np.concatenate(tris)[order]
+    uvs = next((cols(pair) for pair in PLY_UV_PROPERTIES if set(pair) <= props), None)
+    normals = cols(PLY_NORMAL_PROPERTIES) if set(PLY_NORMAL_PROPERTIES) <= props else None
+    tangents = cols(PLY_TANGENT_PROPERTIES) if set(PLY_TANGENT_PROPERTIES) <= props else None
+    return {"positions": positions, "faces": faces.reshape(-1, 3), "uvs": uvs, "normals": normals,
+            "tangents": tangents, "parts": None, "material": {}, "notes": {"parts": 1}}
