@@ -362,3 +362,181 @@ def test_gltf_part_materials_recorded(tmp_path):
     one = tmp_path / "one.glb"
     write_gltf(m, one, material=MaterialSpec(name="A"))
     assert "part_materials" not in load_mesh(one).material
+
+
+# ---------------------------------------------------------------- OBJ/PLY readers, degenerate faces, NaN
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+
+def _corner_table(m):
+    """Per-corner (position, uv, normal) rows rounded to 6 digits: independent of vertex indexing."""
+    cols = [m.positions[m.faces].reshape(-1, 3)]
+    if m.uvs is not None:
+        cols.append(m.uvs[m.faces].reshape(-1, 2))
+    if m.normals is not None:
+        cols.append(m.normals[m.faces].reshape(-1, 3))
+    return np.round(np.concatenate(cols, axis=1), 6)
+
+
+@pytest.mark.parametrize("src", ["samples/meshes/wall.obj", "samples/meshes/pillar.obj", "samples/meshes/rock.ply"])
+def test_readers_agree_with_trimesh(src):
+    """The OBJ/PLY readers give the same corners (positions, UVs, normals) as trimesh, the independent reader."""
+    import trimesh
+
+    from bumptool.mesh_readers import read_obj, read_ply
+
+    d = read_obj(src) if src.endswith(".obj") else read_ply(src)
+    ours = Mesh(d["positions"], d["faces"], d["normals"], d["uvs"])
+    tm = trimesh.load(src, process=False, maintain_order=True, force="mesh")
+    uv = getattr(tm.visual, "uv", None)
+    theirs = Mesh(np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64),
+                  np.asarray(tm.vertex_normals, float) if d["normals"] is not None else None,
+                  None if uv is None or d["uvs"] is None else np.asarray(uv, float))
+    assert np.array_equal(_corner_table(ours), _corner_table(theirs))
+
+
+def test_obj_reader_indices_polygons_and_materials(tmp_path):
+    """Negative indices, a quad (fan split), separate v/vt/vn indices, usemtl parts and the .mtl's Kd."""
+    (tmp_path / "m.mtl").write_text("newmtl red\nKd 0.8 0 0\nd 0.5\nnewmtl blue\nKd 0 0 1\n")
+    p = tmp_path / "m.obj"
+    p.write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
+                 "usemtl red\nf 1/1/1 2/2/1 3/3/1 4/4/1\nusemtl blue\nf -4/-4/-1 -2/-2/-1 -1/-1/-1\n")
+    m = load_mesh(p)
+    assert m.face_count == 3 and m.vertex_count == 4
+    assert m.material == {"name": "red", "base_color_factor": [0.8, 0.0, 0.0, 0.5]}
+    assert m.parts.tolist() == [0, 0, 1]
+    want = np.array([[[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 0, 0], [1, 1, 0], [0, 1, 0]],
+                     [[0, 0, 0], [1, 1, 0], [0, 1, 0]]], float)
+    assert np.array_equal(m.positions[m.faces], want) and np.array_equal(m.uvs[m.faces], want[:, :, :2])
+    assert np.allclose(m.normals, [0, 0, 1])
+
+
+@pytest.mark.parametrize("text,message", [
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "line 4: face vertex index 0 (OBJ indices start at 1)"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\n# c\nf 1 2 9\n", "line 5: face vertex index 9 is out of range (the file has 3)"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/2 3/1\n", "line 5: face texture index 2 is out of range"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", "line 4: a face needs at least 3 corners"),
+    ("v 0 0 zero\nf 1 2 3\n", "line 1: vertex has a value that is not a number"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -7\n", "line 4: relative index '-7' points before the first element"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "line 4: face vertex index 'x' is not an integer"),
+])
+def test_obj_errors_name_the_line(tmp_path, text, message):
+    """Bad OBJ lines are one BumptoolError naming the file and the line."""
+    p = tmp_path / "bad.obj"
+    p.write_text(text)
+    with pytest.raises(BumptoolError) as e:
+        load_mesh(p)
+    assert str(e.value).startswith(f"{p}: ") and message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_ply_ascii_polygons_uvs_tangents(tmp_path):
+    """ASCII PLY with a quad and a triangle, s/t UVs and tx..tw: fans, UVs and tangents as stored."""
+    p = tmp_path / "a.ply"
+    p.write_text("ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+                 "property float s\nproperty float t\nproperty float tx\nproperty float ty\nproperty float tz\n"
+                 "property float tw\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
+                 "0 0 0 0 0 1 0 0 1\n1 0 0 1 0 1 0 0 1\n1 1 0 1 1 1 0 0 1\n0 1 0 0 1 1 0 0 -1\n2 0 0 1 0 1 0 0 1\n"
+                 "4 0 1 2 3\n3 1 4 2\n")
+    m = load_mesh(p)
+    assert m.faces.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 2]]
+    assert np.allclose(m.uvs, [[0, 0], [1, 0], [1, 1], [0, 1], [1, 0]])
+    assert m.tangents[:, 3].tolist() == [1, 1, 1, -1, 1] and m.notes["file_tangents"] == "read"
+
+
+@settings(deadline=None, max_examples=25)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 12), st.sampled_from(["repeat", "coincident", "collinear"]))
+def test_some_degenerate_faces_dropped_with_count(tmp_path_factory, seed, extra, kind):
+    """Property: k degenerate faces added to a good mesh are dropped on load, counted, and the rest kept as written."""
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    tm = trimesh.creation.icosphere(subdivisions=1)
+    p, f = np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64)
+    bad = []
+    for _ in range(extra):
+        a, b = rng.integers(0, len(p), 2)
+        if kind == "repeat":
+            bad.append([a, a, b])
+        elif kind == "coincident":
+            p = np.concatenate([p, p[[a, a, a]]])
+            bad.append(list(range(len(p) - 3, len(p))))
+        else:  # three distinct vertices on one line
+            t = rng.uniform(0.1, 0.9)
+            p = np.concatenate([p, p[[a, b]], (1 - t) * p[[a]] + t * p[[b]]])
+            bad.append([len(p) - 3, len(p) - 1, len(p) - 2])
+    order = rng.permutation(len(f) + len(bad))
+    allf = np.concatenate([f, np.asarray(bad, np.int64)])[order]
+    path = tmp_path_factory.mktemp("deg") / "d.obj"
+    path.write_text("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in p) + "".join(f"f {a + 1} {b + 1} {c + 1}\n"
+                                                                                for a, b, c in allf))
+    m = load_mesh(path)
+    from bumptool.meshes import load_warnings
+
+    keep = order < len(f)
+    assert m.notes["degenerate_faces_dropped"] == len(bad) == int((~keep).sum())
+    assert np.array_equal(m.faces, allf[keep]) and m.vertex_count == len(p)
+    assert any(f"{len(bad)} degenerate faces" in w for w in load_warnings(m))
+
+
+@pytest.mark.parametrize("kind", ["same_point", "collinear"])
+def test_only_degenerate_faces_is_an_error(tmp_path, kind):
+    """A mesh of nothing but zero-area faces is one BumptoolError naming the file."""
+    p = tmp_path / f"{kind}.obj"
+    v = "v 1 2 3\nv 1 2 3\nv 1 2 3\n" if kind == "same_point" else "v 0 0 0\nv 1 1 1\nv 2 2 2\nv 3 3 3\n"
+    p.write_text(v + ("f 1 2 3\n" if kind == "same_point" else "f 1 2 3\nf 2 4 3\n"))
+    with pytest.raises(BumptoolError, match="faces are degenerate") as e:
+        load_mesh(p)
+    assert str(e.value).startswith(str(p))
+
+
+@settings(deadline=None, max_examples=25)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["nan", "inf", "-inf"]), st.sampled_from([".obj", ".ply"]))
+def test_nan_or_inf_positions_are_an_error(tmp_path_factory, seed, value, ext):
+    """Property: one NaN/inf coordinate anywhere in an OBJ or PLY is a one-line error naming the file and vertex."""
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    tm = trimesh.creation.icosphere(subdivisions=1)
+    p = np.asarray(tm.vertices, float)
+    i, c = int(rng.integers(len(p))), int(rng.integers(3))
+    p[i, c] = float(value)
+    path = tmp_path_factory.mktemp("nan") / f"n{ext}"
+    from bumptool.mesh_files import write_obj, write_ply
+
+    (write_obj if ext == ".obj" else write_ply)(Mesh(p, np.asarray(tm.faces, np.int64)), path)
+    with pytest.raises(BumptoolError, match=f"not finite .*first at vertex {i}") as e:
+        load_mesh(path)
+    assert str(e.value).startswith(str(path)) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("attr", ["positions", "normals", "uvs", "tangents"])
+def test_non_finite_output_never_written(tmp_path, attr):
+    """Every mesh writer refuses NaN in positions, normals, UVs or tangents, and leaves no file."""
+    from bumptool.tangents import mesh_with_tangents
+
+    m, _ = mesh_with_tangents(load_mesh("samples/meshes/wall.obj"))
+    getattr(m, attr)[3, 0] = np.nan
+    for ext in (".glb", ".gltf", ".obj", ".ply"):
+        out = tmp_path / f"o{ext}"
+        with pytest.raises(BumptoolError, match=f"refusing to write 1 non-finite .*{attr}"):
+            write_mesh(m, out, force_tangents=True)
+        assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@settings(deadline=None, max_examples=25)
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 1.0))
+def test_degenerate_uvs_never_give_nan_tangents(seed, collapse):
+    """Property: UVs with a random share collapsed to one point (zero-area UV triangles) give finite unit tangents."""
+    from bumptool.meshes import check_finite_output
+    from bumptool.tangents import mesh_with_tangents
+
+    rng = np.random.default_rng(seed)
+    m = load_mesh("samples/meshes/wall.obj")
+    uv = m.uvs.copy()
+    uv[rng.random(len(uv)) < collapse] = uv[0]
+    out, _ = mesh_with_tangents(Mesh(m.positions, m.faces, m.normals, uv))
+    assert np.isfinite(out.tangents).all()
+    assert np.allclose(np.linalg.norm(out.tangents[:, :3], axis=1), 1) and set(np.unique(out.tangents[:, 3])) <= {-1, 1}
+    check_finite_output(out)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bumptool.meshes import Mesh, load_mesh
-from bumptool.unwrap import unwrap_mesh, uv_stats
+from bumptool.unwrap import unwrap_mesh, uv_coverage, uv_stats
 from bumptool.vertex_normals import vertex_normals
 
 
@@ -123,3 +123,134 @@ def test_unwrap_deterministic_with_parts():
     b, _ = unwrap_mesh(m)
     assert ra["parts"] == 3
     assert a.uvs.tobytes() == b.uvs.tobytes() and a.faces.tobytes() == b.faces.tobytes()
+
+
+# ------------------------------------------------------------ scale, degenerate input, presets
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bumptool.errors import BumptoolError
+
+
+def _ico(sub=2, scale=1.0, offset=(0.0, 0.0, 0.0)):
+    import trimesh
+
+    tm = trimesh.creation.icosphere(subdivisions=sub)
+    p = np.asarray(tm.vertices, float) * scale + np.asarray(offset)
+    f = np.asarray(tm.faces, np.int64)
+    return Mesh(p, f, vertex_normals(p, f))
+
+
+def _sound(out, r, mesh):
+    """The layout invariants every unwrap must hold: finite UVs in [0, 1], no flips, every face on its positions."""
+    assert np.isfinite(out.uvs).all() and out.uvs.min() >= 0 and out.uvs.max() <= 1
+    assert r["flipped"] == 0 and r["charts"] >= 1
+    assert np.array_equal(out.positions[out.faces], mesh.positions[mesh.faces])
+    assert np.isclose(r["coverage"], uv_coverage(out.uvs, out.faces))
+
+
+def test_power_of_two_scale_gives_identical_bytes():
+    """The input is divided by a power of two near the median edge: x 2^-30 and x 2^30 unwrap to the same UV bytes."""
+    base, _ = unwrap_mesh(_ico())
+    for k in (-30, -7, 5, 30):
+        out, r = unwrap_mesh(_ico(scale=2.0**k))
+        assert out.uvs.tobytes() == base.uvs.tobytes() and out.faces.tobytes() == base.faces.tobytes()
+        assert r["model_scale"] == pytest.approx(unwrap_mesh(_ico())[1]["model_scale"] * 2.0**k, rel=0)
+
+
+@pytest.mark.parametrize("diameter", [0.007, 20000.0])
+def test_7mm_and_10km_models_unwrap(diameter):
+    """Issue 9: a 7 mm sphere (xatlas alone makes 0 charts) and a 10 km one unwrap like the unit sphere."""
+    import xatlas
+
+    m = _ico(sub=4, scale=diameter / 2)
+    _, ref = unwrap_mesh(_ico(sub=4))
+    out, r = unwrap_mesh(m)
+    _sound(out, r, m)
+    assert r["coverage"] > 0.8 * ref["coverage"] and r["charts"] <= 3 * ref["charts"]
+    if diameter < 1:  # the failure it fixes: raw xatlas on the millimetre model
+        a = xatlas.Atlas()
+        a.add_mesh((m.positions - m.positions.mean(axis=0)).astype(np.float32), m.faces.astype(np.uint32))
+        a.generate()
+        assert a.chart_count == 0
+
+
+@settings(deadline=None, max_examples=12)
+@given(st.floats(min_value=-6.0, max_value=6.0), st.tuples(*[st.floats(-1e3, 1e3)] * 3))
+def test_any_scale_and_offset_unwraps(log_scale, offset):
+    """Property: scales 1e-6..1e6 and offsets far from the origin unwrap soundly, covering about what scale 1 covers."""
+    s = 10.0**log_scale
+    m = _ico(sub=2, scale=s, offset=np.asarray(offset) * s)
+    out, r = unwrap_mesh(m)
+    _sound(out, r, m)
+    assert r["coverage"] > 0.3
+
+
+def test_no_charts_is_one_line_error_not_nan():
+    """Slivers that pass the load check but that xatlas cannot chart: a BumptoolError naming the file, never NaN UVs."""
+    x = np.arange(8, dtype=float)
+    p = np.concatenate([np.column_stack([x, np.zeros(8), np.zeros(8)]),
+                        np.column_stack([x + 0.5, np.full(8, 1e-9), np.zeros(8)])])
+    f = np.array([[i, i + 1, 8 + i] for i in range(7)], np.int64)
+    with pytest.raises(BumptoolError, match="xatlas made no charts") as e:
+        unwrap_mesh(Mesh(p, f, vertex_normals(p, f), source="slivers.obj"))
+    assert str(e.value).startswith("slivers.obj:") and "\n" not in str(e.value)
+
+
+def test_zero_area_faces_only_is_an_error():
+    """Every face zero-area (three coincident corners) given straight to unwrap_mesh: an error, not NaN."""
+    p = np.zeros((3, 3))
+    with pytest.raises(BumptoolError, match="no charts"):
+        unwrap_mesh(Mesh(p, np.array([[0, 1, 2]]), source="same_point.obj"))
+
+
+@settings(deadline=None, max_examples=15)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_coincident_vertices_unwrap(seed, copies):
+    """Property: unwelded duplicate vertices (each face with its own copies) still unwrap soundly, nothing dropped."""
+    rng = np.random.default_rng(seed)
+    m = _ico(sub=1)
+    pick = rng.choice(m.face_count, size=min(copies * 5, m.face_count), replace=False)
+    p, f = m.positions.copy(), m.faces.copy()
+    for fi in pick:  # split face fi off onto new, coincident vertices
+        f[fi] = len(p) + np.arange(3)
+        p = np.concatenate([p, m.positions[m.faces[fi]]])
+    mesh = Mesh(p, f, vertex_normals(p, f))
+    out, r = unwrap_mesh(mesh)
+    _sound(out, r, mesh)
+    assert out.face_count == mesh.face_count
+
+
+def test_quality_presets():
+    """fast / balanced / max all lay out with 0 flips; max (best of its costs) covers at least balanced's."""
+    import trimesh
+
+    tm = trimesh.creation.torus(1.0, 0.35, major_sections=32, minor_sections=16)
+    m = tri_mesh(tm)
+    got = {}
+    for q in ("fast", "balanced", "max"):
+        out, r = unwrap_mesh(m, quality=q)
+        _sound(out, r, m)
+        got[q] = r
+    assert got["max"]["coverage"] >= got["balanced"]["coverage"]
+    assert got["fast"]["options"]["max_chart_area"] > 0 and got["balanced"]["options"]["max_chart_area"] == 0
+    with pytest.raises(BumptoolError, match="unknown unwrap quality"):
+        unwrap_mesh(m, quality="ultra")
+
+
+@settings(deadline=None, max_examples=40)
+@given(st.integers(0, 2**32 - 1), st.integers(3, 40), st.integers(1, 30))
+def test_face_components_match_scipy(seed, n, faces):
+    """face_components partitions faces exactly as scipy's connected_components does (the independent oracle)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from bumptool.unwrap import face_components
+
+    f = np.random.default_rng(seed).integers(0, n, (faces, 3))
+    rows, cols = f.ravel(), np.roll(f, -1, axis=1).ravel()
+    _, lab = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
+    a, b = lab[f[:, 0]], face_components(f, n)
+    assert len(set(zip(a, b))) == len(set(a)) == len(set(b))
+    assert b.min() == 0 and b.max() == len(set(b)) - 1
