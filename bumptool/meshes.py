@@ -32,15 +32,10 @@ from typing import Any
 import numpy as np
 
 from bumptool.errors import BumptoolError
-from bumptool.stored_tangents import (
-    gltf_material_indices,
-    gltf_tangents,
-    ply_tangents,
-    transform_tangents,
-)
+from bumptool.names import MESH_SUFFIXES as MESH_EXTENSIONS
+from bumptool.stored_tangents import gltf_material_indices, gltf_tangents, ply_tangents, transform_tangents
 from bumptool.vertex_normals import unit_scaled, vertex_normals
 
-MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 DEFAULT_MERGE_DISTANCE = 1e-6
 DEGENERATE_RELATIVE_AREA = 1e-10
 """A face is degenerate when |cross(e1, e2)| <= this x its longest edge squared (height/length ~ 1e-10)."""

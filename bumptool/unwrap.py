@@ -31,14 +31,15 @@ from typing import Any
 import numpy as np
 
 from bumptool.errors import BumptoolError
+from bumptool.names import DEFAULT_UNWRAP_QUALITY, UNWRAP_QUALITIES
 
 DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
-QUALITY: dict[str, dict] = {
-    "fast": {"chart_area_fraction": 1.0 / 32.0, "max_costs": (2.0,), "brute_force": False},
-    "balanced": {"chart_area_fraction": 0.0, "max_costs": (2.0,), "brute_force": False},
-    "max": {"chart_area_fraction": 0.0, "max_costs": (2.0, 4.0), "brute_force": False},
-}
+QUALITY: dict[str, dict] = dict(zip(UNWRAP_QUALITIES, (
+    {"chart_area_fraction": 1.0 / 32.0, "max_costs": (2.0,), "brute_force": False},  # fast
+    {"chart_area_fraction": 0.0, "max_costs": (2.0,), "brute_force": False},  # balanced
+    {"chart_area_fraction": 0.0, "max_costs": (2.0, 4.0), "brute_force": False},  # max
+), strict=True))
 """Chart and pack settings per ``--quality``, chosen by the unwrap benchmark (docs/tangents.md, "Unwrap").
 
 ``chart_area_fraction``: xatlas ``max_chart_area`` = this x the mesh's surface
@@ -48,7 +49,7 @@ that covers most of the square is kept (ties: the first). ``brute_force``:
 xatlas's exhaustive packing search. All presets use ``max_iterations`` 1,
 ``fix_winding`` and no chart rotation (rotation mirrored charts in every
 benchmark run, even with ``fix_winding``)."""
-DEFAULT_QUALITY = "balanced"
+DEFAULT_QUALITY = DEFAULT_UNWRAP_QUALITY
 DEFAULT_MAX_ITERATIONS = 1
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14

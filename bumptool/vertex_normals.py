@@ -15,7 +15,7 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 
 
 def unit_scaled(positions: np.ndarray) -> np.ndarray:
-    """Positions (float64) re-centred on their mean and multiplied by the power of two that brings max |p| into [0.5, 1).
+    """Positions (float64) re-centred on their mean, times the power of two that brings max |p| into [0.5, 1).
 
     Scaling by a power of two is exact, so every ratio (normal directions,
     angles, relative areas) is unchanged bit for bit.

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bumptool.errors import BumptoolError
 from bumptool.mesh_files import write_mesh
@@ -322,7 +324,8 @@ def test_tangents_on_some_primitives_only_are_dropped(tmp_path):
 
 
 def test_unwrap_skip_carries_good_tangents_and_drops_bad(tmp_path):
-    """`unwrap` of a mesh that has UVs: good stored tangents reach a PLY output; NaN ones are left out, with a warning."""
+    """`unwrap` of a mesh that has UVs: good stored tangents reach a PLY output; NaN ones are left out, with a
+    warning."""
     import math
 
     from bumptool.mesh_files import unwrap_file
@@ -366,8 +369,6 @@ def test_gltf_part_materials_recorded(tmp_path):
 
 # ---------------------------------------------------------------- OBJ/PLY readers, degenerate faces, NaN
 
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 
 def _corner_table(m):
@@ -469,8 +470,8 @@ def test_some_degenerate_faces_dropped_with_count(tmp_path_factory, seed, extra,
     order = rng.permutation(len(f) + len(bad))
     allf = np.concatenate([f, np.asarray(bad, np.int64)])[order]
     path = tmp_path_factory.mktemp("deg") / "d.obj"
-    path.write_text("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in p) + "".join(f"f {a + 1} {b + 1} {c + 1}\n"
-                                                                                for a, b, c in allf))
+    text = "".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in p)
+    path.write_text(text + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in allf))
     m = load_mesh(path)
     from bumptool.meshes import load_warnings
 

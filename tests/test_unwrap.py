@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from bumptool.errors import BumptoolError
 from bumptool.meshes import Mesh, load_mesh
 from bumptool.unwrap import unwrap_mesh, uv_coverage, uv_stats
 from bumptool.vertex_normals import vertex_normals
@@ -127,10 +130,7 @@ def test_unwrap_deterministic_with_parts():
 
 # ------------------------------------------------------------ scale, degenerate input, presets
 
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from bumptool.errors import BumptoolError
 
 
 def _ico(sub=2, scale=1.0, offset=(0.0, 0.0, 0.0)):
@@ -252,5 +252,5 @@ def test_face_components_match_scipy(seed, n, faces):
     rows, cols = f.ravel(), np.roll(f, -1, axis=1).ravel()
     _, lab = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
     a, b = lab[f[:, 0]], face_components(f, n)
-    assert len(set(zip(a, b))) == len(set(a)) == len(set(b))
+    assert len(set(zip(a, b, strict=True))) == len(set(a)) == len(set(b))
     assert b.min() == 0 and b.max() == len(set(b)) - 1

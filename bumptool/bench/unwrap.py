@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bumptool.names import UNWRAP_QUALITIES
+
 SUBJECT = "unwrap"
 PLOTS = [
     {"name": "stretch", "x": "seconds", "y": "stretch_l2", "xlabel": "seconds", "ylabel": "L2 stretch",
@@ -116,7 +118,7 @@ def _settings(quick: bool) -> list[tuple[str, dict | None, dict | None, str | No
     ours = {"fix_winding": True}
     pack = {"padding": 2, "resolution": 1024, "rotate_charts": False}
     rows = [("xatlas defaults (parametrize)", {}, {}, None)]
-    rows += [(f"bumptool --quality {q}", None, None, q) for q in (("balanced",) if quick else ("fast", "balanced", "max"))]
+    rows += [(f"bumptool --quality {q}", None, None, q) for q in (("balanced",) if quick else UNWRAP_QUALITIES)]
     if quick:
         return rows + [("area/32, cost 2", {**ours, "area_fraction": 1 / 32}, pack, None)]
     for k in (4, 8, 16, 32, 64):
@@ -192,7 +194,7 @@ def _whole_process_rows(meshes: dict, quick: bool, progress) -> list[dict]:
 
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     repeats = 1 if quick else 3
-    qualities = ("balanced",) if quick else ("fast", "balanced", "max")
+    qualities = ("balanced",) if quick else UNWRAP_QUALITIES
     rows = []
     with tempfile.TemporaryDirectory(prefix="bumptool-bench-unwrap-") as tmp:
         tmp = Path(tmp)

@@ -5,12 +5,8 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import finite_float, positive_int
-from bumptool.unwrap import (
-    DEFAULT_PADDING,
-    DEFAULT_QUALITY,
-    DEFAULT_RESOLUTION,
-    QUALITY,
-)
+from bumptool.names import DEFAULT_UNWRAP_QUALITY, UNWRAP_QUALITIES
+from bumptool.unwrap import DEFAULT_PADDING, DEFAULT_RESOLUTION
 
 
 def add_load_options(parser: argparse.ArgumentParser) -> None:
@@ -24,7 +20,7 @@ def add_load_options(parser: argparse.ArgumentParser) -> None:
 
 def add_tangent_options(parser: argparse.ArgumentParser) -> None:
     """--weighting, --bitangents and --recompute-tangents (tangents and gltf)."""
-    from bumptool.tangents import DEFAULT_WEIGHTING, WEIGHTINGS
+    from bumptool.names import DEFAULT_WEIGHTING, WEIGHTINGS
 
     parser.add_argument("--weighting", choices=WEIGHTINGS, default=DEFAULT_WEIGHTING,
                         help="how corners are averaged: angle (default, as MikkTSpace) or area (Lengyel-style)")
@@ -42,8 +38,8 @@ def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
                         help=f"texels between charts (default {DEFAULT_PADDING})")
     parser.add_argument("--texels-per-unit", type=finite_float, default=0.0, metavar="T",
                         help="texel density per model unit (default 0: derived from --resolution)")
-    parser.add_argument("--quality", choices=tuple(QUALITY), default=DEFAULT_QUALITY,
-                        help=f"xatlas chart/pack preset (default {DEFAULT_QUALITY}); costs in docs/tangents.md")
+    parser.add_argument("--quality", choices=UNWRAP_QUALITIES, default=DEFAULT_UNWRAP_QUALITY,
+                        help=f"xatlas chart/pack preset (default {DEFAULT_UNWRAP_QUALITY}); costs in docs/tangents.md")
     parser.add_argument("--max-chart-area", type=finite_float, default=None, metavar="A",
                         help="largest chart in model units^2 (default: the --quality preset's; 0 = unlimited)")
     parser.add_argument("--max-cost", type=finite_float, default=None, metavar="C",

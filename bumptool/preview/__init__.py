@@ -23,9 +23,19 @@ import numpy as np
 
 from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.preview.defaults import (DEFAULT_DISTANCE, DEFAULT_FOV, DEFAULT_LIGHT, DEFAULT_SIZE,
-                                       DEFAULT_TARGET_TEXELS, DEFAULT_TILT, LAYERED_TECHNIQUES, MAX_DEPTH, MAX_LAYERS, MAX_SIZE,
-                                       PARALLAX_TECHNIQUES, SHADINGS, TECHNIQUES)
+from bumptool.names import LAYERED_TECHNIQUES, PARALLAX_TECHNIQUES, SHADINGS
+from bumptool.names import PREVIEW_TECHNIQUES as TECHNIQUES
+from bumptool.preview.defaults import (
+    DEFAULT_DISTANCE,
+    DEFAULT_FOV,
+    DEFAULT_LIGHT,
+    DEFAULT_SIZE,
+    DEFAULT_TARGET_TEXELS,
+    DEFAULT_TILT,
+    MAX_DEPTH,
+    MAX_LAYERS,
+    MAX_SIZE,
+)
 
 __all__ = ["render_preview", "load_textures", "default_diffuse", "parse_techniques", "parse_layers",
            "measure", "TECHNIQUES", "PARALLAX_TECHNIQUES", "SHADINGS"]
@@ -360,7 +370,8 @@ def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=No
             "warnings": warnings,
             "textures": info,
             "scene": scene,
-            "options": {"techniques": names, "layers": opts["layers"] if isinstance(layer_rule, str) else list(layer_rule),
+            "options": {"techniques": names,
+                        "layers": opts["layers"] if isinstance(layer_rule, str) else list(layer_rule),
                         "target_texels": target_texels, "shading": shading},
             "compile_seconds": round(compile_s, 3),
             "heat_map_max_texels": HEAT_MAX_TEXELS,

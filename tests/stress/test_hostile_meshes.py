@@ -43,9 +43,11 @@ def _binary_ply_truncated() -> bytes:
 # name -> (file name, content, message the error line must contain)
 BAD = {
     "obj_index_0": ("zero.obj", QUAD + "f 0 1 2\n", "line 5: face vertex index 0"),
-    "obj_index_out_of_range": ("range.obj", QUAD + "f 1 2 3\nf 1 2 99\n", "line 6: face vertex index 99 is out of range"),
+    "obj_index_out_of_range": ("range.obj", QUAD + "f 1 2 3\nf 1 2 99\n",
+                               "line 6: face vertex index 99 is out of range"),
     "obj_two_corner_face": ("two.obj", QUAD + "f 1 2\n", "line 5: a face needs at least 3 corners"),
-    "obj_text_coordinate": ("word.obj", "v 0 0 zero\n" + QUAD + "f 2 3 4\n", "line 1: vertex has a value that is not a number"),
+    "obj_text_coordinate": ("word.obj", "v 0 0 zero\n" + QUAD + "f 2 3 4\n",
+                            "line 1: vertex has a value that is not a number"),
     "same_point_triangle": ("same_point.obj", "v 1 2 3\nv 1 2 3\nv 1 2 3\nf 1 2 3\n", "all 1 faces are degenerate"),
     "collinear_only": ("collinear.obj", "v 0 0 0\nv 1 1 1\nv 2 2 2\nv 3 3 3\nf 1 2 3\nf 2 4 3\nf 1 2 4\n",
                        "all 3 faces are degenerate"),

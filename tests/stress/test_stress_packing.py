@@ -52,7 +52,8 @@ def height_codes(draw, bits, shape=None):
        alpha=st.sampled_from(["depth", "height"]), depth=st.sampled_from([1e-3, 0.05, 0.5]),
        convention=st.sampled_from(["opengl", "directx"]))
 def test_pack_rgb_equals_normal_map_at_every_alpha(data, in_bits, out_bits, alpha, depth, convention):
-    """A pack's RGB equals `normal`'s output bit for bit, alpha = round((1 - h) m) (or h), also where alpha is 0 or 1."""
+    """A pack's RGB equals `normal`'s output bit for bit, alpha = round((1 - h) m) (or h), also where alpha is 0
+    or 1."""
     hc = data.draw(height_codes(in_bits))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -68,7 +69,9 @@ def test_pack_rgb_equals_normal_map_at_every_alpha(data, in_bits, out_bits, alph
     want_alpha = np.rint((1.0 - h if alpha == "depth" else h) * m_out)
     np.testing.assert_array_equal(packed[..., 3], want_alpha)
     top = 0 if alpha == "depth" else m_out
-    assert ((packed[..., 3] == top) == (hc == m_in)).all()  # exactly 0 / exactly 1 where the height is 1
+    assert (packed[..., 3][hc == m_in] == top).all()  # exactly 0 / exactly 1 where the height is 1
+    if in_bits <= out_bits:  # and only there (a 16-bit height within half an 8-bit code of 1 rounds to it)
+        assert ((packed[..., 3] == top) == (hc == m_in)).all()
     assert (packed[..., 2] > m_out // 2).all()  # z > 0 survives packing
 
 
