@@ -9,8 +9,9 @@
 * each primitive's attributes and morph-target attributes expanded per
   triangle corner (per index for points/lines), its ``indices`` dropped, so
   re-indexing, vertex splits and buffer re-layout compare equal;
-* compressed (Draco) primitives decoded first, and the compression
-  extension dropped (decoding it is a layout change, not a content change);
+* compressed primitives decoded first (Draco; meshopt views read decoded),
+  and the compression extensions dropped from the primitives and from
+  extensionsUsed/Required (decoding is a layout change, not a content change);
 * each image replaced by the SHA-256 of its bytes (plus its name/extras);
   ``uri``/``bufferView``/``mimeType`` dropped;
 * ``buffers``, ``bufferViews``, ``accessors`` and ``asset.generator`` dropped;
@@ -24,6 +25,7 @@ output primitives that did not have them.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import math
 
@@ -64,12 +66,18 @@ def _image_hash(doc: Document, i: int) -> str:
 
 def canonical_document(doc: Document) -> dict:
     """The canonical form (module doc) of an already read document (not modified)."""
-    doc = Document(copy.deepcopy(doc.json), list(doc.buffers), doc.source, list(doc.warnings), doc.allow_outside)
+    doc = dataclasses.replace(doc, json=copy.deepcopy(doc.json), buffers=list(doc.buffers),
+                              warnings=list(doc.warnings), decoded_views=dict(doc.decoded_views))
     _decode_compressed_all(doc)
     src = doc.json
     out = copy.deepcopy(src)
     for key in ("buffers", "bufferViews", "accessors"):
         out.pop(key, None)
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if key in out:
+            out[key] = [e for e in out[key] if e not in COMPRESSION_EXTENSIONS]
+            if not out[key]:
+                del out[key]
     out.get("asset", {}).pop("generator", None)
     for m, mesh in enumerate(out.get("meshes") or []):
         for p, prim in enumerate(mesh.get("primitives") or []):

@@ -83,6 +83,7 @@ class Builder:
         self.bin = bytearray()
         self.expected: dict[int, np.ndarray] = {}
         self.external_images: dict[int, tuple[str, bytes]] = {}
+        self.extra_buffers: list[dict] = []
 
     def _list(self, key: str) -> list:
         return self.json.setdefault(key, [])
@@ -174,7 +175,7 @@ class Builder:
                 doc["images"][i]["uri"] = "data:image/png;base64," + base64.b64encode(data).decode()
         blob = bytes(binary)
         if blob:
-            doc["buffers"] = [{"byteLength": len(blob)}]
+            doc["buffers"] = [{"byteLength": len(blob)}] + json.loads(json.dumps(self.extra_buffers))
         if fmt == "glb":
             j = json.dumps(doc, separators=(",", ":")).encode()
             j += b" " * ((-len(j)) % 4)
@@ -761,6 +762,88 @@ def draco(folder, fmt: str = "glb") -> Fixture:
     fx = b.write(folder, "draco", fmt)
     fx.draco_truth = (pos, nrm, uv, idx)
     return fx
+
+
+_MESHOPT_JS = r"""
+const m = await import(process.argv[1] + '/index.js');
+await m.MeshoptEncoder.ready; await m.MeshoptDecoder.ready;
+let input = ''; for await (const chunk of process.stdin) input += chunk;
+const out = [];
+for (const s of JSON.parse(input)) {
+  let raw = new Uint8Array(Buffer.from(s.data, 'base64'));
+  if (s.filter === 'OCTAHEDRAL') {
+    const f = new Float32Array(raw.buffer, raw.byteOffset, raw.byteLength / 4);
+    raw = m.MeshoptEncoder.encodeFilterOct(f, s.count, s.size, 8);
+  }
+  const enc = m.MeshoptEncoder.encodeGltfBuffer(raw, s.count, s.size, s.mode);
+  const dec = new Uint8Array(s.count * s.size);
+  m.MeshoptDecoder.decodeGltfBuffer(dec, s.count, s.size, enc, s.mode, s.filter);
+  out.push({encoded: Buffer.from(enc).toString('base64'), decoded: Buffer.from(dec).toString('base64')});
+}
+process.stdout.write(JSON.stringify(out));
+"""
+
+
+def _meshopt_encode(streams: list[dict]) -> list[tuple[bytes, bytes]]:
+    """Encode each stream with meshoptimizer's own JavaScript module (npm ``meshoptimizer``, an oracle) and
+    decode it again with its decoder: [(encoded, decoded)]."""
+    import subprocess
+
+    from conftest import npm_package
+
+    pkg = npm_package("meshoptimizer")
+    payload = json.dumps([{**s, "data": base64.b64encode(s["data"]).decode()} for s in streams])
+    proc = subprocess.run(["node", "--input-type=module", "-e", _MESHOPT_JS, str(pkg)], input=payload,
+                          capture_output=True, text=True, timeout=120)
+    if proc.returncode != 0:
+        raise AssertionError(f"meshoptimizer (npm) failed: {proc.stderr.strip()}")
+    return [(base64.b64decode(r["encoded"]), base64.b64decode(r["decoded"])) for r in json.loads(proc.stdout)]
+
+
+def meshopt_compressed(folder, fmt: str = "glb") -> Fixture:
+    """A normal-mapped cube whose bufferViews are EXT_meshopt_compression-compressed (encoded with meshoptimizer's
+    npm module): POSITION and TEXCOORD_0 (ATTRIBUTES), NORMAL (int8 with the OCTAHEDRAL filter), indices
+    (TRIANGLES); the fallback buffer holds no data. ``expected`` = what meshoptimizer's own decoder gives."""
+    pos, nrm, uv, idx = cube()
+    n4 = np.concatenate([nrm, np.zeros((len(nrm), 1), np.float32)], axis=1)
+    streams = [{"data": pos.tobytes(), "count": len(pos), "size": 12, "mode": "ATTRIBUTES"},
+               {"data": n4.astype("<f4").tobytes(), "count": len(pos), "size": 4, "mode": "ATTRIBUTES",
+                "filter": "OCTAHEDRAL"},
+               {"data": uv.tobytes(), "count": len(pos), "size": 8, "mode": "ATTRIBUTES"},
+               {"data": idx.astype("<u2").tobytes(), "count": len(idx), "size": 2, "mode": "TRIANGLES"}]
+    coded = _meshopt_encode(streams)
+    b = Builder()
+    fallback = 0
+    views = []
+    for s, (enc, dec) in zip(streams, coded, strict=True):
+        b.bin.extend(b"\0" * ((-len(b.bin)) % 4))
+        ext = {"buffer": 0, "byteOffset": len(b.bin), "byteLength": len(enc), "byteStride": s["size"],
+               "count": s["count"], "mode": s["mode"]}
+        if "filter" in s:
+            ext["filter"] = s["filter"]
+        b.bin.extend(enc)
+        fallback += (-fallback) % 4
+        view = {"buffer": 1, "byteOffset": fallback, "byteLength": len(dec),
+                "target": ELEMENT if s["mode"] == "TRIANGLES" else ARRAY,
+                "extensions": {"EXT_meshopt_compression": ext}}
+        if s["mode"] == "ATTRIBUTES":
+            view["byteStride"] = s["size"]
+        fallback += len(dec)
+        views.append((b.add("bufferViews", view), dec))
+    b.extra_buffers.append({"byteLength": fallback, "extensions": {"EXT_meshopt_compression": {"fallback": True}}})
+    (vp, dp), (vn, dn), (vu, du), (vi, di) = views
+    dpos = np.frombuffer(dp, "<f4").reshape(-1, 3)
+    attrs = {"POSITION": b.accessor(dpos, view=vp, minmax=True),
+             "NORMAL": b.accessor(np.frombuffer(dn, "<i1").reshape(-1, 4)[:, :3], BYTE, view=vn, normalized=True),
+             "TEXCOORD_0": b.accessor(np.frombuffer(du, "<f4").reshape(-1, 2), view=vu)}
+    ind = b.accessor(np.frombuffer(di, "<u2"), USHORT, view=vi)
+    mat = _normal_material(b)
+    b.add("meshes", {"primitives": [{"attributes": attrs, "indices": ind, "material": mat}]})
+    b.add("nodes", {"mesh": 0})
+    b.json["extensionsUsed"] = ["EXT_meshopt_compression", "KHR_mesh_quantization"]
+    b.json["extensionsRequired"] = ["EXT_meshopt_compression", "KHR_mesh_quantization"]
+    _scene(b, [0])
+    return b.write(folder, "meshopt", fmt)
 
 
 ALL = (box, textured_box, skinned, morph_targets, animations, instancing, cameras_lights, sparse, interleaved,

@@ -501,3 +501,47 @@ def test_draco_without_the_decoder_is_one_line(tmp_path, monkeypatch):
         decode_compressed(doc, mesh, mesh["primitives"][0])
     assert str(e.value) == (f"{fx.path}: meshes[0].primitives[0] is Draco-compressed (KHR_draco_mesh_compression) "
                             "and the Draco decoder is not installed: pip install DracoPy")
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_meshopt_views_decode_to_meshoptimizers_own_output(tmp_path, fmt):
+    """EXT_meshopt_compression (encoded and decoded by meshoptimizer's npm module): every accessor reads the
+    reference decoder's bytes; a write carries the compressed data; decoding the primitive drops the extension."""
+    from bumptool.gltf.compression import decode_compressed
+
+    fx = F.meshopt_compressed(tmp_path / fmt, fmt)
+    assert _unexpected(fx) == []
+    doc = read_document(fx)
+    for index, truth in fx.expected.items():
+        np.testing.assert_array_equal(doc.accessor(index), truth, err_msg=f"accessors[{index}]")
+    pos, nrm, _uv, idx = F.cube()
+    np.testing.assert_array_equal(doc.accessor(0), pos)  # ATTRIBUTES mode is lossless
+    np.testing.assert_array_equal(doc.accessor(3), idx)
+    assert np.abs(doc.accessor(1) - nrm).max() < 2 / 127  # 8-bit octahedral filter
+    for ext in (".glb", ".gltf"):
+        out = tmp_path / f"carried{ext}"
+        write_document(doc, out)
+        back = read_document(out)
+        views = [back.json["bufferViews"][a["bufferView"]] for a in back.json["accessors"]]
+        assert all("EXT_meshopt_compression" in v["extensions"] for v in views)
+        assert_lossless(fx, out, added_attributes=())
+        assert _unexpected(out) == []
+    mesh = doc.json["meshes"][0]
+    decode_compressed(doc, mesh, mesh["primitives"][0])
+    out = tmp_path / "decoded.glb"
+    write_document(doc, out)
+    back = read_document(out)
+    assert "EXT_meshopt_compression" not in json.dumps(back.json)
+    assert validate_gltf(out)["errors"] == 0  # the validator now reads the data itself
+    assert _unexpected(out) == []
+    assert_lossless(fx, out, added_attributes=())
+
+
+def test_corrupt_meshopt_data_names_the_view(tmp_path):
+    fx = F.meshopt_compressed(tmp_path, "gltf")
+    data = bytearray((tmp_path / "meshopt.bin").read_bytes())
+    data[1:40] = b"\xff" * 39
+    (tmp_path / "meshopt.bin").write_bytes(bytes(data))
+    with pytest.raises(BumptoolError, match=r"bufferViews\[0\]\.extensions\.EXT_meshopt_compression: the compressed "
+                                            r"data does not decode"):
+        read_document(fx)

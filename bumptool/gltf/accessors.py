@@ -48,11 +48,16 @@ def element_layout(type_name: str, component_type: int) -> tuple[int, int, int]:
     return cols, rows, col
 
 
-def view_bytes(json_doc: dict, buffers: list, index: int, what: str) -> memoryview:
-    """The bytes of bufferView ``index`` (bounds checked against its buffer's data)."""
+def view_bytes(json_doc: dict, buffers: list, index: int, what: str, decoded: dict | None = None) -> memoryview:
+    """The bytes of bufferView ``index`` (bounds checked against its buffer's data).
+
+    ``decoded``: bufferView index -> bytes already decoded (EXT_meshopt_compression views), used instead.
+    """
     views = json_doc.get("bufferViews") or []
     if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(views):
         raise BumptoolError(f"{what} names bufferView {index!r}, the file has {len(views)}")
+    if decoded and index in decoded:
+        return memoryview(decoded[index])
     view = views[index]
     label = f"bufferViews[{index}]"
     if not isinstance(view, dict):
@@ -98,12 +103,13 @@ def normalize(values: np.ndarray) -> np.ndarray:
     return f.astype(np.float32)
 
 
-def decode_accessor(json_doc: dict, buffers: list, index: int) -> np.ndarray:
+def decode_accessor(json_doc: dict, buffers: list, index: int, decoded: dict | None = None) -> np.ndarray:
     """Decoded content of ``accessors[index]``: (count,) for SCALAR else (count, ncomp).
 
     Floats as float32, normalized integers as float32 (glTF's formula),
     other integers in their own dtype. Sparse substitution applied; no
-    bufferView means zeros. Raises BumptoolError naming ``accessors[index]``.
+    bufferView means zeros. ``decoded``: see :func:`view_bytes`. Raises
+    BumptoolError naming ``accessors[index]``.
     """
     accessors = json_doc.get("accessors") or []
     label = f"accessors[{index}]"
@@ -124,7 +130,7 @@ def decode_accessor(json_doc: dict, buffers: list, index: int) -> np.ndarray:
     cols, _rows, col_stride = element_layout(type_name, ctype)
     try:
         if "bufferView" in acc:
-            raw = view_bytes(json_doc, buffers, acc["bufferView"], label)
+            raw = view_bytes(json_doc, buffers, acc["bufferView"], label, decoded)
             view = json_doc["bufferViews"][acc["bufferView"]]
             stride = view.get("byteStride")
             stride = cols * col_stride if stride is None else _int(stride, f"bufferViews[{acc['bufferView']}]"
@@ -134,7 +140,7 @@ def decode_accessor(json_doc: dict, buffers: list, index: int) -> np.ndarray:
         else:
             values = np.zeros((count, width), dtype)
         if "sparse" in acc:
-            values = _apply_sparse(json_doc, buffers, acc["sparse"], values, type_name, ctype, label)
+            values = _apply_sparse(json_doc, buffers, acc["sparse"], values, type_name, ctype, label, decoded)
     except BumptoolError as e:
         msg = e.message if e.message.startswith(label) else f"{label}: {e.message}"
         raise BumptoolError(msg) from None
@@ -145,7 +151,7 @@ def decode_accessor(json_doc: dict, buffers: list, index: int) -> np.ndarray:
     return values[:, 0] if type_name == "SCALAR" else values
 
 
-def _apply_sparse(json_doc, buffers, sparse, values, type_name, ctype, label) -> np.ndarray:
+def _apply_sparse(json_doc, buffers, sparse, values, type_name, ctype, label, decoded) -> np.ndarray:
     if not isinstance(sparse, dict):
         raise BumptoolError(f"{label}.sparse is not an object")
     n = _int(sparse.get("count"), f"{label}.sparse.count", minimum=1)
@@ -154,11 +160,11 @@ def _apply_sparse(json_doc, buffers, sparse, values, type_name, ctype, label) ->
     ictype = ind.get("componentType")
     if ictype not in _SPARSE_INDEX_TYPES:
         raise BumptoolError(f"{label}.sparse.indices has componentType {ictype!r} (5121, 5123 or 5125 allowed)")
-    iraw = view_bytes(json_doc, buffers, ind.get("bufferView"), f"{label}.sparse.indices")
+    iraw = view_bytes(json_doc, buffers, ind.get("bufferView"), f"{label}.sparse.indices", decoded)
     ioff = _int(ind.get("byteOffset", 0), f"{label}.sparse.indices.byteOffset")
     isize = COMPONENT_DTYPES[ictype].itemsize
     idx = _read_elements(iraw, ioff, isize, n, "SCALAR", ictype, f"{label}.sparse.indices")[:, 0]
-    vraw = view_bytes(json_doc, buffers, val.get("bufferView"), f"{label}.sparse.values")
+    vraw = view_bytes(json_doc, buffers, val.get("bufferView"), f"{label}.sparse.values", decoded)
     voff = _int(val.get("byteOffset", 0), f"{label}.sparse.values.byteOffset")
     cols, _rows, col_stride = element_layout(type_name, ctype)
     sub = _read_elements(vraw, voff, cols * col_stride, n, type_name, ctype, f"{label}.sparse.values")

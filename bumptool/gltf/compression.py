@@ -1,12 +1,16 @@
-"""Compressed primitives: KHR_draco_mesh_compression decoded with DracoPy; EXT_meshopt_compression refused.
+"""Compressed primitives: KHR_draco_mesh_compression (DracoPy) and EXT_meshopt_compression (meshopt).
 
-:func:`read_document` carries compressed primitives as they are. An
-operation that must change one calls :func:`decode_compressed`, which
-replaces the primitive's Draco data by plain accessors (the same accessor
-indices, now with a bufferView) and says so in ``doc.warnings``. Without
-DracoPy, or for meshopt data (no well-kept Python decoder exists), it raises
-one line naming the primitive: never zeros. DracoPy's own output on fd 2 is
-captured, so no library line reaches stderr.
+:func:`read_document` carries compressed data as it is. EXT_meshopt_compression
+works on bufferViews, so those are decoded on read (:func:`decode_meshopt_views`,
+with the ``meshopt`` binding of meshoptimizer's own C++ decoder) and every
+accessor reads through them; the compressed bytes are what is written back.
+Draco works on whole primitives: an operation that must change one calls
+:func:`decode_compressed`, which replaces the primitive's Draco data by plain
+accessors (the same accessor indices, now with a bufferView) and says so in
+``doc.warnings``; for a meshopt primitive it gives the primitive plain
+bufferViews. Without the decoder it raises one line naming the primitive
+and how to install the decoder: never zeros. The decoders' own output on
+fd 2 is captured, so no library line reaches stderr.
 """
 
 from __future__ import annotations
@@ -22,6 +26,9 @@ from bumptool.errors import BumptoolError
 DRACO = "KHR_draco_mesh_compression"
 MESHOPT = "EXT_meshopt_compression"
 INSTALL_DRACOPY = "pip install DracoPy"
+INSTALL_MESHOPT = "pip install meshopt"
+MESHOPT_MODES = ("ATTRIBUTES", "TRIANGLES", "INDICES")
+MESHOPT_FILTERS = ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL", "COLOR")
 
 
 @contextlib.contextmanager
@@ -72,6 +79,52 @@ def _meshopt_view(doc, prim: dict) -> int | None:
     return None
 
 
+def decode_meshopt_views(json_doc: dict, buffers: list) -> dict[int, bytes]:
+    """Decoded bytes of every EXT_meshopt_compression bufferView: {view index: bytes}.
+
+    {} when the ``meshopt`` package is not installed (accessors on those
+    views then raise with :data:`INSTALL_MESHOPT`). Raises BumptoolError
+    naming ``bufferViews[j]`` when compressed data does not decode.
+    """
+    views = json_doc.get("bufferViews") or []
+    todo = [(j, v) for j, v in enumerate(views) if isinstance(v, dict) and MESHOPT in (v.get("extensions") or {})]
+    if not todo:
+        return {}
+    try:
+        import meshopt
+    except ImportError:
+        return {}
+    out: dict[int, bytes] = {}
+    for j, view in todo:
+        ext = view["extensions"][MESHOPT]
+        label = f"bufferViews[{j}].extensions.{MESHOPT}"
+        count, stride = ext.get("count"), ext.get("byteStride")
+        mode, filt = ext.get("mode"), ext.get("filter", "NONE")
+        if not isinstance(count, int) or count < 1 or not isinstance(stride, int) or stride < 1:
+            raise BumptoolError(f"{label} needs an integer count and byteStride >= 1")
+        if mode not in MESHOPT_MODES or filt not in MESHOPT_FILTERS:
+            raise BumptoolError(f"{label} has mode {mode!r} / filter {filt!r} (modes: {', '.join(MESHOPT_MODES)}; "
+                                f"filters: {', '.join(MESHOPT_FILTERS)})")
+        off = ext.get("byteOffset", 0)
+        data = bytes(memoryview(buffers[ext["buffer"]])[off:off + ext["byteLength"]])
+        with captured_stderr_fd() as lines:
+            try:
+                rows = meshopt.decode_gltf_buffer(data, count, stride, mode, None if filt == "NONE" else filt)
+                problem = None
+            except Exception as e:  # noqa: BLE001 - any decoder failure is a bad file
+                rows, problem = None, (str(e).splitlines() or [type(e).__name__])[0]
+        if rows is None:
+            detail = problem or (lines[0].strip().splitlines() or ["unknown error"])[0]
+            raise BumptoolError(f"{label}: the compressed data does not decode ({detail})")
+        raw = np.ascontiguousarray(rows).tobytes()
+        length = view.get("byteLength")
+        if not isinstance(length, int) or length > len(raw):
+            raise BumptoolError(f"bufferViews[{j}].byteLength is {length!r}, its meshopt data decodes to "
+                                f"{len(raw)} bytes")
+        out[j] = raw[:length]
+    return out
+
+
 def decode_compressed(doc, mesh: dict, prim: dict) -> None:
     """Replace a Draco primitive's compressed data by plain accessors (in place, same accessor indices).
 
@@ -86,11 +139,8 @@ def decode_compressed(doc, mesh: dict, prim: dict) -> None:
     where = doc.source
     ext = (prim.get("extensions") or {}).get(DRACO)
     if ext is None:
-        view = _meshopt_view(doc, prim)
-        if view is not None:
-            raise BumptoolError(f"{label} reads EXT_meshopt_compression data (bufferViews[{view}]), which bumptool "
-                                "cannot decode; decompress the asset first (e.g. gltfpack without -c, or "
-                                "gltf-transform copy)", where)
+        if _meshopt_view(doc, prim) is not None:
+            _plain_meshopt_views(doc, prim, label)
         return
     try:
         import DracoPy
@@ -140,6 +190,28 @@ def decode_compressed(doc, mesh: dict, prim: dict) -> None:
                         "(an output holds it uncompressed)")
 
 
+def _plain_meshopt_views(doc, prim: dict, label: str) -> None:
+    """Point the primitive's accessors that read meshopt views at new plain views of the decoded bytes."""
+    accessors = doc.json["accessors"]
+    views = doc.json["bufferViews"]
+    refs = list((prim.get("attributes") or {}).values()) + ([prim["indices"]] if "indices" in prim else [])
+    refs += [a for t in prim.get("targets") or [] for a in t.values()]
+    plain: dict[int, int] = {}
+    for a in dict.fromkeys(refs):
+        v = accessors[a].get("bufferView")
+        if not isinstance(v, int) or MESHOPT not in (views[v].get("extensions") or {}):
+            continue
+        if v not in doc.decoded_views:
+            raise BumptoolError(f"{label} reads EXT_meshopt_compression data (bufferViews[{v}]) and the meshopt "
+                                f"decoder is not installed: {INSTALL_MESHOPT}", doc.source)
+        if v not in plain:
+            plain[v] = doc._add_view(doc.decoded_views[v], target=views[v].get("target"),
+                                     byte_stride=views[v].get("byteStride"))
+        accessors[a]["bufferView"] = plain[v]
+    doc.warnings.append(f"{doc.source}: {label} was EXT_meshopt_compression-compressed; decoded with meshopt "
+                        "(an output holds it uncompressed)")
+
+
 def _fill_accessor(doc, index: int, values: np.ndarray, label: str, name: str) -> None:
     """Give the (bufferView-less) accessor ``index`` a new bufferView holding ``values``."""
     accessors = doc.json["accessors"]
@@ -170,13 +242,8 @@ def _fill_accessor(doc, index: int, values: np.ndarray, label: str, name: str) -
 
 
 def _drop_unused_extension(json_doc: dict, name: str) -> None:
-    used = any(name in (p.get("extensions") or {}) for m in json_doc.get("meshes") or []
-               for p in m.get("primitives") or [])
-    if used:
-        return
-    for key in ("extensionsUsed", "extensionsRequired"):
-        lst = json_doc.get(key)
-        if isinstance(lst, list) and name in lst:
-            lst.remove(name)
-            if not lst:
-                del json_doc[key]
+    from bumptool.gltf.document import _drop_extension_name
+
+    if not any(name in (p.get("extensions") or {}) for m in json_doc.get("meshes") or []
+               for p in m.get("primitives") or []):
+        _drop_extension_name(json_doc, name)

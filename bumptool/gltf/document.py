@@ -68,6 +68,9 @@ class Document:
         image URIs resolve against its folder.
     warnings : what reading (or decoding) found or changed, one line each.
     allow_outside : URIs may point outside the asset folder (``--allow-outside``).
+    decoded_views : bufferView index -> its decoded bytes, for EXT_meshopt_compression
+        views (decoded on read with the ``meshopt`` package; the compressed
+        data is what is written back).
     """
 
     json: dict
@@ -75,6 +78,7 @@ class Document:
     source: Path | None = None
     warnings: list = field(default_factory=list)
     allow_outside: bool = False
+    decoded_views: dict = field(default_factory=dict)
 
     # -- reading ------------------------------------------------------------------------------------------
     def accessor(self, index: int) -> np.ndarray:
@@ -87,8 +91,8 @@ class Document:
         Raises BumptoolError naming the file and ``accessors[index]``.
         """
         with _about(self.source):
-            _refuse_meshopt(self.json, index)
-            return acc_mod.decode_accessor(self.json, self.buffers, index)
+            _refuse_meshopt(self.json, index, self.decoded_views)
+            return acc_mod.decode_accessor(self.json, self.buffers, index, self.decoded_views)
 
     def image_bytes(self, index: int) -> bytes:
         """The bytes of image ``index`` (its bufferView, data: URI or file, resolved inside the asset folder)."""
@@ -98,7 +102,8 @@ class Document:
                 raise BumptoolError(f"image {index!r} does not exist (the file has {len(images)})")
             image = images[index]
             if "bufferView" in image:
-                return bytes(acc_mod.view_bytes(self.json, self.buffers, image["bufferView"], f"image {index}"))
+                return bytes(acc_mod.view_bytes(self.json, self.buffers, image["bufferView"], f"image {index}",
+                                                self.decoded_views))
             uri = image.get("uri")
             if not isinstance(uri, str):
                 raise BumptoolError(f"image {index} has neither a bufferView nor a uri")
@@ -187,7 +192,8 @@ def _about(path):
         raise
 
 
-def _refuse_meshopt(json_doc: dict, index: int) -> None:
+def _refuse_meshopt(json_doc: dict, index: int, decoded: dict) -> None:
+    """BumptoolError when accessor ``index`` reads a meshopt view that could not be decoded (no decoder)."""
     accessors = json_doc.get("accessors") or []
     if not isinstance(index, int) or not 0 <= index < len(accessors):
         return
@@ -197,9 +203,12 @@ def _refuse_meshopt(json_doc: dict, index: int) -> None:
     sparse = acc.get("sparse") or {}
     refs += [(sparse.get("indices") or {}).get("bufferView"), (sparse.get("values") or {}).get("bufferView")]
     for v in refs:
-        if isinstance(v, int) and 0 <= v < len(views) and MESHOPT in ((views[v] or {}).get("extensions") or {}):
-            raise BumptoolError(f"accessors[{index}] is EXT_meshopt_compression-compressed (bufferViews[{v}]); "
-                                "bumptool cannot decode meshopt data")
+        if (isinstance(v, int) and 0 <= v < len(views) and v not in decoded
+                and MESHOPT in ((views[v] or {}).get("extensions") or {})):
+            from bumptool.gltf.compression import INSTALL_MESHOPT
+
+            raise BumptoolError(f"accessors[{index}] reads EXT_meshopt_compression data (bufferViews[{v}]) and "
+                                f"the meshopt decoder is not installed: {INSTALL_MESHOPT}")
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -311,16 +320,16 @@ def _check_views(json_doc: dict, buffers: list[bytes]) -> None:
         acc_mod.view_bytes(json_doc, buffers, j, f"bufferViews[{j}]")
 
 
-def _check_accessors(json_doc: dict, buffers: list[bytes]) -> None:
+def _check_accessors(json_doc: dict, buffers: list[bytes], decoded: dict) -> None:
     accessors = json_doc.get("accessors", [])
     if not isinstance(accessors, list):
         raise BumptoolError("accessors is not an array")
     for i in range(len(accessors)):
         try:
-            _refuse_meshopt(json_doc, i)
+            _refuse_meshopt(json_doc, i, decoded)
         except BumptoolError:
             continue  # carried verbatim; decoding it is refused where it is needed
-        acc_mod.decode_accessor(json_doc, buffers, i)
+        acc_mod.decode_accessor(json_doc, buffers, i, decoded)
 
 
 def _check_images(doc: Document, keep_broken: bool) -> None:
@@ -369,8 +378,11 @@ def read_document(path, *, allow_outside: bool = False, keep_broken_images: bool
             raise BumptoolError(f"not a glTF 2.0 asset (asset.version is {version!r})")
         buffers = _load_buffers(json_doc, bin_chunk, path.parent, allow_outside)
         _check_views(json_doc, buffers)
-        _check_accessors(json_doc, buffers)
-        doc = Document(json_doc, buffers, path, [], allow_outside)
+        from bumptool.gltf.compression import decode_meshopt_views
+
+        decoded = decode_meshopt_views(json_doc, buffers)
+        _check_accessors(json_doc, buffers, decoded)
+        doc = Document(json_doc, buffers, path, [], allow_outside, decoded)
         _check_images(doc, keep_broken_images)
     return doc
 
@@ -530,10 +542,14 @@ def layout(doc: Document, *, glb: bool, bin_uri: str | None, out_dir: Path) -> t
             start = append(src)
             view = copy.deepcopy(view)
             view["extensions"][MESHOPT] = _with_members(ext, {"buffer": 0, "byteOffset": start}, after="buffer")
-            meshopt_fallback += (-meshopt_fallback) % 4
-            vstart = meshopt_fallback
-            meshopt_fallback += view["byteLength"]
-            new = _with_members(view, {"buffer": 1, "byteOffset": vstart}, after="buffer")
+            if len(doc.buffers[view["buffer"]]):  # a real fallback (readers without meshopt use it): kept
+                vstart = append(acc_mod.view_bytes(doc.json, doc.buffers, j, f"bufferViews[{j}]"))
+                new = _with_members(view, {"buffer": 0, "byteOffset": vstart}, after="buffer")
+            else:  # the fallback buffer holds no data: a placeholder buffer 1 (EXT_meshopt_compression fallback)
+                meshopt_fallback += (-meshopt_fallback) % 4
+                vstart = meshopt_fallback
+                meshopt_fallback += view["byteLength"]
+                new = _with_members(view, {"buffer": 1, "byteOffset": vstart}, after="buffer")
         else:
             data = acc_mod.view_bytes(doc.json, doc.buffers, j, f"bufferViews[{j}]")
             start = append(data)
@@ -570,7 +586,19 @@ def layout(doc: Document, *, glb: bool, bin_uri: str | None, out_dir: Path) -> t
     else:
         out.pop("buffers", None)
         out.pop("bufferViews", None)
+    if not any(MESHOPT in (v.get("extensions") or {}) for v in new_views):
+        _drop_extension_name(out, MESHOPT)  # no compressed view left (e.g. its primitives were decoded)
     return out, bytes(blob), copies
+
+
+def _drop_extension_name(json_doc: dict, name: str) -> None:
+    """Remove ``name`` from extensionsUsed / extensionsRequired (and drop a list left empty)."""
+    for key in ("extensionsUsed", "extensionsRequired"):
+        lst = json_doc.get(key)
+        if isinstance(lst, list) and name in lst:
+            lst.remove(name)
+            if not lst:
+                del json_doc[key]
 
 
 def _json_bytes(json_doc: dict, *, indent: int | None) -> bytes:

@@ -17,8 +17,9 @@ applied:
 * UVs: TEXCOORD_0 in bumptool's v-up convention (v = 1 - v_gltf);
 * KHR_mesh_quantization integers are converted to float64 as the spec says
   (normalized ones by its formula, the others by value);
-* Draco primitives are decoded (DracoPy); meshopt ones are refused in one
-  line (:mod:`bumptool.gltf.compression`). Points and lines are skipped.
+* Draco primitives are decoded (DracoPy), meshopt views read decoded
+  (:mod:`bumptool.gltf.compression`); without the decoder, one line that
+  says how to install it. Points and lines are skipped.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bumptool.errors import BumptoolError
-from bumptool.gltf.compression import decode_compressed, is_compressed
+from bumptool.gltf.compression import DRACO, decode_compressed
 from bumptool.gltf.document import Document, primitive_triangles
 
 
@@ -199,7 +200,7 @@ def flatten_document(doc: Document) -> list[FlatPart]:
             mesh = meshes[mi]
             weights = tuple(node.get("weights") or mesh.get("weights") or ())
             for pi, prim in enumerate(mesh.get("primitives") or []):
-                if is_compressed(doc, prim):
+                if DRACO in (prim.get("extensions") or {}):  # meshopt views read through doc.decoded_views
                     decode_compressed(doc, mesh, prim)
                 key = (mi, pi, weights)
                 if key not in cache:

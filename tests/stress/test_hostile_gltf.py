@@ -149,6 +149,14 @@ def _node_cycle(asset):
     return fx.path
 
 
+def _corrupt_meshopt(asset):
+    fx = F.meshopt_compressed(asset, "gltf")
+    data = bytearray((asset / "meshopt.bin").read_bytes())
+    data[1:40] = b"\xff" * 39
+    (asset / "meshopt.bin").write_bytes(bytes(data))
+    return fx.path
+
+
 BAD = {
     "buffer_uri_absolute": (_buffer_uri("/etc/passwd"), "buffer 0 uri '/etc/passwd' points outside the asset folder"),
     "buffer_uri_dotdot": (_buffer_uri("../outside.bin"), "buffer 0 uri '../outside.bin' points outside"),
@@ -172,6 +180,8 @@ BAD = {
     "index_out_of_range": (_index_out_of_range, "holds index 999, the primitive has 24 vertices"),
     "not_json": (_not_json, "is not valid JSON"),
     "node_cycle": (_node_cycle, "is its own ancestor"),
+    "corrupt_meshopt": (_corrupt_meshopt, "bufferViews[0].extensions.EXT_meshopt_compression: the compressed data "
+                                          "does not decode"),
 }
 
 
@@ -311,3 +321,33 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert sorted(p.name for p in out.iterdir()) == ["o.bin"]
     assert (out / "o.bin").read_bytes() == b"old"
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_meshopt_without_decoder(tmp_path, cli, monkeypatch, command):
+    """No meshopt package: one line naming the primitive's data and how to install the decoder, never zeros."""
+    asset = tmp_path / "asset"
+    fx = F.meshopt_compressed(asset, "glb")
+    out = tmp_path / "out"
+    out.mkdir()
+    monkeypatch.setitem(sys.modules, "meshopt", None)
+    r = cli(*COMMANDS[command], fx, "-o", out / "o.glb")
+    _assert_one_line_error(r, fx.path, "EXT_meshopt_compression", out)
+    assert "meshes[0].primitives[0]" in r.err and "the meshopt decoder is not installed: pip install meshopt" in r.err
+
+
+def test_meshopt_decoded_through_the_cli(tmp_path, cli):
+    """With meshopt: exit 0 and the output's corners are the cube's (meshoptimizer's ATTRIBUTES mode is exact)."""
+    from bumptool.gltf.document import primitive_triangles
+
+    fx = F.meshopt_compressed(tmp_path / "asset", "glb")
+    out = tmp_path / "out"
+    out.mkdir()
+    r = cli("tangents", fx, "-o", out / "o.glb")
+    assert r.code == 0, r.err
+    assert all(line.startswith("bumptool: warning: ") for line in r.err.splitlines()), r.err
+    doc = read_document(out / "o.glb")
+    pos, _nrm, _uv, idx = F.cube()
+    got = np.concatenate([doc.accessor(p["attributes"]["POSITION"])[primitive_triangles(doc, p).reshape(-1)]
+                          for m in doc.json["meshes"] for p in m["primitives"]])
+    np.testing.assert_array_equal(np.sort(got, axis=0), np.sort(pos[idx], axis=0))
