@@ -545,3 +545,66 @@ def test_corrupt_meshopt_data_names_the_view(tmp_path):
     with pytest.raises(BumptoolError, match=r"bufferViews\[0\]\.extensions\.EXT_meshopt_compression: the compressed "
                                             r"data does not decode"):
         read_document(fx)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# image checks (encoders other than ours: OpenImageIO's libpng/libjpeg/libwebp, pypng)
+
+def _oiio_image(tmp_path, ext, shape=(16, 16, 3), seed=0):
+    import OpenImageIO as oiio
+
+    p = str(tmp_path / f"img.{ext}")
+    img = np.random.default_rng(seed).integers(0, 255, shape).astype(np.uint8)
+    out = oiio.ImageOutput.create(p)
+    assert out is not None and out.open(p, oiio.ImageSpec(shape[1], shape[0], shape[2], oiio.UINT8))
+    assert out.write_image(img)
+    out.close()
+    return Path(p).read_bytes()
+
+
+@pytest.mark.parametrize("ext", ["png", "jpg", "webp"])
+def test_image_check_accepts_real_images_and_refuses_every_truncation(tmp_path, ext):
+    from bumptool.gltf.image_check import image_problem, sniff_mime
+
+    data = _oiio_image(tmp_path, ext)
+    assert image_problem(data) is None
+    assert sniff_mime(data) == {"png": "image/png", "jpg": "image/jpeg", "webp": "image/webp"}[ext]
+    accepted = [k for k in range(len(data)) if image_problem(data[:k]) is None]
+    assert accepted == []
+
+
+@settings(max_examples=40, deadline=None)
+@given(w=st.integers(1, 19), h=st.integers(1, 19), planes=st.sampled_from([1, 2, 3, 4]),
+       depth=st.sampled_from([8, 16]), interlace=st.booleans(), seed=st.integers(0, 1000))
+def test_image_check_accepts_any_pypng_image(w, h, planes, depth, interlace, seed):
+    """Every size, channel count, depth and Adam7 interlacing pypng writes is a whole PNG to the check."""
+    import io
+
+    import png as pypng
+
+    from bumptool.gltf.image_check import image_problem
+
+    rows = np.random.default_rng(seed).integers(0, 2 ** depth, (h, w * planes))
+    buf = io.BytesIO()
+    pypng.Writer(w, h, greyscale=planes < 3, alpha=planes in (2, 4), bitdepth=depth,
+                 interlace=interlace).write(buf, rows.tolist())
+    data = buf.getvalue()
+    assert image_problem(data) is None
+    idat = data.index(b"IDAT")
+    assert image_problem(data[:idat + 6] + bytes([data[idat + 6] ^ 0x55]) + data[idat + 7:]) is not None
+
+
+def test_image_check_refuses_garbage_and_a_wrong_size():
+    import zlib
+
+    from bumptool.gltf.image_check import image_problem
+
+    assert "unknown signature" in image_problem(b"garbage bytes")
+    assert image_problem(b"") == "is empty"
+    good = F.png_bytes(np.zeros((4, 4, 4), np.uint8))
+    assert image_problem(good) is None
+    # the same IDAT stream under an IHDR that promises 5 rows: the size check sees it (CRC recomputed)
+    ihdr = struct.pack(">IIBBBBB", 4, 5, 8, 6, 0, 0, 0)
+    chunk = struct.pack(">I", 13) + b"IHDR" + ihdr + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
+    wrong = good[:8] + chunk + good[8 + 25:]
+    assert "image data holds" in image_problem(wrong)

@@ -265,7 +265,6 @@ def _parse_glb(data: bytes) -> tuple[dict, bytes | None]:
         elif ctype in (CHUNK_JSON, CHUNK_BIN):
             raise BumptoolError(f"bad GLB: chunk {index} is a second {'JSON' if ctype == CHUNK_JSON else 'BIN'} chunk")
         pos += 8 + clen
-        pos += (-pos) % 4 if pos < length else 0
         index += 1
     if json_doc is None:
         raise BumptoolError("bad GLB: no JSON chunk")
