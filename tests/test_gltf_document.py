@@ -608,3 +608,30 @@ def test_image_check_refuses_garbage_and_a_wrong_size():
     chunk = struct.pack(">I", 13) + b"IHDR" + ihdr + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
     wrong = good[:8] + chunk + good[8 + 25:]
     assert "image data holds" in image_problem(wrong)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# real assets: Khronos glTF-Sample-Assets models (tests/data/README.md)
+
+KHRONOS = Path(__file__).parent / "data" / "khronos"
+
+
+def test_khronos_sparse_accessor_reads_its_documented_values():
+    """SimpleSparseAccessor: a 7 x 2 grid whose vertices 8, 10, 12 the sparse accessor lifts to y = 2, 3, 4."""
+    doc = read_document(KHRONOS / "SimpleSparseAccessor.gltf")
+    pos = doc.accessor(1)
+    base = np.array([[x, y, 0] for y in (0, 1) for x in range(7)], np.float32)
+    base[[8, 10, 12], 1] = [2, 3, 4]
+    np.testing.assert_array_equal(pos, base)
+
+
+@pytest.mark.parametrize("name", ["SimpleSparseAccessor", "Cameras", "AnimatedTriangle"])
+@pytest.mark.parametrize("out_ext", [".glb", ".gltf"])
+def test_khronos_samples_round_trip(tmp_path, name, out_ext):
+    src = KHRONOS / f"{name}.gltf"
+    out = tmp_path / f"{name}{out_ext}"
+    write_document(read_document(src), out)
+    assert_lossless(src, out, added_attributes=())
+    before = {m.split(":")[0] for m in validate_gltf(src)["messages"]}
+    after = {m.split(":")[0] for m in validate_gltf(out)["messages"]}
+    assert after <= before, after - before
