@@ -29,6 +29,9 @@ TYPE_SHAPES = {"SCALAR": (1, 1), "VEC2": (1, 2), "VEC3": (1, 3), "VEC4": (1, 4),
 """accessor.type -> (columns, rows); vectors are one column."""
 
 TYPE_WIDTHS = {name: c * r for name, (c, r) in TYPE_SHAPES.items()}
+MAX_ZERO_BYTES = 2 ** 31
+"""An accessor without bufferView (zeros, + sparse) larger than this (2 GiB) is refused before allocation:
+its count costs nothing in the file, so a hostile one would otherwise exhaust memory."""
 _SPARSE_INDEX_TYPES = (5121, 5123, 5125)
 
 
@@ -103,13 +106,15 @@ def normalize(values: np.ndarray) -> np.ndarray:
     return f.astype(np.float32)
 
 
-def decode_accessor(json_doc: dict, buffers: list, index: int, decoded: dict | None = None) -> np.ndarray:
+def decode_accessor(json_doc: dict, buffers: list, index: int, decoded: dict | None = None, *,
+                    header_only: bool = False) -> np.ndarray | None:
     """Decoded content of ``accessors[index]``: (count,) for SCALAR else (count, ncomp).
 
     Floats as float32, normalized integers as float32 (glTF's formula),
     other integers in their own dtype. Sparse substitution applied; no
-    bufferView means zeros. ``decoded``: see :func:`view_bytes`. Raises
-    BumptoolError naming ``accessors[index]``.
+    bufferView means zeros. ``decoded``: see :func:`view_bytes`.
+    ``header_only``: check type, componentType and count, decode nothing
+    (returns None). Raises BumptoolError naming ``accessors[index]``.
     """
     accessors = json_doc.get("accessors") or []
     label = f"accessors[{index}]"
@@ -128,6 +133,8 @@ def decode_accessor(json_doc: dict, buffers: list, index: int, decoded: dict | N
     dtype = COMPONENT_DTYPES[ctype]
     width = TYPE_WIDTHS[type_name]
     cols, _rows, col_stride = element_layout(type_name, ctype)
+    if header_only:
+        return None
     try:
         if "bufferView" in acc:
             raw = view_bytes(json_doc, buffers, acc["bufferView"], label, decoded)
@@ -138,6 +145,9 @@ def decode_accessor(json_doc: dict, buffers: list, index: int, decoded: dict | N
             offset = _int(acc.get("byteOffset", 0), f"{label}.byteOffset")
             values = _read_elements(raw, offset, stride, count, type_name, ctype, label).copy()
         else:
+            if count * width * dtype.itemsize > MAX_ZERO_BYTES:
+                raise BumptoolError(f"{label} has no bufferView and count {count}: its zeros would take "
+                                    f"{count * width * dtype.itemsize / 2 ** 30:.1f} GiB")
             values = np.zeros((count, width), dtype)
         if "sparse" in acc:
             values = _apply_sparse(json_doc, buffers, acc["sparse"], values, type_name, ctype, label, decoded)

@@ -214,6 +214,21 @@ def _refuse_meshopt(json_doc: dict, index: int, decoded: dict) -> None:
 # ------------------------------------------------------------------------------------------------------------
 # reading
 
+MAX_JSON_DEPTH = 200
+"""Deeper JSON (glTF itself needs about 10 levels; extras may nest) is refused at read, so that copying and
+writing it can never exhaust Python's recursion limit."""
+
+
+def _check_depth(doc, what: str) -> None:
+    stack = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_JSON_DEPTH:
+            raise BumptoolError(f"{what} nests JSON deeper than {MAX_JSON_DEPTH} levels")
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+
+
 def _parse_json(raw: bytes, what: str) -> dict:
     def no_constant(name):
         raise ValueError(f"{name} is not valid JSON")
@@ -227,6 +242,9 @@ def _parse_json(raw: bytes, what: str) -> dict:
         doc = json.loads(text, parse_constant=no_constant)
     except ValueError as e:
         raise BumptoolError(f"{what} is not valid JSON: {str(e).splitlines()[0]}") from None
+    except RecursionError:
+        raise BumptoolError(f"{what} nests JSON deeper than {MAX_JSON_DEPTH} levels") from None
+    _check_depth(doc, what)
     if not isinstance(doc, dict):
         raise BumptoolError(f"{what} is not a JSON object")
     return doc
@@ -323,12 +341,81 @@ def _check_accessors(json_doc: dict, buffers: list[bytes], decoded: dict) -> Non
     accessors = json_doc.get("accessors", [])
     if not isinstance(accessors, list):
         raise BumptoolError("accessors is not an array")
-    for i in range(len(accessors)):
+    for i, acc in enumerate(accessors):
         try:
             _refuse_meshopt(json_doc, i, decoded)
         except BumptoolError:
             continue  # carried verbatim; decoding it is refused where it is needed
-        acc_mod.decode_accessor(json_doc, buffers, i, decoded)
+        if isinstance(acc, dict) and "bufferView" not in acc and "sparse" not in acc:
+            acc_mod.decode_accessor(json_doc, buffers, i, decoded, header_only=True)  # zeros (e.g. Draco)
+        else:
+            acc_mod.decode_accessor(json_doc, buffers, i, decoded)
+
+
+_ARRAYS = ("accessors", "animations", "bufferViews", "buffers", "cameras", "images", "materials", "meshes", "nodes",
+           "samplers", "scenes", "skins", "textures")
+"""The glTF 2.0 top-level arrays of objects."""
+
+
+def _index(value, what: str, n: int, of: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < n:
+        raise BumptoolError(f"{what} names {of} {value!r}, the file has {n}")
+
+
+def _check_structure(json_doc: dict) -> None:
+    """The arrays are arrays of objects, and the references the reader follows point at existing objects."""
+    for key in _ARRAYS:
+        arr = json_doc.get(key, [])
+        if not isinstance(arr, list):
+            raise BumptoolError(f"{key} is not an array")
+        for i, obj in enumerate(arr):
+            if not isinstance(obj, dict):
+                raise BumptoolError(f"{key}[{i}] is not an object")
+    n = {key: len(json_doc.get(key, [])) for key in _ARRAYS}
+    for m, mesh in enumerate(json_doc.get("meshes", [])):
+        prims = mesh.get("primitives")
+        if not isinstance(prims, list) or not all(isinstance(p, dict) for p in prims):
+            raise BumptoolError(f"meshes[{m}].primitives is not an array of objects")
+        for p, prim in enumerate(prims):
+            where = f"meshes[{m}].primitives[{p}]"
+            attrs = prim.get("attributes")
+            if not isinstance(attrs, dict):
+                raise BumptoolError(f"{where}.attributes is not an object")
+            targets = prim.get("targets", [])
+            if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
+                raise BumptoolError(f"{where}.targets is not an array of objects")
+            for label, group in [("attributes", attrs)] + [(f"targets[{k}]", t) for k, t in enumerate(targets)]:
+                for name, a in group.items():
+                    _index(a, f"{where}.{label}.{name}", n["accessors"], "accessor")
+            if "indices" in prim:
+                _index(prim["indices"], f"{where}.indices", n["accessors"], "accessor")
+            if "material" in prim:
+                _index(prim["material"], f"{where}.material", n["materials"], "material")
+    for i, node in enumerate(json_doc.get("nodes", [])):
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise BumptoolError(f"nodes[{i}].children is not an array")
+        for c in children:
+            _index(c, f"nodes[{i}].children", n["nodes"], "node")
+        for key, of in (("mesh", "meshes"), ("camera", "cameras"), ("skin", "skins")):
+            if key in node:
+                _index(node[key], f"nodes[{i}].{key}", n[of], key)
+        for key, size in (("matrix", 16), ("translation", 3), ("rotation", 4), ("scale", 3)):
+            v = node.get(key)
+            if v is not None and (not isinstance(v, list) or len(v) != size
+                                  or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+                raise BumptoolError(f"nodes[{i}].{key} must be {size} numbers")
+    for s, scene in enumerate(json_doc.get("scenes", [])):
+        nodes = scene.get("nodes", [])
+        if not isinstance(nodes, list):
+            raise BumptoolError(f"scenes[{s}].nodes is not an array")
+        for c in nodes:
+            _index(c, f"scenes[{s}].nodes", n["nodes"], "node")
+    if "scene" in json_doc:
+        _index(json_doc["scene"], "scene", n["scenes"], "scene")
+    for i, tex in enumerate(json_doc.get("textures", [])):
+        if "source" in tex:
+            _index(tex["source"], f"textures[{i}].source", n["images"], "image")
 
 
 def _check_images(doc: Document, keep_broken: bool) -> None:
@@ -375,6 +462,7 @@ def read_document(path, *, allow_outside: bool = False, keep_broken_images: bool
         version = asset.get("version") if isinstance(asset, dict) else None
         if not isinstance(version, str) or not version.startswith("2."):
             raise BumptoolError(f"not a glTF 2.0 asset (asset.version is {version!r})")
+        _check_structure(json_doc)
         buffers = _load_buffers(json_doc, bin_chunk, path.parent, allow_outside)
         _check_views(json_doc, buffers)
         from bumptool.gltf.compression import decode_meshopt_views

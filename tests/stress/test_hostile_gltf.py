@@ -157,6 +157,26 @@ def _corrupt_meshopt(asset):
     return fx.path
 
 
+def _box_edit(fn):
+    def make(asset):
+        fx = F.box(asset, "gltf")
+        _edit_json(fx.path, fn)
+        return fx.path
+    return make
+
+
+def _huge_zero_accessor(j):
+    j["accessors"].append({"componentType": 5126, "count": 10 ** 12, "type": "VEC3"})
+    j["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = len(j["accessors"]) - 1
+
+
+def _deep_extras(j):
+    deep: list = []
+    for _ in range(300):
+        deep = [deep]
+    j["extras"] = deep
+
+
 BAD = {
     "buffer_uri_absolute": (_buffer_uri("/etc/passwd"), "buffer 0 uri '/etc/passwd' points outside the asset folder"),
     "buffer_uri_dotdot": (_buffer_uri("../outside.bin"), "buffer 0 uri '../outside.bin' points outside"),
@@ -180,6 +200,20 @@ BAD = {
     "index_out_of_range": (_index_out_of_range, "holds index 999, the primitive has 24 vertices"),
     "not_json": (_not_json, "is not valid JSON"),
     "node_cycle": (_node_cycle, "is its own ancestor"),
+    "huge_zero_accessor": (_box_edit(_huge_zero_accessor), "has no bufferView and count 1000000000000"),
+    "deep_json": (_box_edit(_deep_extras), "nests JSON deeper than 200 levels"),
+    "mesh_not_an_object": (_box_edit(lambda j: j["meshes"].__setitem__(0, 7)), "meshes[0] is not an object"),
+    "node_names_missing_mesh": (_box_edit(lambda j: j["nodes"][0].__setitem__("mesh", 5)),
+                                "nodes[0].mesh names mesh 5, the file has 1"),
+    "attribute_names_missing_accessor": (
+        _box_edit(lambda j: j["meshes"][0]["primitives"][0]["attributes"].__setitem__("NORMAL", 99)),
+        "meshes[0].primitives[0].attributes.NORMAL names accessor 99"),
+    "bad_node_matrix": (_box_edit(lambda j: j["nodes"][0].__setitem__("matrix", [1, 0, 0])),
+                        "nodes[0].matrix must be 16 numbers"),
+    "unknown_component_type": (_box_edit(lambda j: j["accessors"][0].__setitem__("componentType", 5130)),
+                               "accessors[0] has an unknown componentType 5130"),
+    "not_gltf_2": (_box_edit(lambda j: j["asset"].__setitem__("version", "1.0")),
+                   "not a glTF 2.0 asset (asset.version is '1.0')"),
     "corrupt_meshopt": (_corrupt_meshopt, "bufferViews[0].extensions.EXT_meshopt_compression: the compressed data "
                                           "does not decode"),
 }
