@@ -17,7 +17,7 @@ Design notes
   separate xatlas meshes: xatlas builds their charts in parallel on its own
   thread pool, then packs them into one atlas.
 * Defaults (``max_chart_area``, ``max_cost``) come from the benchmark in
-  docs/benchmarks.md ("Unwrap and tangents").
+  docs/bench/unwrap.md.
 """
 
 from __future__ import annotations

@@ -144,7 +144,7 @@ def test_plots_are_written_for_known_fields(tmp_path, fakes):
     assert names == ["fake_ok.json", "fake_ok.png", "fake_ok_fetches_per_px.png", "fake_ok_tilt.png"]
     for name in names[1:]:
         w, h = _png_size(tmp_path / name)
-        assert (w, h) == (800, 460)
+        assert w == 800 and abs(h - 460) <= 1  # 8 x 4.6 in at 100 dpi (matplotlib versions round the height)
     # a subject's own PLOTS come first; automatic plots are added only for axes they do not use
     sys.modules[runner.module_name("fake_ok")].PLOTS = [
         {"name": "steps", "x": "setting", "y": "p99", "pareto": False},
@@ -228,18 +228,21 @@ def _bench_docs():
 
 
 def test_bench_docs_fills_markers_and_keeps_prose(tmp_path, fakes, monkeypatch):
-    """bench_docs writes a machine-naming block inside the owner's section, keeps the prose, and is idempotent."""
+    """bench_docs writes a short machine-naming block in the summary's section and every table in the subject's
+    page, keeps the prose around both, and is idempotent."""
     docs = tmp_path / "docs"
-    docs.mkdir()
-    prose = "# Benchmarks\n\nIntro.\n\n## Preview\nOwner's reading of the figures.\n\n## Scene build\nBuild prose.\n"
+    (docs / "bench").mkdir(parents=True)
+    prose = ("# Benchmarks\n\nIntro.\n\n## Preview techniques\nA reading of the figures.\n\n"
+             "## Scene build\nBuild prose.\n")
     (docs / "benchmarks.md").write_text(prose)
+    page_prose = "# Preview techniques\n\nHow the sweep is made.\n"
+    (docs / "bench" / "parallax.md").write_text(page_prose)
     (docs / "accuracy.md").write_text("# Accuracy\n\n## Preview techniques against the exact reference\nText.\n")
     bench = tmp_path / "bench-out"
     runner.run_bench(bench, quick=True, only=["fake_ok"])
-    (bench / "fake_ok.json").rename(bench / "parallax.json")  # the docs know real subject names only
-    record = json.loads((bench / "parallax.json").read_text())
+    record = json.loads((bench / "fake_ok.json").read_text())  # the docs know real subject names only
+    (bench / "fake_ok.json").unlink()
     record["subject"] = "parallax"
-    (bench / "parallax.json").write_text(json.dumps(record))
     for png_name in ("fake_ok.png", "fake_ok_tilt.png"):
         (bench / png_name).rename(bench / png_name.replace("fake_ok", "parallax"))
     record["outputs"] = [str(bench / "parallax.png"), str(bench / "parallax_tilt.png")]
@@ -250,18 +253,24 @@ def test_bench_docs_fills_markers_and_keeps_prose(tmp_path, fakes, monkeypatch):
     for line in prose.splitlines():
         assert line in text.splitlines()
     start, end = text.index("<!-- bench:parallax -->"), text.index("<!-- /bench:parallax -->")
-    assert text.index("## Preview") < start < end < text.index("## Scene build")
+    assert text.index("## Preview techniques") < start < end < text.index("## Scene build")
     block = text[start:end]
     assert "Intel" in block or record["machine"]["cpu"] in block
     assert f"numpy {np.__version__}" in block and "](bench/parallax.png)" in block
+    assert "](bench/parallax.md)" in block and "8 steps" not in block and "tilt" not in block  # no table here
+    page = (docs / "bench" / "parallax.md").read_text()
+    assert page.startswith(page_prose) and page.count("<!-- bench:parallax -->") == 1
+    assert "](parallax.png)" in page and "](parallax_tilt.png)" in page and "All 8 settings" in page
+    assert "| exact | 8 steps |" in page
     assert (docs / "bench" / "parallax.png").exists()
-    assert "<!-- bench:parallax -->" in (docs / "accuracy.md").read_text()
+    assert "](bench/parallax_tilt.png)" in (docs / "accuracy.md").read_text()
     assert tool.main([str(bench), "--docs", str(docs)]) == 0
     assert (docs / "benchmarks.md").read_text() == text  # idempotent
+    assert (docs / "bench" / "parallax.md").read_text() == page
     record["rows"] = record["rows"][:1]
     (bench / "parallax.json").write_text(json.dumps(record))
     tool.main([str(bench), "--docs", str(docs)])
-    new = (docs / "benchmarks.md").read_text()
+    new = (docs / "bench" / "parallax.md").read_text()
     assert new.count("<!-- bench:parallax -->") == 1 and "8 steps" not in new and "All 1 settings" in new
 
 

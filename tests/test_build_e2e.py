@@ -211,7 +211,7 @@ def test_cli_json_and_dry_run(tmp_path, cli):
     assert [x["event"] for x in lines[:-1]] == ["step"] * 10
     assert lines[-1]["command"] == "build" and lines[-1]["ok"]
     r = cli("build", scene, "-j", "1")
-    assert r.code == 0 and "nothing to do" in r.err
+    assert r.code == 0 and "nothing to do" in r.out  # the human summary is on stdout
 
 
 def test_sigkill_leaves_no_corrupt_output(tmp_path):

@@ -141,3 +141,22 @@ def test_json_failure_is_still_one_json_object(cli, tmp_path):
         obj = json.loads(r.out)
         assert obj["ok"] is False and "missing.png: file not found" in obj["error"]
         assert all(k in obj for k in ("inputs", "outputs", "options", "seconds", "warnings"))
+
+
+def test_human_summaries_on_stdout_warnings_on_stderr(cli, tmp_path):
+    """Each command's human summary is on stdout; stderr holds only `bumptool: warning:` lines."""
+    samples = Path(__file__).resolve().parents[1] / "samples"
+    height = samples / "textures" / "bricks_height.png"
+    runs = {
+        "unwrap": (["unwrap", samples / "meshes" / "pillar.obj", "-o", tmp_path / "uv.glb"], "utilisation"),
+        "preview": (["preview", "--height", height, "-o", tmp_path / "pv", "--size", "24",
+                     "--technique", "flat,parallax"], "fetch/px"),
+        "normal (batch)": (["normal", height, samples / "textures" / "sine_height.png",
+                            "-o", str(tmp_path / "{stem}_n.png")], "2 done"),
+        "inspect": (["inspect", height], "channels"),
+    }
+    for what, (argv, summary) in runs.items():
+        r = cli(*argv)
+        assert r.code == 0, (what, r.err)
+        assert summary in r.out, (what, r.out)
+        assert all(line.startswith("bumptool: warning: ") for line in r.err.splitlines()), (what, r.err)

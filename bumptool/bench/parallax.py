@@ -154,7 +154,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
                   "fetches_max": int(ref.fetches[gbuf.mask].max()),
                   "ms_per_mpix": ref.seconds * 1e3 / (img * img / 1e6)})
     tex = textures["bricks"]
-    # speed at 1024^2 (the targets), default tilt
+    # speed at 1024^2, default tilt
     size = 256 if quick else 1024
     gbuf = square_gbuffer(size, size, tilt=50.0)
     ref = render_technique("reference", gbuf, tex)

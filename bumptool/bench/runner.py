@@ -88,7 +88,7 @@ def machine_info() -> dict[str, Any]:
         "bumptool": __version__,
         "versions": versions,
         "git": _git_commit(),
-        "date": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+        "date": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }
 
 
@@ -152,7 +152,7 @@ def run_subject(subject: str, *, quick: bool, progress: Callable[[], None] | Non
         "quick": bool(quick),
         "status": "ok",
         "machine": machine if machine is not None else machine_info(),
-        "started": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+        "started": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "seconds": 0.0,
         "load_before": load_average(),
         "load_after": None,

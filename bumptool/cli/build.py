@@ -87,6 +87,5 @@ def run(args: argparse.Namespace) -> int:
                 if args.verbose and s.get("traceback"):
                     print(s["traceback"], file=sys.stderr)
         elif not args.json:
-            print(f"bumptool: build: {report['summary']} ({report['seconds']['total']:.2f} s) -> {report['out_dir']}",
-                  file=sys.stderr)
+            print(f"build: {report['summary']} ({report['seconds']['total']:.2f} s) -> {report['out_dir']}")
     return 0 if report["ok"] else 1

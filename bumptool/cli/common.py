@@ -259,5 +259,5 @@ def run_files(args: argparse.Namespace, command: str, patterns: list[str], templ
             print(f"bumptool: error: {f}", file=sys.stderr)
         return 1
     if not args.json:
-        print(f"bumptool: {command}: {done} done", file=sys.stderr)
+        print(f"{command}: {done} done")
     return 0

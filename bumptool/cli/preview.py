@@ -94,8 +94,6 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(report.to_dict())
     else:
-        import sys
-
         for name, entry in result["techniques"].items():
             e = entry["error_texels"]
             if e is None:
@@ -103,5 +101,5 @@ def run(args: argparse.Namespace) -> int:
             else:
                 err = f"mean {e['mean']:.3f} p99 {e['p99']:.3f} tx" if e["mean"] is not None else "-"
             print(f"{name:15s} {err:28s} {entry['fetches_per_pixel']['mean']:8.1f} fetch/px "
-                  f"{entry['ms_per_mpix']:9.1f} ms/Mpix", file=sys.stderr)
+                  f"{entry['ms_per_mpix']:9.1f} ms/Mpix")
     return 0

@@ -24,7 +24,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
     from pathlib import Path
 
     from bumptool.mesh_files import unwrap_file
@@ -40,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{inp}: {r['charts']} charts, {r['atlases']} atlas, utilisation {r['utilisation']:.1%}, "
                   f"stretch L2 {r['stretch_l2']:.4f} Linf {r['stretch_linf']:.3f}, flipped {r['flipped']}, "
                   f"zero-area {r['zero_area']}, vertices {r['vertices_in']} -> {r['vertices_out']}, "
-                  f"{r['seconds']:.2f} s", file=sys.stderr)
+                  f"{r['seconds']:.2f} s")
 
     return run_files(args, "unwrap", args.inputs, args.output, work,
                      default_output=lambda i: str(Path(i).with_name(Path(i).stem + "_uv.glb")))

@@ -16,10 +16,15 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10: the same parser, published as tomli
+    import tomli as tomllib
 
 from bumptool.names import (  # noqa: F401 (re-exported)
     ALPHA_MODES,

@@ -1,0 +1,177 @@
+"""Running the preview: every requested technique rendered, measured and written with a contact sheet and
+``report.json`` (:func:`render_preview`)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bumptool.errors import BumptoolError, UsageError
+from bumptool.names import LAYERED_TECHNIQUES, PARALLAX_TECHNIQUES, SHADINGS
+from bumptool.preview.defaults import (
+    DEFAULT_DISTANCE,
+    DEFAULT_FOV,
+    DEFAULT_LIGHT,
+    DEFAULT_SIZE,
+    DEFAULT_TARGET_TEXELS,
+    DEFAULT_TILT,
+    MAX_SIZE,
+)
+from bumptool.preview.inputs import load_textures
+from bumptool.preview.measuring import compare_rules, measure
+from bumptool.preview.options import parse_layers, parse_size, parse_techniques
+
+
+def _crop_to(tiles, mask, margin: int = 4):
+    """Crop every sheet tile to the bounding box of the covered pixels (plus a margin)."""
+    rows = np.nonzero(mask.any(axis=1))[0]
+    cols = np.nonzero(mask.any(axis=0))[0]
+    if rows.size == 0:
+        return tiles
+    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
+    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
+    return [(title, sub, img[r0:r1, c0:c1]) for title, sub, img in tiles]
+
+
+def render_preview(out_dir, *, packed=None, height=None, normal=None, diffuse=None, techniques=("all",),
+                   depth=None, alpha=None, layers="seed", size=DEFAULT_SIZE, tilt=DEFAULT_TILT,
+                   shading="seed", mesh=None, fov=DEFAULT_FOV, distance=None,
+                   light=DEFAULT_LIGHT, target_texels=DEFAULT_TARGET_TEXELS, convention=None) -> dict:
+    """Render the preview of every requested technique into ``out_dir``.
+
+    Writes ``<technique>.png`` (8-bit RGBA, transparent background),
+    ``<technique>_error.png`` for each parallax technique (texel error vs the
+    reference, see :func:`bumptool.preview.report.heat_map`), ``sheet.png``
+    (labelled contact sheet, tiles cropped to the surface's bounding box) and
+    ``report.json``. The exact reference is always
+    computed (every error is measured against it); ``reference.png`` is
+    written only if 'reference' is requested.
+
+    Parameters
+    ----------
+    out_dir : folder, created if missing.
+    packed, height, normal, diffuse, depth, alpha, convention : see :func:`load_textures`.
+    techniques : names from :data:`bumptool.names.PREVIEW_TECHNIQUES` or 'all'.
+    layers : 'seed' | 'auto' | 'MIN,MAX' (see docs/preview.md); target_texels for 'auto'.
+    size : W, (W, H) or 'WxH' pixels. tilt, fov (degrees), distance, light (world xyz): the scene
+        (docs/preview.md); distance None = 3 for the square, framing the bounding sphere for a mesh.
+    shading : 'seed' (the notes' fragment shader) or 'blinn-phong'.
+    mesh : a mesh file with UVs (tangents computed if the file has none) rendered instead of
+        the square (:mod:`bumptool.preview.mesh`).
+
+    Returns a JSON-safe dict with "outputs", "warnings", "techniques" (the
+    per-technique report; layered techniques also get "layer_rules": error and
+    cost under the 'seed' and 'auto' rules and the one asked for), "scene" and "textures".
+    """
+    from bumptool.fileio import write_bytes_atomic
+    from bumptool.images import write_image
+    from bumptool.preview.render import render_technique, warm_up
+    from bumptool.preview.report import HEAT_MAX_TEXELS, contact_sheet, heat_map
+    from bumptool.preview.scene import square_gbuffer
+
+    names = parse_techniques(techniques)
+    layer_rule = parse_layers(layers)
+    if shading not in SHADINGS:
+        raise UsageError(f"--shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
+    width, height_px = parse_size(size)
+    if not (1 <= width <= MAX_SIZE and 1 <= height_px <= MAX_SIZE):
+        raise UsageError(f"--size: {width}x{height_px} is out of range (1..{MAX_SIZE}; the G-buffer takes "
+                         f"about 64 bytes a pixel)")
+    if not (math.isfinite(target_texels) and target_texels > 0):
+        raise UsageError(f"--target-texels must be positive, got {target_texels}")
+    if not (0.0 < fov < 180.0):
+        raise UsageError(f"--fov must be in (0, 180) degrees, got {fov}")
+    out = Path(out_dir)
+    planned = {(out / f).resolve() for f in ["sheet.png", "report.json"] + [f"{n}.png" for n in names]
+               + [f"{n}_error.png" for n in names if n in PARALLAX_TECHNIQUES]}
+    for source in (packed, height, normal, diffuse, mesh):
+        if source is not None and Path(source).resolve() in planned:
+            raise UsageError("the preview would overwrite this input; choose another -o", source)
+    tex, info, warnings = load_textures(packed=packed, height=height, normal=normal, diffuse=diffuse,
+                                        depth=depth, alpha=alpha, convention=convention)
+    if out.exists() and not out.is_dir():
+        raise BumptoolError("output exists and is not a folder", out)
+    light = tuple(float(x) for x in light)
+    if distance is not None and not (math.isfinite(distance) and distance > 0.0):
+        raise UsageError(f"--distance must be positive, got {distance}")
+    if mesh is not None:
+        from bumptool.preview.mesh import mesh_gbuffer
+
+        gbuf, scene = mesh_gbuffer(mesh, width, height_px, fov=fov, tilt=tilt, light=light, distance=distance)
+        warnings.extend(scene.pop("warnings", []))
+    else:
+        if not (-90.0 < tilt < 90.0):
+            raise UsageError(f"--tilt must be in (-90, 90) degrees for the square, got {tilt}")
+        distance = DEFAULT_DISTANCE if distance is None else distance
+        gbuf = square_gbuffer(width, height_px, fov=fov, tilt=tilt, distance=distance, light=light,
+                              aspect=tex.depth.shape[1] / tex.depth.shape[0])
+        from bumptool.preview.scene import half_extents
+
+        scene = {"kind": "square", "tilt": tilt, "distance": distance,
+                 "half_extents": list(half_extents(tex.depth.shape[1] / tex.depth.shape[0]))}
+    made_dir = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BumptoolError(f"cannot create the output folder: {e.strerror or e}", out) from None
+    compile_s = warm_up()
+    scene.update({"size": [width, height_px], "fov": fov, "light": list(light)})
+    if not gbuf.mask.any():
+        warnings.append("the surface covers no pixel of the image")
+    opts = {"layers": layer_rule, "target_texels": target_texels, "shading": shading}
+    reference = render_technique("reference", gbuf, tex, **opts)
+    outputs: list[str] = []
+    try:
+        report: dict = {}
+        tiles = []
+        tw, th = tex.depth.shape[1], tex.depth.shape[0]
+        for name in names:
+            r = reference if name == "reference" else render_technique(name, gbuf, tex, **opts)
+            entry, err = measure(r, reference, gbuf.mask, tw, th)
+            if name in LAYERED_TECHNIQUES:
+                entry["layers"] = layer_rule if isinstance(layer_rule, str) else list(layer_rule)
+                entry["layer_rules"] = compare_rules(name, r, reference, gbuf, tex, layer_rule, opts)
+            if name == "reference":
+                entry["error_texels"] = None
+            report[name] = entry
+            path = out / f"{name}.png"
+            write_image(path, r.rgba, bits=8)
+            outputs.append(str(path))
+            if name in PARALLAX_TECHNIQUES:
+                hpath = out / f"{name}_error.png"
+                write_image(hpath, heat_map(err, gbuf.mask), bits=8)
+                outputs.append(str(hpath))
+            if name == "reference":
+                sub = "exact"
+            else:
+                mean = entry["error_texels"]["mean"]
+                sub = f"err {mean:.2f} tx" if mean is not None else "no pixels"
+            tiles.append((name, sub, r.rgba))
+        sheet_path = out / "sheet.png"
+        write_image(sheet_path, contact_sheet(_crop_to(tiles, gbuf.mask)), bits=8)
+        outputs.append(str(sheet_path))
+        result = {
+            "outputs": outputs + [str(out / "report.json")],
+            "warnings": warnings,
+            "textures": info,
+            "scene": scene,
+            "options": {"techniques": names,
+                        "layers": opts["layers"] if isinstance(layer_rule, str) else list(layer_rule),
+                        "target_texels": target_texels, "shading": shading},
+            "compile_seconds": round(compile_s, 3),
+            "heat_map_max_texels": HEAT_MAX_TEXELS,
+            "techniques": report,
+        }
+        write_bytes_atomic(out / "report.json", (json.dumps(result, indent=2) + "\n").encode())
+    except BaseException:
+        for path in outputs:  # a failed run leaves none of its outputs behind
+            Path(path).unlink(missing_ok=True)
+        if made_dir:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    return result
