@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import tempfile
 
 import numpy as np
@@ -26,7 +27,8 @@ from bumptool.errors import BumptoolError
 DRACO = "KHR_draco_mesh_compression"
 MESHOPT = "EXT_meshopt_compression"
 INSTALL_DRACOPY = "pip install DracoPy"
-INSTALL_MESHOPT = "pip install meshopt"
+INSTALL_MESHOPT = ("pip install meshopt" if sys.version_info >= (3, 11)
+                   else "the meshopt package needs Python 3.11 or newer")
 MESHOPT_MODES = ("ATTRIBUTES", "TRIANGLES", "INDICES")
 MESHOPT_FILTERS = ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL", "COLOR")
 
