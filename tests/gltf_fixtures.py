@@ -254,7 +254,7 @@ def grid(n: int = 3, scale: float = 1.0):
         for i in range(n):
             a = j * (n + 1) + i
             idx += [a, a + 1, a + n + 2, a, a + n + 2, a + n + 1]
-    return pos, nrm, uv, np.array(idx, np.uint16)
+    return pos, nrm, uv, np.array(idx, np.uint16 if len(pos) <= 65535 else np.uint32)
 
 
 def _mesh_prim(b: Builder, pos, nrm=None, uv=None, idx=None, *, material=None, extra_attrs=None) -> dict:

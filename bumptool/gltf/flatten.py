@@ -216,13 +216,14 @@ def flatten_document(doc: Document) -> list[FlatPart]:
                     m = world @ inst
                     lin = m[:3, :3]
                     mirrored = bool(np.linalg.det(lin) < 0)
-                    faces = tri[:, [0, 2, 1]] if mirrored else tri
+                    faces = tri[:, [0, 2, 1]] if mirrored else tri.copy()
+                    identity = np.array_equal(m, np.eye(4))
                     wn = None
-                    if nrm is not None:
-                        wn = nrm[:, :3] @ np.linalg.inv(lin) if np.linalg.det(lin) != 0 else None
+                    if nrm is not None and np.linalg.det(lin) != 0:
+                        wn = nrm[:, :3].copy() if identity else nrm[:, :3] @ np.linalg.inv(lin)
                     parts.append(FlatPart(
-                        positions=pos[:, :3] @ lin.T + m[:3, 3], faces=faces.copy(), normals=wn,
-                        uvs=None if uv is None else uv.copy(),
+                        positions=pos[:, :3].copy() if identity else pos[:, :3] @ lin.T + m[:3, 3], faces=faces,
+                        normals=wn, uvs=None if uv is None else uv.copy(),
                         tangents=None if tan is None else transform_tangents(tan, lin),
                         material=_material(json_doc, prim.get("material")),
                         material_index=prim.get("material") if isinstance(prim.get("material"), int) else None,
