@@ -635,3 +635,16 @@ def test_khronos_samples_round_trip(tmp_path, name, out_ext):
     before = {m.split(":")[0] for m in validate_gltf(src)["messages"]}
     after = {m.split(":")[0] for m in validate_gltf(out)["messages"]}
     assert after <= before, after - before
+
+
+def test_gltf_output_copies_an_image_under_its_uri_not_its_symlink_target(tmp_path):
+    fx = F.external_bin(tmp_path / "src", "gltf")
+    (tmp_path / "src" / "alias.png").symlink_to(tmp_path / "src" / "tex dir" / "base 1.png")
+    _edit = json.loads(fx.path.read_text())
+    _edit["images"][0]["uri"] = "alias.png"
+    fx.path.write_text(json.dumps(_edit))
+    out = tmp_path / "other" / "o.gltf"
+    out.parent.mkdir()
+    written = write_document(read_document(fx), out)
+    assert str(tmp_path / "other" / "alias.png") in written
+    assert_lossless(fx, out)

@@ -584,7 +584,7 @@ def _image_plan(doc: Document, out_dir: Path, glb: bool) -> tuple[dict[int, byte
         if not inside:
             embed[i] = data
         elif not same_dir:
-            rel = Path(os.path.realpath(src_dir / _unquote(uri))).relative_to(os.path.realpath(src_dir))
+            rel = os.path.normpath(_unquote(uri))  # inside the folder (checked): no leading ".."
             copies.append((out_dir / rel, data))
     return embed, copies
 
