@@ -1,5 +1,9 @@
 """File-level mesh operations: ``unwrap`` and ``tangents`` on files, and mesh writers.
 
+A glTF/GLB input written to a glTF/GLB output is edited as a document
+(:func:`bumptool.gltf.edit_file.edit_gltf_file`); other inputs (or an OBJ/PLY
+output) are loaded as one :class:`~bumptool.meshes.Mesh` and written anew.
+
 Writers: glTF/GLB (:mod:`bumptool.gltf`), OBJ (positions, UVs v up, normals)
 and PLY (binary little-endian; adds tangent ``tx ty tz tw`` and, with
 bitangents, ``bx by bz`` vertex properties). Every write is atomic and
@@ -14,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from bumptool.errors import BumptoolError
+from bumptool.errors import BumptoolError, UsageError
 from bumptool.fileio import atomic_output
 
 OUTPUT_EXTENSIONS = (".glb", ".gltf", ".obj", ".ply")
@@ -122,20 +126,33 @@ def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool
 
 
 def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False,
-                crease_angle: float | None = None, **unwrap_options) -> dict[str, Any]:
+                crease_angle: float | None = None, allow_outside: bool = False, keep_broken_images: bool = False,
+                **unwrap_options) -> dict[str, Any]:
     """``bumptool unwrap``: load, unwrap with xatlas (unless the mesh has UVs and not ``force``), write.
 
-    A .glb/.gltf output gets a small checker base-colour texture so the UVs
-    are used (and visible in a viewer). When the unwrap is skipped, good
+    A glTF/GLB input with a glTF/GLB output is edited as a document: only the
+    triangle primitives without UVs get a TEXCOORD_0 (every one with
+    ``force``, with a warning), nothing else changes and no texture is added.
+    Otherwise a .glb/.gltf output gets a small checker base-colour texture so
+    the UVs are used (and visible in a viewer), and a warning says so. When the unwrap is skipped, good
     stored tangents travel on (PLY output keeps them); bad ones are left out
     with a warning. An unwrap drops them. Returns a JSON-safe dict: outputs,
     warnings, skipped (bool), unwrap (the report of
     :func:`bumptool.unwrap.unwrap_mesh`, or None), vertices_in/out, faces.
     """
     from bumptool.gltf import MaterialSpec
+    from bumptool.gltf.edit_file import check_output_not_input, edit_gltf_file, is_gltf_path
     from bumptool.meshes import load_mesh
     from bumptool.unwrap import unwrap_mesh
 
+    check_output_not_input(mesh_path, out_path)
+    if is_gltf_path(mesh_path) and is_gltf_path(out_path):
+        from bumptool.gltf.export import refuse_rebuild_options
+
+        refuse_rebuild_options(mesh_path, clean=clean, crease_angle=crease_angle)
+        return edit_gltf_file(mesh_path, out_path, command="unwrap", unwrap="force" if force else "auto",
+                              unwrap_options=unwrap_options, allow_outside=allow_outside,
+                              keep_broken_images=keep_broken_images)
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     warnings: list[str] = []
     vertices_in = mesh.vertex_count
@@ -157,9 +174,15 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
             warnings.append(f"{mesh_path}: the stored tangents are left out: {why}")
     material = None
     if Path(out_path).suffix.lower() in (".glb", ".gltf"):
+        from bumptool.gltf.export import zero_normal_warnings
+
         material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
+        warnings.append(f"{out_path}: a {CHECKER_TEXELS} x {CHECKER_TEXELS} grey checker base-colour texture "
+                        "was added so that the UVs are used (and visible in a viewer)")
+        warnings += zero_normal_warnings(mesh, str(mesh_path))
     outputs = write_mesh(mesh, out_path, material=material)
     return {"outputs": outputs, "warnings": warnings, "skipped": report is None, "unwrap": report,
+            "checker": material is not None,
             "vertices_in": vertices_in, "vertices_out": mesh.vertex_count, "faces": mesh.face_count,
             "clean": mesh.notes.get("clean"), "normals": mesh.notes.get("normals")}
 
@@ -167,7 +190,8 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
 def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: bool = False,
                   unwrap: bool = False, normal_map=None, clean: bool = False,
                   crease_angle: float | None = None, unwrap_options: dict | None = None,
-                  recompute_tangents: bool = False) -> dict[str, Any]:
+                  recompute_tangents: bool = False, materials: list[str] | None = None,
+                  allow_outside: bool = False, keep_broken_images: bool = False) -> dict[str, Any]:
     """``bumptool tangents``: load, (unwrap,) compute tangents, write .glb/.gltf/.ply/.obj.
 
     Stored tangents (glTF TANGENT, PLY tx ty tz tw) that pass
@@ -176,16 +200,35 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     recomputed with a warning saying why. ``tangents`` in the result is
     "kept" or "computed", ``tangents_reason`` says why.
 
-    A mesh without UVs is an error suggesting ``bumptool unwrap`` unless
-    ``unwrap``. glTF output always carries TANGENT; ``normal_map`` adds the
-    normal texture so viewers use it (a glTF input keeps its own base-colour
-    and normal textures; without any, a flat normal texture is referenced).
-    Returns outputs, warnings, stats.
+    A glTF/GLB input with a glTF/GLB output is edited as a document
+    (:func:`bumptool.gltf.edit_file.edit_gltf_file`): TANGENT on the
+    normal-mapped triangle primitives only, ``normal_map`` put into the
+    materials ``materials`` selects (all without it), UVs only where a
+    primitive has none and ``unwrap``.
+
+    Otherwise a mesh without UVs is an error suggesting ``bumptool unwrap``
+    unless ``unwrap``. glTF output always carries TANGENT; ``normal_map`` adds
+    the normal texture so viewers use it (without one, a flat normal texture
+    is referenced, with a warning). Returns outputs, warnings, stats.
     """
     from bumptool.gltf import build_material, tangent_decision
+    from bumptool.gltf.edit_file import check_output_not_input, edit_gltf_file, is_gltf_path
     from bumptool.meshes import load_mesh
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
+    check_output_not_input(mesh_path, out_path)
+    if is_gltf_path(mesh_path) and is_gltf_path(out_path):
+        from bumptool.gltf.export import refuse_rebuild_options
+
+        refuse_rebuild_options(mesh_path, clean=clean, crease_angle=crease_angle)
+        res = edit_gltf_file(mesh_path, out_path, command="tangents", normal_map=normal_map, materials=materials,
+                             unwrap="auto" if unwrap else "never", weighting=weighting, bitangents=bitangents,
+                             recompute_tangents=recompute_tangents, unwrap_options=unwrap_options,
+                             allow_outside=allow_outside, keep_broken_images=keep_broken_images)
+        res["weighting"] = weighting
+        return res
+    if materials:
+        raise UsageError("--material applies to a glTF/GLB input's materials", mesh_path)
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     warnings: list[str] = []
     vertices_in = mesh.vertex_count
@@ -208,10 +251,10 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     ext = Path(out_path).suffix.lower()
     material = None
     if ext in (".glb", ".gltf"):
-        from bumptool.gltf import textures_from_gltf
+        from bumptool.gltf.export import zero_normal_warnings
 
-        inherited = textures_from_gltf(mesh_path) if Path(mesh_path).suffix.lower() in (".glb", ".gltf") else {}
-        material, _, w = build_material(normal_map=normal_map, inherited=inherited,
+        warnings += zero_normal_warnings(mesh, str(mesh_path))
+        material, _, w = build_material(normal_map=normal_map,
                                         base_color_factor=mesh.material.get("base_color_factor", (1, 1, 1, 1)))
         warnings += w
         if material is None or material.normal is None:

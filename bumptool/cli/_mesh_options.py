@@ -9,12 +9,31 @@ from bumptool.unwrap import DEFAULT_MAX_COST, DEFAULT_PADDING, DEFAULT_RESOLUTIO
 
 
 def add_load_options(parser: argparse.ArgumentParser) -> None:
+    """--clean, --crease-angle (mesh files) and --allow-outside, --keep-broken-images (glTF input)."""
     parser.add_argument("--clean", action="store_true",
                         help="merge close vertices, drop duplicate/zero-area faces and unreferenced vertices "
                              "(pymeshlab); the report says what was removed")
     parser.add_argument("--crease-angle", type=finite_float, default=None, metavar="DEG",
                         help="when the file has no normals: split them at edges sharper than DEG "
                              "(default: smooth everywhere)")
+    parser.add_argument("--allow-outside", action="store_true",
+                        help="glTF input: let buffer and image URIs point outside the asset's folder")
+    parser.add_argument("--keep-broken-images", action="store_true",
+                        help="glTF input: an embedded image that does not decode is a warning, not an error "
+                             "(the image is carried as it is)")
+
+
+def add_material_option(parser: argparse.ArgumentParser) -> None:
+    """--material NAME|INDEX (repeatable): which glTF materials the texture options go into."""
+    parser.add_argument("--material", action="append", default=None, metavar="NAME|INDEX", dest="materials",
+                        help="glTF input: put the texture options into this material (by name or index; "
+                             "repeatable; default: every material, with a warning when there are several)")
+
+
+def read_options(args: argparse.Namespace) -> dict:
+    """The glTF reading keyword options (allow_outside, keep_broken_images) from parsed args."""
+    return {"allow_outside": bool(getattr(args, "allow_outside", False)),
+            "keep_broken_images": bool(getattr(args, "keep_broken_images", False))}
 
 
 def add_tangent_options(parser: argparse.ArgumentParser) -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, add_unwrap_options, fill_report,
-                                        unwrap_options)
+from bumptool.cli._mesh_options import (add_load_options, add_material_option, add_tangent_options,
+                                        add_unwrap_options, fill_report, read_options, unwrap_options)
 from bumptool.cli.common import add_batch_options, finite_float, run_files
 from bumptool.conventions import ALPHA_MODES, DEFAULT_DEPTH
 from bumptool.gltf import UNWRAP_MODES
@@ -13,7 +13,8 @@ from bumptool.gltf import UNWRAP_MODES
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
 EXAMPLE = """\
 bumptool gltf samples/meshes/wall.obj -o wall.glb --height bricks_height.png --base-color bricks_color.png
-bumptool gltf asset.glb -o fixed.glb          # fix my asset: bad tangents recomputed, good ones and textures kept"""
+bumptool gltf asset.glb -o fixed.glb          # fix my asset: tangents where a normal texture is, nothing else changed
+bumptool gltf asset.glb -o new.glb --normal-map n.png --material Body   # one material's normal texture replaced"""
 
 TECHNIQUES = ("bump", "emboss", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 
@@ -39,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "without deriving a normal texture")
     parser.add_argument("--unwrap", choices=UNWRAP_MODES, default="auto",
                         help="auto: only when a texture needs UVs and there are none (default); force; never")
+    add_material_option(parser)
     add_tangent_options(parser)
     add_unwrap_options(parser)
     add_load_options(parser)
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
                               technique=args.technique, unwrap=args.unwrap, weighting=args.weighting,
                               bitangents=args.bitangents, clean=args.clean, crease_angle=args.crease_angle,
                               unwrap_options=options, recompute_tangents=args.recompute_tangents,
-                              invert=args.invert, channel=args.channel)
+                              invert=args.invert, channel=args.channel, materials=args.materials,
+                              **read_options(args))
         fill_report(report, res)
 
     return run_files(args, "gltf", args.inputs, args.output, work,

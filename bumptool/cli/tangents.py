@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import (add_load_options, add_tangent_options, add_unwrap_options, fill_report,
-                                        unwrap_options)
+from bumptool.cli._mesh_options import (add_load_options, add_material_option, add_tangent_options,
+                                        add_unwrap_options, fill_report, read_options, unwrap_options)
 from bumptool.cli.common import add_batch_options, run_files
 
 HELP = "compute tangents (w = +-1, mirrored UVs split) and write glTF, PLY or OBJ"
@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=".glb, .gltf or .ply (default: {dir}/{stem}_tangents.glb); a template in batch mode")
     parser.add_argument("--unwrap", action="store_true", help="unwrap with xatlas first if the mesh has no UVs")
     parser.add_argument("--normal-map", metavar="PNG", help="normal texture to reference (glTF output)")
+    add_material_option(parser)
     add_tangent_options(parser)
     add_unwrap_options(parser)
     add_load_options(parser)
@@ -37,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
         with report.stage("tangents"):
             res = tangents_file(inp, out, weighting=args.weighting, bitangents=args.bitangents, unwrap=args.unwrap,
                                 normal_map=args.normal_map, clean=args.clean, crease_angle=args.crease_angle,
-                                unwrap_options=options, recompute_tangents=args.recompute_tangents)
+                                unwrap_options=options, recompute_tangents=args.recompute_tangents,
+                                materials=args.materials, **read_options(args))
         fill_report(report, res)
 
     return run_files(args, "tangents", args.inputs, args.output, work,

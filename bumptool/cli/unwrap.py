@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, unwrap_options
+from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, read_options, unwrap_options
 from bumptool.cli.common import add_batch_options, run_files
 
 HELP = "UV-unwrap a mesh with xatlas (charts, utilisation, stretch, flips reported)"
@@ -24,7 +24,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
     from pathlib import Path
 
     from bumptool.mesh_files import unwrap_file
@@ -33,14 +32,19 @@ def run(args: argparse.Namespace) -> int:
 
     def work(inp: str, out: str, report) -> None:
         with report.stage("unwrap"):
-            res = unwrap_file(inp, out, force=args.force, clean=args.clean, crease_angle=args.crease_angle, **options)
+            res = unwrap_file(inp, out, force=args.force, clean=args.clean, crease_angle=args.crease_angle,
+                              **read_options(args), **options)
         fill_report(report, res)
-        r = res["unwrap"]
-        if r is not None and not args.json:
-            print(f"{inp}: {r['charts']} charts, {r['atlases']} atlas, utilisation {r['utilisation']:.1%}, "
+        if args.json:
+            return
+        done = [(inp, res["unwrap"])] if res["unwrap"] is not None else []
+        done += [(f"{inp}: mesh {p['mesh']} primitive {p['primitive']}", p["unwrap"])
+                 for p in res.get("primitives", []) if p.get("unwrapped")]
+        for what, r in done:
+            print(f"{what}: {r['charts']} charts, {r['atlases']} atlas, utilisation {r['utilisation']:.1%}, "
                   f"stretch L2 {r['stretch_l2']:.4f} Linf {r['stretch_linf']:.3f}, flipped {r['flipped']}, "
                   f"zero-area {r['zero_area']}, vertices {r['vertices_in']} -> {r['vertices_out']}, "
-                  f"{r['seconds']:.2f} s", file=sys.stderr)
+                  f"{r['seconds']:.2f} s")
 
     return run_files(args, "unwrap", args.inputs, args.output, work,
                      default_output=lambda i: str(Path(i).with_name(Path(i).stem + "_uv.glb")))

@@ -1,14 +1,13 @@
 """File-level glTF export: mesh file + texture files -> .glb/.gltf (the ``gltf`` command).
 
-Only what the scene needs goes in: UVs only when a texture uses them (and
-unwrapped only when they are needed and missing), TANGENT only with a normal
-texture, identical images once. A glTF/GLB input keeps its own base-colour
-and normal textures unless others are given, and its own tangents when
-they are good ("fix my asset": bad tangents are recomputed, with the
-reason in the warnings; everything else is carried over). A glTF/GLB
-whose primitives use several materials keeps them all (one primitive per
-material) unless texture options are given, which make one material for
-everything (with a warning).
+A glTF/GLB input is edited as a document (:func:`bumptool.gltf.edit_file.edit_gltf_file`):
+everything the operation does not own is written back as it was. Any other
+mesh (OBJ, PLY, STL, OFF, or a :class:`~bumptool.meshes.Mesh`) is built from
+scratch (:mod:`bumptool.gltf.scratch`): only what the scene needs goes in, UVs
+only when a texture uses them (unwrapped only when they are needed and
+missing), TANGENT only with a normal texture, identical images once; a
+PLY's own good tangents are kept, bad ones recomputed with the reason in the
+warnings.
 """
 
 from __future__ import annotations
@@ -54,98 +53,9 @@ def _normal_texture(path, warnings) -> Texture:
     return _file_texture(path, img, rgb, "normal", keep_bytes_if=(img.pixels.shape[2] == 3 and conv == "opengl"))
 
 
-def gltf_materials(path) -> list[dict[str, Any]]:
-    """Every material of a glTF/GLB, in file order (textures as stored bytes); [] if unreadable.
-
-    Each entry: ``name``, ``base_color_factor`` (4 floats), ``metallic``,
-    ``roughness``, ``normal_scale`` and, when present and readable,
-    ``base_color`` / ``normal`` (:class:`~bumptool.gltf.Texture`). Texture
-    coordinates other than TEXCOORD_0, texture transforms and samplers are
-    not carried over (bumptool writes one REPEAT sampler).
-    """
-    import pygltflib
-
-    try:
-        g = pygltflib.GLTF2().load(os.fspath(path))
-    except Exception:  # noqa: BLE001 - trimesh already read it; textures are a bonus
-        return []
-    blob = g.binary_blob() if hasattr(g, "binary_blob") else None
-
-    def texture(info, key):
-        if info is None or info.index is None or info.index >= len(g.textures or []):
-            return None
-        src = g.textures[info.index].source
-        if src is None or src >= len(g.images or []):
-            return None
-        image = g.images[src]
-        data = None
-        if image.bufferView is not None:
-            view = g.bufferViews[image.bufferView]
-            buf = g.buffers[view.buffer]
-            raw = blob if buf.uri is None else (Path(path).parent / buf.uri).read_bytes()
-            if raw is not None:
-                data = raw[view.byteOffset or 0:(view.byteOffset or 0) + view.byteLength]
-        elif image.uri and not image.uri.startswith("data:"):
-            p = Path(path).parent / image.uri
-            data = p.read_bytes() if p.exists() else None
-        return Texture(bytes(data), image.mimeType or "image/png", key) if data else None
-
-    out = []
-    for k, mat in enumerate(g.materials or []):
-        pbr = mat.pbrMetallicRoughness
-        entry: dict[str, Any] = {
-            "name": str(mat.name or f"material_{k}"),
-            "base_color_factor": tuple(float(x) for x in (getattr(pbr, "baseColorFactor", None)
-                                                          or (1.0, 1.0, 1.0, 1.0))),
-            "metallic": float(1.0 if getattr(pbr, "metallicFactor", None) is None else pbr.metallicFactor),
-            "roughness": float(1.0 if getattr(pbr, "roughnessFactor", None) is None else pbr.roughnessFactor),
-            "normal_scale": float(1.0 if getattr(mat.normalTexture, "scale", None) is None
-                                  else mat.normalTexture.scale)}
-        for key, info in (("base_color", getattr(pbr, "baseColorTexture", None)), ("normal", mat.normalTexture)):
-            tex = texture(info, key)
-            if tex is not None:
-                entry[key] = tex
-        out.append(entry)
-    return out
-
-
-def textures_from_gltf(path) -> dict[str, Texture]:
-    """Base-colour and normal textures of the first material of a glTF/GLB (bytes as stored)."""
-    mats = gltf_materials(path)
-    return {k: mats[0][k] for k in ("base_color", "normal") if mats and k in mats[0]}
-
-
-def material_specs_from_gltf(mesh, path) -> tuple[list[MaterialSpec | None], np.ndarray] | None:
-    """One :class:`MaterialSpec` per glTF material used by ``mesh``'s parts, and each face's index into them.
-
-    None unless ``mesh.material["part_materials"]`` names more than one
-    material and ``mesh.parts`` is still per face. Materials are in glTF
-    index order; parts without a material map to a trailing None.
-    """
-    part_materials = mesh.material.get("part_materials")
-    if not part_materials or mesh.parts is None or len(mesh.parts) != mesh.face_count:
-        return None
-    mats = gltf_materials(path)
-    used = sorted({k for k in part_materials if k is not None and k < len(mats)})
-    if len(used) < 2:
-        return None
-    specs: list[MaterialSpec | None] = []
-    for k in used:
-        m = mats[k]
-        specs.append(MaterialSpec(name=m["name"], base_color_factor=m["base_color_factor"],
-                                  base_color=m.get("base_color"), normal=m.get("normal"),
-                                  normal_scale=m["normal_scale"], metallic=m["metallic"],
-                                  roughness=m["roughness"]))
-    slot = {k: i for i, k in enumerate(used)}
-    if any(k not in slot for k in part_materials):
-        specs.append(None)
-    part_slot = np.array([slot.get(k, len(used)) for k in part_materials], np.int64)
-    return specs, part_slot[np.asarray(mesh.parts, np.int64)]
-
-
 def build_material(*, normal_map=None, height=None, packed=None, base_color=None, depth=None,
                    alpha="depth", technique=None, base_color_factor=(1.0, 1.0, 1.0, 1.0),
-                   inherited: dict | None = None, invert=False, channel="auto") -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
+                   invert=False, channel="auto") -> tuple[MaterialSpec | None, dict[str, Any], list[str]]:
     """Read the texture files into a :class:`MaterialSpec` (None if there are no textures).
 
     The normal texture comes from ``normal_map``, else the RGB of ``packed``,
@@ -158,6 +68,9 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
     (``bump``, ``emboss``, see :data:`HEIGHT_ONLY_TECHNIQUES`) get the relief
     texture and its extras record but no derived normal texture (so no TANGENT):
     their shaders differentiate the height themselves.
+    A DirectX pack (``bumptool:convention = directx``) is embedded as given and
+    recorded so (``packedConvention``); the normal texture made from its RGB is
+    converted to OpenGL; a warning says both.
     Returns (material, relief record, warnings).
     """
     from bumptool.images import read_height, read_image
@@ -165,7 +78,6 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
 
     warnings: list[str] = []
     alpha = check_alpha_mode(alpha)
-    inherited = dict(inherited or {})
     mat = MaterialSpec(base_color_factor=tuple(base_color_factor))
     meta: dict[str, Any] = {}
     for p in (packed, normal_map):
@@ -184,6 +96,9 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
             rgb = img.pixels[:, :, :3].copy()
             if meta.get("convention") == "directx":
                 rgb[:, :, 1] = 1.0 - rgb[:, :, 1]
+                warnings.append(f"{packed}: DirectX pack: its normal converted to OpenGL (+Y up) for the "
+                                "normalTexture; the pack itself is embedded as given, recorded as "
+                                "packedConvention directx")
             mat.normal = Texture(encode_png(rgb, bits=bits), "image/png", "normal")
         if height is None:
             a = img.pixels[:, :, 3]
@@ -205,15 +120,13 @@ def build_material(*, normal_map=None, height=None, packed=None, base_color=None
         img = read_image(base_color)
         mat.base_color = _file_texture(base_color, img, img.pixels[:, :, : min(4, img.pixels.shape[2])],
                                        "base_color", keep_bytes_if=True)
-    for key in ("base_color", "normal"):
-        if getattr(mat, key) is None and key in inherited:
-            setattr(mat, key, inherited[key])
     relief: dict[str, Any] = {}
     if mat.relief_texture is not None:
         relief = {"scale": scale, "scaleUnits": "uv", "convention": alpha, "channel": "r",
                   "technique": technique or DEFAULT_TECHNIQUE, "normalConvention": "opengl"}
         if mat.packed_texture is not None:
             relief["packedAlpha"] = meta.get("alpha", "depth")
+            relief["packedConvention"] = "directx" if meta.get("convention") == "directx" else "opengl"
         mat.relief = relief
     elif technique is not None:
         warnings.append("--technique has no effect without a height, depth or packed texture")
@@ -240,8 +153,14 @@ def tangent_decision(mesh, *, stored: bool, unwrapped: bool, recompute: bool, ch
 def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=None, base_color=None,
                 depth=None, alpha="depth", technique=None, unwrap="auto", weighting="angle",
                 bitangents=False, clean=False, crease_angle=None, unwrap_options: dict | None = None,
-                recompute_tangents=False, invert=False, channel="auto") -> dict:
+                recompute_tangents=False, invert=False, channel="auto", materials: list[str] | None = None,
+                allow_outside=False, keep_broken_images=False) -> dict:
     """Write ``mesh_path`` (any mesh format, or a :class:`~bumptool.meshes.Mesh`) as glTF 2.0.
+
+    A .glb/.gltf input is edited as a document
+    (:func:`bumptool.gltf.edit_file.edit_gltf_file`, which takes ``materials``,
+    ``allow_outside`` and ``keep_broken_images``; ``clean`` and
+    ``crease_angle`` are refused there since they would rebuild the geometry).
 
     unwrap : "auto" = only when a texture needs UVs and the mesh has none;
         "force"; "never" (a texture without UVs is then an error).
@@ -249,57 +168,48 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
     depth : relief scale in UV units; None = the packed/normal file's
         ``bumptool:depth``, else 0.05.
     recompute_tangents : recompute even when the mesh's stored tangents are
-        good. Without it, stored tangents (glTF TANGENT, PLY tx ty tz tw) that
-        pass :func:`bumptool.tangents.tangents_are_good` are written as they
-        are ("kept"); bad ones are recomputed with a warning saying why; an
+        good. Without it, stored tangents (PLY tx ty tz tw) that pass
+        :func:`bumptool.tangents.tangents_are_good` are written as they are
+        ("kept"); bad ones are recomputed with a warning saying why; an
         unwrap always recomputes (the UVs changed).
 
     Returns a JSON-safe dict: outputs, warnings, unwrapped (bool), tangents
     ("computed" | "kept" | "none"), tangents_reason (why), uvs_written,
     vertices_in, vertices_out, faces, images, relief (the extras record),
-    tangent_stats, unwrap (report), materials (count written) and, for a
-    multi-material glTF input kept as such, materials_kept (their names).
+    tangent_stats, unwrap (report), materials (count written).
     """
     import dataclasses
 
+    from bumptool.gltf.edit_file import check_output_not_input, edit_gltf_file, is_gltf_path
     from bumptool.meshes import Mesh, load_mesh
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
     if unwrap not in UNWRAP_MODES:
         raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {UNWRAP_MODES}")
+    if not isinstance(mesh_path, Mesh) and is_gltf_path(mesh_path):
+        refuse_rebuild_options(mesh_path, clean=clean, crease_angle=crease_angle)
+        return edit_gltf_file(mesh_path, out_path, command="gltf", normal_map=normal_map, height=height,
+                              packed=packed, base_color=base_color, depth=depth, alpha=alpha, technique=technique,
+                              invert=invert, channel=channel, materials=materials, unwrap=unwrap,
+                              weighting=weighting, bitangents=bitangents, recompute_tangents=recompute_tangents,
+                              unwrap_options=unwrap_options, allow_outside=allow_outside,
+                              keep_broken_images=keep_broken_images)
+    if materials:
+        raise UsageError("--material applies to a glTF/GLB input's materials; this input has none to choose from",
+                         mesh_path if not isinstance(mesh_path, Mesh) else None)
+    if not isinstance(mesh_path, Mesh):
+        check_output_not_input(mesh_path, out_path)
     mesh = mesh_path if isinstance(mesh_path, Mesh) else load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
     src = mesh.source or "mesh"
-    is_gltf = Path(mesh.source).suffix.lower() in (".glb", ".gltf")
-    multi = material_specs_from_gltf(mesh, mesh.source) if is_gltf else None
-    given = [f"--{k}" for k, v in (("normal-map", normal_map), ("height", height), ("packed", packed),
-                                   ("base-color", base_color)) if v is not None]
-    several = None
-    if multi is not None and given:
-        several = (f"{src}: the input has {sum(m is not None for m in multi[0])} materials; with "
-                   f"{', '.join(given)} every face gets the one material they make")
-        multi = None
-    inherited = textures_from_gltf(mesh.source) if is_gltf and multi is None else {}
     material, relief, warnings = build_material(
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
-        inherited=inherited, invert=invert, channel=channel)
-    if several:
-        warnings.insert(0, several)
-    elif is_gltf and multi is None and mesh.material.get("part_materials") and mesh.parts is None:
-        warnings.insert(0, f"{src}: --clean re-indexed the faces, so the input's materials became one")
-    specs, face_material = multi if multi is not None else (None, None)
-    all_specs = [m for m in (specs or [material]) if m is not None]
+        invert=invert, channel=channel)
     if material is not None and mesh.material.get("name"):
         material.name = str(mesh.material["name"])
     results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none",
                                "normals": mesh.notes.get("normals"), "clean": mesh.notes.get("clean")}
-    if inherited and material is not None:
-        kept = sorted(k for k in inherited if getattr(material, k) is inherited[k])
-        if kept:
-            results["textures_kept"] = kept
-    needs_uv = material is not None if specs is None else any(m.has_textures for m in all_specs)
-    if specs is not None:
-        results["materials_kept"] = [m.name for m in all_specs]
+    needs_uv = material is not None
     had_tangents = mesh.tangents is not None
     if unwrap == "force" or (unwrap == "auto" and needs_uv and mesh.uvs is None):
         from bumptool.unwrap import unwrap_mesh
@@ -311,7 +221,7 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         raise BumptoolError("mesh has no UVs and textures need them (use --unwrap auto, or run `bumptool unwrap`)", src)
     if mesh.uvs is not None and not needs_uv:
         warnings.append("no texture uses the UVs, so they are left out")
-    if any(m.normal is not None for m in all_specs) or bitangents:
+    if (material is not None and material.normal is not None) or bitangents:
         keep, why = tangent_decision(mesh, stored=had_tangents, unwrapped=results["unwrapped"],
                                      recompute=recompute_tangents, check=tangents_are_good)
         if keep:
@@ -329,10 +239,29 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
             mesh = dataclasses.replace(mesh, tangents=None)
     elif mesh.tangents is not None:
         mesh = dataclasses.replace(mesh, tangents=None)  # not written: no normal texture uses them
-    outputs = write_gltf(mesh, out_path, material=material, bitangents=bitangents, materials=specs,
-                         face_material=face_material)
+    warnings += zero_normal_warnings(mesh, src)
+    outputs = write_gltf(mesh, out_path, material=material, bitangents=bitangents)
     results.update(outputs=outputs, warnings=warnings, vertices_out=mesh.vertex_count, faces=mesh.face_count,
-                   uvs_written=bool(needs_uv), relief=relief, materials=len(all_specs),
-                   images=sorted({t.label for m in all_specs for t in (m.base_color, m.normal, m.relief_texture,
-                                                                         m.packed_texture) if t is not None}))
+                   uvs_written=bool(needs_uv), relief=relief, materials=int(material is not None),
+                   images=sorted({t.label for t in (material.base_color, material.normal, material.relief_texture,
+                                                    material.packed_texture) if t is not None}
+                                 if material is not None else []))
     return results
+
+
+def refuse_rebuild_options(path, *, clean: bool = False, crease_angle=None) -> None:
+    """UsageError for --clean / --crease-angle on a glTF input (they would rebuild the geometry)."""
+    if clean or crease_angle is not None:
+        opt = "--clean" if clean else "--crease-angle"
+        raise UsageError(f"{opt} rebuilds the geometry, and a glTF/GLB input is edited as a document; "
+                         "run it on an OBJ/PLY export instead", path)
+
+
+def zero_normal_warnings(mesh, src: str) -> list[str]:
+    """The warning for a mesh built from scratch whose zero normals will be written as +Z (glTF needs unit)."""
+    if mesh.normals is None:
+        return []
+    from bumptool.gltf.reindex import zero_normal_count
+
+    n = zero_normal_count(mesh.normals)
+    return [f"{src}: {n} zero or non-finite normals written as +Z (glTF requires unit normals)"] if n else []

@@ -1,0 +1,135 @@
+"""glTF in, glTF out: the ``gltf``, ``tangents`` and ``unwrap`` commands on a .glb/.gltf input.
+
+The file is read as a :class:`~bumptool.gltf.document.Document`, edited by
+the operations (texture options :mod:`.materials_op`, then UVs
+:mod:`.unwrap_op`, then tangents :mod:`.tangents_op`) and written back with
+everything they do not own as it was (docs/gltf.md, "The document rule").
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from bumptool.errors import BumptoolError, UsageError
+
+GLTF_SUFFIXES = (".glb", ".gltf")
+COMMANDS = ("gltf", "tangents", "unwrap")
+
+
+def is_gltf_path(path) -> bool:
+    """True for a path ending in .glb or .gltf (any case)."""
+    return isinstance(path, (str, os.PathLike)) and Path(path).suffix.lower() in GLTF_SUFFIXES
+
+
+def _input_files(doc) -> list[Path]:
+    """The files a document was read from: the .gltf/.glb and every external buffer and image uri."""
+    from urllib.parse import unquote
+
+    files = [Path(doc.source)]
+    for key in ("buffers", "images"):
+        for item in doc.json.get(key, []):
+            uri = item.get("uri")
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                files.append(Path(doc.source).parent / unquote(uri))
+    return files
+
+
+def check_output_not_input(in_path, out_path, doc=None) -> None:
+    """UsageError if writing ``out_path`` (and, for .gltf, its ``<stem>.bin``) would overwrite the input
+    file or a file it references."""
+    outs = [Path(out_path)]
+    if Path(out_path).suffix.lower() == ".gltf":
+        outs.append(Path(out_path).with_suffix(".bin"))
+    ins = _input_files(doc) if doc is not None else [Path(in_path)]
+    resolved = {p.resolve() for p in ins}
+    for o in outs:
+        if o.resolve() in resolved:
+            raise UsageError("the output would overwrite this input; choose another -o", o)
+
+
+def edit_gltf_file(in_path, out_path, *, command: str = "gltf", normal_map=None, height=None, packed=None,
+                   base_color=None, depth=None, alpha: str = "depth", technique=None, invert: bool = False,
+                   channel: str = "auto", materials: list[str] | None = None, unwrap: str = "auto",
+                   weighting: str = "angle", bitangents: bool = False, recompute_tangents: bool = False,
+                   unwrap_options: dict | None = None, allow_outside: bool = False,
+                   keep_broken_images: bool = False) -> dict[str, Any]:
+    """Edit a glTF/GLB as a document and write it to ``out_path`` (.glb or .gltf + .bin).
+
+    command : "gltf" (texture options, UVs where textures need them, tangents
+        where a normal texture is), "tangents" (the same, with ``--normal-map``
+        only) or "unwrap" (UVs for every triangle primitive without any;
+        ``unwrap="force"`` replaces existing ones with a warning).
+    materials : ``--material NAME|INDEX`` selectors for the texture options.
+    unwrap : "auto" | "force" | "never" (see :func:`.unwrap_op.add_uvs`).
+    allow_outside, keep_broken_images : :func:`~bumptool.gltf.document.read_document`'s options.
+
+    Returns a JSON-safe dict: outputs, warnings, primitives (one entry per
+    primitive: mesh, primitive, tangents, tangents_reason, unwrapped,
+    unwrap_reason, split_vertices, ...), tangents / tangents_reason (the
+    document's summary), unwrapped (any primitive), materials (count),
+    materials_changed, images_added, relief (the extras record, if any).
+    """
+    from bumptool.gltf.document import read_document, write_document
+    from bumptool.gltf.materials_op import apply_textures
+    from bumptool.gltf.tangents_op import add_tangents, summary
+    from bumptool.gltf.unwrap_op import add_uvs
+
+    if command not in COMMANDS:
+        raise ValueError(f"unknown command {command!r}")
+    if not is_gltf_path(out_path):
+        raise BumptoolError("a glTF input is edited as a document: the output must end in .glb or .gltf", out_path)
+    check_output_not_input(in_path, out_path)
+    doc = read_document(in_path, allow_outside=allow_outside, keep_broken_images=keep_broken_images)
+    check_output_not_input(in_path, out_path, doc)
+    src = os.fspath(in_path)
+    given = [f"--{k}" for k, v in (("normal-map", normal_map), ("height", height), ("packed", packed),
+                                   ("base-color", base_color)) if v is not None]
+    if materials and not given:
+        raise UsageError("--material selects where texture options go; give --normal-map, --base-color, "
+                         "--height or --packed with it")
+    relief: dict[str, Any] = {}
+    mat_report: dict[str, Any] = {"materials": [], "images_added": []}
+    if given:
+        from bumptool.gltf.export import build_material
+
+        spec, relief, w = build_material(normal_map=normal_map, height=height, packed=packed, base_color=base_color,
+                                         depth=depth, alpha=alpha, technique=technique, invert=invert,
+                                         channel=channel)
+        doc.warnings.extend(w)
+        mat_report = apply_textures(doc, spec, relief, selectors=materials,
+                                    normal_named=normal_map is not None or packed is not None, source=src)
+    elif technique is not None:
+        doc.warnings.append("--technique has no effect without a height, depth or packed texture")
+    uv_reports, changed = add_uvs(doc, mode=unwrap, command=command == "unwrap", source=src,
+                                  options=unwrap_options)
+    tan_reports = add_tangents(doc, weighting=weighting, recompute=recompute_tangents, bitangents=bitangents,
+                               uv_changed=changed, source=src,
+                               only=changed if command == "unwrap" else None)
+    if command == "tangents" and not any(r["tangents"] != "none" for r in tan_reports):
+        doc.warnings.append(f"{src}: no triangle primitive has a material with a normalTexture, so no TANGENT "
+                            "was written (give --normal-map)")
+    if command == "unwrap" and not changed:
+        doc.warnings.append(f"{src}: every triangle primitive already has UVs; unwrap skipped and the UVs kept "
+                            "(--force unwraps)")
+    outputs = write_document(doc, out_path)
+    prims = []
+    for u, t in zip(uv_reports, tan_reports):
+        entry = {"mesh": u["mesh"], "primitive": u["primitive"], "tangents": t["tangents"],
+                 "tangents_reason": t.get("reason", ""), "unwrapped": u["unwrapped"],
+                 "unwrap_reason": u.get("reason", ""),
+                 "split_vertices": int(u.get("split_vertices", 0)) + int(t.get("split_vertices", 0))}
+        for k in ("texcoord", "stats", "decoded"):
+            if k in t:
+                entry[k] = t[k]
+        if u["unwrapped"]:
+            entry["unwrap"] = u["unwrap"]
+        prims.append(entry)
+    tangents, reason = summary(tan_reports)
+    unwrapped = bool(changed)
+    return {"outputs": [os.fspath(p) for p in outputs], "warnings": list(doc.warnings), "primitives": prims,
+            "tangents": tangents, "tangents_reason": reason, "unwrapped": unwrapped,
+            "skipped": command == "unwrap" and not unwrapped, "unwrap": None,
+            "materials": len(doc.json.get("materials", [])), "materials_changed": mat_report["materials"],
+            "images_added": mat_report["images_added"], "relief": relief}

@@ -1,0 +1,140 @@
+"""UVs for a glTF document, per primitive and only where needed (``bumptool unwrap`` / ``gltf`` on glTF input).
+
+A triangle primitive gets a new ``TEXCOORD_0`` from xatlas
+(:func:`bumptool.unwrap.unwrap_mesh`) only when it has no UV set at all and
+a texture of its material (or the ``unwrap`` command) needs one. Existing
+UVs are replaced only with ``force``, and then with a warning. The unwrap
+splits vertices along chart seams; every attribute and morph target of the
+primitive is re-indexed with them (:func:`bumptool.gltf.edit.split_primitive`).
+Geometry stays in mesh space; a mesh used by several nodes is unwrapped once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from bumptool.errors import BumptoolError
+from bumptool.gltf.tangents_op import TRIANGLE_MODES
+
+
+def texture_sets(material: dict) -> set[int]:
+    """The texCoord sets the textures of a glTF material use (core slots, extensions, bumptool extras)."""
+    found: set[int] = set()
+
+    def walk(node, key=""):
+        if isinstance(node, dict):
+            if key.endswith("Texture") or key == "texture":
+                if isinstance(node.get("index"), int):
+                    found.add(int(node.get("texCoord", 0)))
+            for k, v in node.items():
+                walk(v, k)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v, key)
+
+    walk(material)
+    return found
+
+
+def uv_sets(prim: dict) -> list[int]:
+    """The n of every TEXCOORD_n the primitive has, sorted."""
+    return sorted(int(k.split("_", 1)[1]) for k in prim.get("attributes", {})
+                  if k.startswith("TEXCOORD_") and k.split("_", 1)[1].isdigit())
+
+
+def needed_sets(doc, prim: dict) -> set[int]:
+    """The UV sets that ``prim``'s material's textures need."""
+    m = prim.get("material")
+    mats = doc.json.get("materials", [])
+    return texture_sets(mats[m]) if m is not None and 0 <= m < len(mats) else set()
+
+
+def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | None = None,
+            options: dict | None = None) -> tuple[list[dict[str, Any]], set]:
+    """Unwrap the primitives of ``doc`` that need UVs; returns (one report per primitive, changed pairs).
+
+    mode : "auto" = only primitives without any UV set that need one (a
+        texture uses it, or ``command`` is True: the ``unwrap`` command);
+        "force" = every triangle primitive gets a new TEXCOORD_0, replacing
+        its own (warning); "never" = a primitive that needs UVs and has none
+        is an error.
+    options : keyword options of :func:`bumptool.unwrap.unwrap_mesh`.
+    The changed set holds the (mesh, primitive) pairs whose TEXCOORD_0 is new
+    (stored tangents there no longer apply, see :func:`.tangents_op.add_tangents`).
+    Report: mesh, primitive, unwrapped (bool), reason, and for unwrapped ones
+    unwrap (xatlas report), vertices_in, vertices_out, split_vertices.
+    """
+    from bumptool.gltf.document import primitive_triangles
+    from bumptool.gltf.edit import split_primitive
+    from bumptool.gltf.reindex import compact_vertices, source_from_corners
+    from bumptool.conventions import uv_to_gltf
+    from bumptool.meshes import Mesh
+
+    src = str(source or doc.source or "glTF")
+    reports, changed = [], set()
+    for mi, mesh in enumerate(doc.json.get("meshes", [])):
+        for pi, prim in enumerate(mesh.get("primitives", [])):
+            rep: dict[str, Any] = {"mesh": mi, "primitive": pi, "unwrapped": False, "warnings": []}
+            reports.append(rep)
+            where = f"{src}: mesh {mi} primitive {pi}"
+            has = uv_sets(prim)
+            need = needed_sets(doc, prim) | ({0} if command else set())
+            if prim.get("mode", 4) not in TRIANGLE_MODES:
+                rep["reason"] = f"mode {prim.get('mode', 4)} is not triangles"
+                continue
+            if mode != "force":
+                if has:
+                    rep["reason"] = f"it has UVs (TEXCOORD_{', TEXCOORD_'.join(map(str, has))}); kept"
+                    missing = sorted(need - set(has))
+                    if missing:
+                        rep["warnings"].append(f"{where}: its material uses TEXCOORD_{missing[0]}, which it does "
+                                               "not have; not unwrapped because it has other UVs")
+                    continue
+                if not need:
+                    rep["reason"] = "no texture needs UVs"
+                    continue
+                if mode == "never":
+                    raise BumptoolError(f"{where} has no UVs and its textures need them (use --unwrap auto, "
+                                        "or run `bumptool unwrap`)", src)
+            if "extensions" in prim and "KHR_draco_mesh_compression" in prim["extensions"]:
+                from bumptool.gltf.document import decode_compressed
+
+                decode_compressed(doc, mesh, prim)
+                rep["decoded"] = "KHR_draco_mesh_compression"
+            attrs = prim["attributes"]
+            tri = primitive_triangles(doc, prim)
+            pos = doc.accessor(attrs["POSITION"]).astype(np.float64)
+            nrm = doc.accessor(attrs["NORMAL"]).astype(np.float64) if "NORMAL" in attrs else None
+            try:
+                out, report = _unwrap(Mesh(pos, tri, nrm, source=src), options or {})
+            except BumptoolError as e:
+                raise BumptoolError(f"{where}: {e.message}", src) from None
+            source_map = source_from_corners(tri, out.faces, out.vertex_count)
+            keep, source_map, triangles = compact_vertices(source_map, out.faces)
+            uv = uv_to_gltf(out.uvs[keep]).astype(np.float32)
+            if not np.isfinite(uv).all():
+                raise BumptoolError(f"{where}: the unwrap gave non-finite UVs", src)
+            if has:
+                rep["warnings"].append(f"{where}: --force: its own UVs (TEXCOORD_0) were replaced by the unwrap")
+            split_primitive(doc, prim, source_map, triangles, {"TEXCOORD_0": uv})
+            changed.add((mi, pi))
+            rep.update(unwrapped=True, reason="forced" if mode == "force" else (
+                "the unwrap command" if command and not needed_sets(doc, prim) else "a texture needs UVs and it had none"),
+                unwrap=report, vertices_in=int(len(pos)), vertices_out=int(len(source_map)),
+                split_vertices=int(len(source_map) - len(pos)))
+            if report.get("flipped"):
+                rep["warnings"].append(f"{where}: {report['flipped']} UV triangles are flipped (mirrored)")
+            if report.get("degenerate_faces"):
+                rep["warnings"].append(f"{where}: {report['degenerate_faces']} faces could not be charted "
+                                       "(degenerate) and got zero-area UVs")
+    for rep in reports:
+        doc.warnings.extend(rep["warnings"])
+    return reports, changed
+
+
+def _unwrap(mesh, options: dict):
+    from bumptool.unwrap import unwrap_mesh
+
+    return unwrap_mesh(mesh, **options)
