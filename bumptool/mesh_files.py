@@ -20,8 +20,9 @@ import numpy as np
 
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.fileio import atomic_output
+from bumptool.names import GLTF_SUFFIXES
+from bumptool.names import MESH_OUTPUT_SUFFIXES as OUTPUT_EXTENSIONS
 
-OUTPUT_EXTENSIONS = (".glb", ".gltf", ".obj", ".ply")
 CHECKER_TEXELS = 8
 
 
@@ -92,11 +93,10 @@ def write_ply(mesh, path: str | os.PathLike, *, bitangents: bool = False) -> Non
     header = ["ply", "format binary_little_endian 1.0", "comment bumptool", f"element vertex {len(verts)}"]
     header += [f"property float {k}" for k, _ in cols]
     header += [f"element face {len(faces)}", "property list uchar int vertex_indices", "end_header"]
-    with atomic_output(path) as tmp:
-        with open(tmp, "wb") as fo:
-            fo.write(("\n".join(header) + "\n").encode("ascii"))
-            fo.write(verts.tobytes())
-            fo.write(faces.tobytes())
+    with atomic_output(path) as tmp, open(tmp, "wb") as fo:
+        fo.write(("\n".join(header) + "\n").encode("ascii"))
+        fo.write(verts.tobytes())
+        fo.write(faces.tobytes())
 
 
 def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool = False,
@@ -110,7 +110,7 @@ def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool
     if ext not in OUTPUT_EXTENSIONS:
         raise BumptoolError(f"output must end in one of {', '.join(OUTPUT_EXTENSIONS)}, got {ext or '(none)'!r}",
                             path)
-    if ext in (".glb", ".gltf"):
+    if ext in GLTF_SUFFIXES:
         from bumptool.gltf import MaterialSpec, write_gltf
 
         if material is None and keep_uvs and mesh.uvs is not None:  # UVs must be used by something
@@ -141,7 +141,11 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
     :func:`bumptool.unwrap.unwrap_mesh`, or None), vertices_in/out, faces.
     """
     from bumptool.gltf import MaterialSpec
-    from bumptool.gltf.edit_file import check_output_not_input, edit_gltf_file, is_gltf_path
+    from bumptool.gltf.edit_file import (
+        check_output_not_input,
+        edit_gltf_file,
+        is_gltf_path,
+    )
     from bumptool.meshes import load_mesh
     from bumptool.unwrap import unwrap_mesh
 
@@ -173,7 +177,7 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
             mesh.tangents = None
             warnings.append(f"{mesh_path}: the stored tangents are left out: {why}")
     material = None
-    if Path(out_path).suffix.lower() in (".glb", ".gltf"):
+    if Path(out_path).suffix.lower() in GLTF_SUFFIXES:
         from bumptool.gltf.export import zero_normal_warnings
 
         material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
@@ -212,7 +216,11 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     is referenced, with a warning). Returns outputs, warnings, stats.
     """
     from bumptool.gltf import build_material, tangent_decision
-    from bumptool.gltf.edit_file import check_output_not_input, edit_gltf_file, is_gltf_path
+    from bumptool.gltf.edit_file import (
+        check_output_not_input,
+        edit_gltf_file,
+        is_gltf_path,
+    )
     from bumptool.meshes import load_mesh
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
@@ -250,7 +258,7 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
         mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
     ext = Path(out_path).suffix.lower()
     material = None
-    if ext in (".glb", ".gltf"):
+    if ext in GLTF_SUFFIXES:
         from bumptool.gltf.export import zero_normal_warnings
 
         warnings += zero_normal_warnings(mesh, str(mesh_path))

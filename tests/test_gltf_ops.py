@@ -13,9 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bumptool.gltf.edit import encode_like
-from bumptool.gltf.reindex import (compact_vertices, index_component_type, primitive_tangents, reindex_vertices,
-                                   source_from_corners, stored_tangents_verdict)
-
+from bumptool.gltf.reindex import (
+    compact_vertices,
+    index_component_type,
+    primitive_tangents,
+    reindex_vertices,
+    source_from_corners,
+    stored_tangents_verdict,
+)
 
 # ---------------------------------------------------------------- pure array functions
 

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.cli._mesh_options import add_load_options, add_unwrap_options, fill_report, read_options, unwrap_options
+from bumptool.cli._mesh_options import (
+    add_load_options,
+    add_unwrap_options,
+    fill_report,
+    read_options,
+    unwrap_options,
+)
 from bumptool.cli.common import add_batch_options, run_files
 
 HELP = "UV-unwrap a mesh with xatlas (charts, utilisation, stretch, flips reported)"

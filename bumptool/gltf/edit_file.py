@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from bumptool.errors import BumptoolError, UsageError
+from bumptool.names import GLTF_SUFFIXES
 
-GLTF_SUFFIXES = (".glb", ".gltf")
 COMMANDS = ("gltf", "tangents", "unwrap")
 
 

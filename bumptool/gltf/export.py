@@ -12,7 +12,6 @@ warnings.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -21,12 +20,9 @@ import numpy as np
 from bumptool.conventions import DEFAULT_DEPTH, check_alpha_mode
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.gltf.scratch import MaterialSpec, Texture, write_gltf
+from bumptool.names import DEFAULT_GLTF_TECHNIQUE as DEFAULT_TECHNIQUE
+from bumptool.names import HEIGHT_ONLY_TECHNIQUES, UNWRAP_MODES
 from bumptool.png import encode_png
-
-UNWRAP_MODES = ("auto", "force", "never")
-DEFAULT_TECHNIQUE = "pom"
-HEIGHT_ONLY_TECHNIQUES = ("bump", "emboss")
-"""Techniques that shade from the height alone: the glTF carries the relief texture, no normal texture."""
 
 
 def _file_texture(path, image, pixels, label, *, keep_bytes_if) -> Texture:
@@ -180,7 +176,11 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
     """
     import dataclasses
 
-    from bumptool.gltf.edit_file import check_output_not_input, edit_gltf_file, is_gltf_path
+    from bumptool.gltf.edit_file import (
+        check_output_not_input,
+        edit_gltf_file,
+        is_gltf_path,
+    )
     from bumptool.meshes import Mesh, load_mesh
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 

@@ -68,7 +68,11 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
     """
     from bumptool.gltf.document import primitive_triangles
     from bumptool.gltf.edit import set_attribute, split_primitive
-    from bumptool.gltf.reindex import primitive_tangents, stored_tangents_verdict, zero_normal_count
+    from bumptool.gltf.reindex import (
+        primitive_tangents,
+        stored_tangents_verdict,
+        zero_normal_count,
+    )
 
     src = str(source or doc.source or "glTF")
     reports = []
@@ -114,7 +118,7 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
             pos = doc.accessor(attrs["POSITION"]).astype(np.float64)
             nrm = doc.accessor(attrs["NORMAL"]).astype(np.float64)
             uv = doc.accessor(attrs[uv_name]).astype(np.float64)
-            rep["vertices_in"] = rep["vertices_out"] = int(len(pos))
+            rep["vertices_in"] = rep["vertices_out"] = len(pos)
             rep["texcoord"] = k
             stored = "TANGENT" in attrs
             if stored and not recompute and not stale:
@@ -145,7 +149,7 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
             if bitangents:
                 _bitangents(doc, prim, nrm[frames.source], frames.tangents.astype(np.float64))
             rep.update(tangents="recomputed" if stored else "computed", split_vertices=split,
-                       vertices_out=int(len(frames.source)), stats=frames.stats)
+                       vertices_out=len(frames.source), stats=frames.stats)
             if frames.stats["degenerate_faces"]:
                 warn(f"{frames.stats['degenerate_faces']} triangles with degenerate UVs or zero area contributed nothing")
             if frames.stats["fallback_vertices"]:

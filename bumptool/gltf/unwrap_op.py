@@ -66,10 +66,10 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
     Report: mesh, primitive, unwrapped (bool), reason, and for unwrapped ones
     unwrap (xatlas report), vertices_in, vertices_out, split_vertices.
     """
+    from bumptool.conventions import uv_to_gltf
     from bumptool.gltf.document import primitive_triangles
     from bumptool.gltf.edit import split_primitive
     from bumptool.gltf.reindex import compact_vertices, source_from_corners
-    from bumptool.conventions import uv_to_gltf
     from bumptool.meshes import Mesh
 
     src = str(source or doc.source or "glTF")
@@ -122,7 +122,7 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
             changed.add((mi, pi))
             rep.update(unwrapped=True, reason="forced" if mode == "force" else (
                 "the unwrap command" if command and not needed_sets(doc, prim) else "a texture needs UVs and it had none"),
-                unwrap=report, vertices_in=int(len(pos)), vertices_out=int(len(source_map)),
+                unwrap=report, vertices_in=len(pos), vertices_out=len(source_map),
                 split_vertices=int(len(source_map) - len(pos)))
             if report.get("flipped"):
                 rep["warnings"].append(f"{where}: {report['flipped']} UV triangles are flipped (mirrored)")
