@@ -182,3 +182,298 @@ def test_index_component_type():
     assert index_component_type(65535, 5123) == 5123
     assert index_component_type(65536, 5123) == 5125
     assert index_component_type(10, None) == 5123
+
+
+# ---------------------------------------------------------------- fixtures of this file (gltf_fixtures' Builder)
+
+def _strip_arrays(n=4, *, scale=1.0):
+    """The mirrored strip as float32 glTF arrays (v down) and uint16 triangle indices."""
+    pos, nrm, uv, tri = mirrored_strip(n, wobble=0.05)
+    return ((pos * scale).astype(np.float32), nrm.astype(np.float32), uv.astype(np.float32),
+            tri.reshape(-1).astype(np.uint16))
+
+
+def mirror_everything(folder, fmt="glb"):
+    """A skinned, morphing, vertex-coloured strip with a mirror seam and a second UV set, normal-mapped:
+    the seam split must carry JOINTS_0, WEIGHTS_0, COLOR_0, TEXCOORD_1 and both morph targets' deltas."""
+    import gltf_fixtures as F
+
+    b = F.Builder()
+    pos, nrm, uv, idx = _strip_arrays()
+    n = len(pos)
+    rng = np.random.default_rng(7)
+    w1 = np.clip(pos[:, 1], 0, 1)
+    joints = np.stack([np.zeros(n), w1 > 0, np.zeros(n), np.zeros(n)], 1).astype(np.uint8)
+    weights = np.stack([1 - w1, w1, np.zeros(n), np.zeros(n)], 1).astype(np.float32)
+    color = rng.integers(0, 255, (n, 4)).astype(np.uint8)
+    uv1 = rng.random((n, 2)).astype(np.float32)
+    mat = F._normal_material(b)
+    base = b.add("textures", {"source": b.image(F.checker_png(seed=4), name="base")})
+    b.json["materials"][mat]["pbrMetallicRoughness"] = {"baseColorTexture": {"index": base, "texCoord": 1}}
+    attrs = {"POSITION": b.accessor(pos, minmax=True, target=F.ARRAY), "NORMAL": b.accessor(nrm, target=F.ARRAY),
+             "TEXCOORD_0": b.accessor(uv, target=F.ARRAY), "TEXCOORD_1": b.accessor(uv1, target=F.ARRAY),
+             "COLOR_0": b.accessor(color, F.UBYTE, normalized=True, target=F.ARRAY),
+             "JOINTS_0": b.accessor(joints, F.UBYTE, target=F.ARRAY),
+             "WEIGHTS_0": b.accessor(weights, target=F.ARRAY)}
+    targets = [{"POSITION": b.accessor((rng.standard_normal((n, 3)) * 0.1).astype(np.float32), minmax=True,
+                                       target=F.ARRAY)},
+               {"POSITION": b.accessor(np.tile([0, 0, 0.5], (n, 1)).astype(np.float32), minmax=True, target=F.ARRAY),
+                "NORMAL": b.accessor((rng.standard_normal((n, 3)) * 0.01).astype(np.float32), target=F.ARRAY)}]
+    prim = {"attributes": attrs, "indices": b.accessor(idx, F.USHORT, target=F.ELEMENT), "material": mat,
+            "targets": targets}
+    b.add("meshes", {"name": "strip", "primitives": [prim], "weights": [0.25, 0.5]})
+    ibm = np.tile(np.eye(4, dtype=np.float32).T.reshape(-1), (2, 1))
+    ibm[1, 13] = -0.5
+    b.add("nodes", {"name": "skinned", "mesh": 0, "skin": 0})
+    b.add("nodes", {"name": "j0", "children": [2]})
+    b.add("nodes", {"name": "j1", "translation": [0, 0.5, 0]})
+    b.add("skins", {"joints": [1, 2], "inverseBindMatrices": b.accessor(ibm, target=None, type_name="MAT4")})
+    times = b.accessor(np.array([0, 1], np.float32), minmax=True)
+    b.add("animations", {"channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+                         "samplers": [{"input": times, "output": b.accessor(np.array([0, 1, 1, 0], np.float32))}]})
+    F._scene(b, [0, 1])
+    return b.write(folder, "mirror_everything", fmt)
+
+
+def mirrored_strip_mode5(folder, fmt="glb"):
+    """A triangle strip (mode 5) whose UVs are mirrored at its middle: the split must write it as triangles."""
+    import gltf_fixtures as F
+
+    b = F.Builder()
+    xs = np.linspace(-1, 1, 9)
+    pos = np.stack([np.repeat(xs, 2), np.tile([0.0, 1.0], 9), np.zeros(18)], 1).astype(np.float32)
+    uv = np.stack([np.abs(pos[:, 0]), 1 - pos[:, 1]], 1).astype(np.float32)
+    nrm = np.tile([0, 0, 1], (18, 1)).astype(np.float32)
+    mat = F._normal_material(b)
+    prim = F._mesh_prim(b, pos, nrm, uv, np.arange(18, dtype=np.uint16), material=mat)
+    prim["mode"] = 5
+    b.add("meshes", {"primitives": [prim]})
+    b.add("nodes", {"mesh": 0})
+    F._scene(b, [0])
+    return b.write(folder, "strip5", fmt)
+
+
+def shared_with_plain(folder, fmt="glb"):
+    """Mesh 0 (normal-mapped, mirrored UVs) and mesh 1 (no normal texture, with a stored TANGENT) share every
+    vertex accessor; mesh 2 is normal-mapped and shares mesh 1's TANGENT, which is bad (w = +1 everywhere)."""
+    import gltf_fixtures as F
+
+    b = F.Builder()
+    pos, nrm, uv, idx = _strip_arrays()
+    frames = primitive_tangents(pos, nrm, uv, idx.reshape(-1, 3))
+    bad = np.ones((len(pos), 4), np.float32)
+    bad[:, :3] = [1, 0, 0]
+    attrs = {"POSITION": b.accessor(pos, minmax=True, target=F.ARRAY), "NORMAL": b.accessor(nrm, target=F.ARRAY),
+             "TEXCOORD_0": b.accessor(uv, target=F.ARRAY)}
+    ind = b.accessor(idx, F.USHORT, target=F.ELEMENT)
+    tan = b.accessor(bad, target=F.ARRAY)
+    mat = F._normal_material(b)
+    base = b.add("textures", {"source": b.image(F.checker_png(seed=9), name="base")})
+    plain = b.add("materials", {"name": "plain", "pbrMetallicRoughness": {"baseColorFactor": [0.2, 0.4, 0.6, 1],
+                                                                         "baseColorTexture": {"index": base}}})
+    b.add("meshes", {"name": "mapped", "primitives": [{"attributes": dict(attrs), "indices": ind, "material": mat}]})
+    b.add("meshes", {"name": "plain", "primitives": [{"attributes": dict(attrs, TANGENT=tan), "indices": ind,
+                                                      "material": plain}]})
+    b.add("meshes", {"name": "bad", "primitives": [{"attributes": dict(attrs, TANGENT=tan), "indices": ind,
+                                                    "material": mat}]})
+    for k in range(3):
+        b.add("nodes", {"mesh": k, "translation": [3.0 * k, 0, 0]})
+    F._scene(b, [0, 1, 2])
+    assert frames.stats["split_vertices"] > 0
+    return b.write(folder, "shared_plain", fmt)
+
+
+def texcoord1_rotated(folder, fmt="glb"):
+    """A normal texture on TEXCOORD_1, which is TEXCOORD_0 turned by 90 degrees (so their tangents differ)."""
+    import gltf_fixtures as F
+
+    b = F.Builder()
+    pos, nrm, uv, idx = F.grid(3)
+    uv1 = np.stack([uv[:, 1], 1 - uv[:, 0]], 1).astype(np.float32)  # u1 = v0 (down), v1 = u0
+    mat = F._normal_material(b, tex_coord=1)
+    base = b.add("textures", {"source": b.image(F.checker_png(seed=2), name="base")})
+    b.json["materials"][mat]["pbrMetallicRoughness"] = {"baseColorTexture": {"index": base}}
+    prim = F._mesh_prim(b, pos, nrm, uv, idx, material=mat)
+    prim["attributes"]["TEXCOORD_1"] = b.accessor(uv1, target=F.ARRAY)
+    b.add("meshes", {"primitives": [prim]})
+    b.add("nodes", {"mesh": 0})
+    F._scene(b, [0])
+    return b.write(folder, "texcoord1_rotated", fmt)
+
+
+def sphere_without_uvs(folder, fmt="glb", *, radius=1.0, stem="sphere"):
+    """A normal-mapped UV sphere of ``radius`` (model units) without any UV set: `gltf` must unwrap it."""
+    import trimesh
+
+    import gltf_fixtures as F
+
+    s = trimesh.creation.uv_sphere(radius=radius, count=[12, 12])
+    pos = np.asarray(s.vertices, np.float32)
+    nrm = (pos / np.linalg.norm(pos, axis=1, keepdims=True)).astype(np.float32)
+    b = F.Builder()
+    mat = F._normal_material(b)
+    b.add("meshes", {"primitives": [F._mesh_prim(b, pos, nrm, None, np.asarray(s.faces, np.uint32).reshape(-1),
+                                                 material=mat)]})
+    b.add("nodes", {"mesh": 0})
+    F._scene(b, [0])
+    return b.write(folder, stem, fmt)
+
+
+def two_materials(folder, fmt="glb"):
+    """Two quads with materials "first" (base colour texture) and "second" (normal texture, scale 0.5)."""
+    import gltf_fixtures as F
+
+    b = F.Builder()
+    pos, nrm, uv, idx = F.grid(1)
+    t0 = b.add("textures", {"source": b.image(F.checker_png(seed=3), name="base")})
+    m0 = b.add("materials", {"name": "first", "pbrMetallicRoughness": {"baseColorTexture": {"index": t0}}})
+    m1 = F._normal_material(b, scale=0.5, name="second")
+    b.add("meshes", {"primitives": [F._mesh_prim(b, pos, nrm, uv, idx, material=m0),
+                                    F._mesh_prim(b, pos + np.float32([2, 0, 0]), nrm, uv, idx, material=m1)]})
+    b.add("nodes", {"mesh": 0})
+    F._scene(b, [0])
+    return b.write(folder, "two", fmt)
+
+
+# ---------------------------------------------------------------- the lossless rule, held against the input
+
+def _normal_mapped(json_doc: dict, prim: dict) -> bool:
+    """A triangle primitive whose material has a normalTexture (read off the input JSON)."""
+    m = prim.get("material")
+    mats = json_doc.get("materials", [])
+    return prim.get("mode", 4) in (4, 5, 6) and m is not None and "normalTexture" in mats[m]
+
+
+def _texture_needs_uv(json_doc: dict, prim: dict) -> bool:
+    m = prim.get("material")
+    return m is not None and "Texture" in str(json_doc.get("materials", [])[m])
+
+
+def assert_edit_lossless(src, out, report: dict, *, command: str, recomputed_ok: bool = False,
+                         uv_replaced: bool = False, read_options: dict | None = None) -> dict:
+    """The canonical output equals the canonical input except: TANGENT added (gltf, tangents) on the
+    normal-mapped triangle primitives and on no other; TEXCOORD_0 added on triangle primitives that had no UV
+    set (and only where the command or a texture asks); a strip/fan written as triangles when it was split.
+    A stored TANGENT may change only where the report says "recomputed". Returns the output's canonical form."""
+    from gltf_canonical import _first_difference, canonical
+
+    from bumptool.gltf.document import read_document
+
+    read_options = read_options or {}
+    a, b = canonical(src, **read_options), canonical(out, **read_options)
+    ja = read_document(src, **read_options).json
+    by_prim = {(p["mesh"], p["primitive"]): p for p in report["primitives"]}
+    for mi, mesh in enumerate(ja.get("meshes", [])):
+        for pi, prim in enumerate(mesh.get("primitives", [])):
+            pa, pb = a["meshes"][mi]["primitives"][pi], b["meshes"][mi]["primitives"][pi]
+            rep = by_prim[(mi, pi)]
+            had_uv = any(k.startswith("TEXCOORD_") for k in prim["attributes"])
+            if "TEXCOORD_0" in pb["attributes"] and (not had_uv or uv_replaced):
+                assert prim.get("mode", 4) in (4, 5, 6)
+                assert command == "unwrap" or uv_replaced or _texture_needs_uv(ja, prim)
+                uv = np.array(pb["attributes"].pop("TEXCOORD_0"))
+                assert np.isfinite(uv).all() and uv.min() >= -1e-6 and uv.max() <= 1 + 1e-6
+                pa["attributes"].pop("TEXCOORD_0", None)
+                assert rep["unwrapped"]
+            mapped = _normal_mapped(ja, prim)
+            if command in ("gltf", "tangents") and mapped and "NORMAL" in prim["attributes"]:
+                t = np.array(pb["attributes"].pop("TANGENT"))
+                assert np.allclose(np.linalg.norm(t[:, :3], axis=1), 1, atol=1e-6)
+                assert set(np.unique(t[:, 3])) <= {-1.0, 1.0}
+                if "TANGENT" in pa["attributes"]:
+                    old = np.array(pa["attributes"].pop("TANGENT"))
+                    if not np.array_equal(old, t):
+                        assert rep["tangents"] == "recomputed" and recomputed_ok, rep
+                    else:
+                        assert rep["tangents"] == "kept", rep
+                else:
+                    assert rep["tangents"] == "computed", rep
+            elif not (command == "unwrap" and rep["unwrapped"] and "TANGENT" in prim["attributes"]):
+                assert rep["tangents"] == "none" or not mapped, rep
+            if pa.get("mode") in (5, 6) and "mode" not in pb:  # a strip/fan re-indexed is written as triangles
+                assert rep["split_vertices"] > 0 or rep["unwrapped"]
+                pa.pop("mode")
+    diff = _first_difference(a, b)
+    assert diff is None, f"{out} differs from {src}: {diff}"
+    return b
+
+
+def assert_no_new_validator_messages(src, out, *, unwrapped_unused: bool = False):
+    """0 errors/warnings/problem infos beyond the fixtures' known ones, and no missing tangent space left
+    where the run added tangents. ``unwrapped_unused``: new UVs that no texture uses may be reported unused."""
+    import gltf_fixtures as F
+    from oracles import validate_gltf
+
+    before = validate_gltf(src)
+    after = validate_gltf(out)
+    known = set(F.unexpected_validator_messages(before))
+    new = [m for m in F.unexpected_validator_messages(after) if m not in known]
+    if unwrapped_unused:
+        new = [m for m in new if not (m.startswith("UNUSED_OBJECT") and "/attributes/TEXCOORD_0" in m)]
+    assert new == [], new
+    assert after["errors"] <= before["errors"] and after["warnings"] <= before["warnings"]
+    return before, after
+
+
+def _fixtures():
+    import gltf_fixtures as F
+
+    extra = (mirror_everything, mirrored_strip_mode5, shared_with_plain, texcoord1_rotated, two_materials)
+    return list(F.ALL) + ([F.draco] if F.draco_available() else []) + list(extra)
+
+
+def _json(cli, *argv):
+    import json
+
+    r = cli(*argv, "--json")
+    assert r.code == 0, r.err
+    return json.loads(r.out)
+
+
+@pytest.mark.parametrize("fixture", _fixtures()[-5:], ids=lambda f: f.__name__)
+def test_own_fixtures_are_valid(tmp_path, fixture):
+    """This file's fixtures pass the validator (but for the missing tangent space they exist to fix)."""
+    import gltf_fixtures as F
+    from oracles import validate_gltf
+
+    found = F.unexpected_validator_messages(validate_gltf(fixture(tmp_path)))
+    if fixture is shared_with_plain:  # by design: a TANGENT on a primitive without normal texture
+        found = [m for m in found if not m.startswith("UNUSED_MESH_TANGENT /meshes/1/")]
+    assert found == []
+
+
+@pytest.mark.parametrize("fixture", _fixtures(), ids=lambda f: f.__name__)
+def test_gltf_and_tangents_lossless_on_every_fixture(tmp_path, cli, fixture):
+    """`gltf` on every fixture: nothing lost or changed but TANGENT added on the normal-mapped primitives (or
+    recomputed where stored ones are bad); `tangents` writes the same bytes; a second run the same bytes;
+    the validator finds nothing new and no primitive left without its tangent space."""
+    src = fixture(tmp_path / "in")
+    out = tmp_path / "out.glb"
+    rep = _json(cli, "gltf", src, "-o", out)["results"]
+    assert_edit_lossless(src, out, rep, command="gltf", recomputed_ok=True)
+    for r in rep["primitives"]:
+        assert r["tangents"] in ("none", "kept", "computed", "recomputed") and r["tangents_reason"]
+    again = tmp_path / "again.glb"
+    _json(cli, "gltf", src, "-o", again)
+    assert again.read_bytes() == out.read_bytes()
+    tan = tmp_path / "tangents.glb"
+    _json(cli, "tangents", src, "-o", tan)
+    assert tan.read_bytes() == out.read_bytes()
+    _, after = assert_no_new_validator_messages(src, out)
+    assert not any("TANGENT_SPACE" in m for m in after["messages"]), after["messages"]
+
+
+@pytest.mark.parametrize("fixture", _fixtures(), ids=lambda f: f.__name__)
+def test_unwrap_lossless_on_every_fixture(tmp_path, cli, fixture):
+    """`unwrap` on every fixture: TEXCOORD_0 added on each triangle primitive without UVs (split vertices
+    carry every attribute), nothing else changed, nothing new from the validator (but the new UVs reported
+    unused where no texture samples them: no checker is added to a glTF's materials)."""
+    src = fixture(tmp_path / "in")
+    out = tmp_path / "out.gltf"
+    res = _json(cli, "unwrap", src, "-o", out)
+    rep = res["results"]
+    assert_edit_lossless(src, out, rep, command="unwrap")
+    assert rep["skipped"] == (not any(p["unwrapped"] for p in rep["primitives"]))
+    if rep["skipped"]:
+        assert any("unwrap skipped" in w for w in res["warnings"])
+    assert_no_new_validator_messages(src, out, unwrapped_unused=True)

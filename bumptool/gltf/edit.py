@@ -84,9 +84,9 @@ def _store(doc, array: np.ndarray, like: dict | None, *, target: int, replace: i
         raise RuntimeError("add_accessor did not append")
     fresh = accessors.pop()
     old = accessors[replace]
-    layout = ("bufferView", "byteOffset", "count", "min", "max", "sparse")
-    merged = {k: fresh[k] if k in fresh else v for k, v in old.items() if k not in layout or k in fresh}
-    merged.update({k: v for k, v in fresh.items() if k not in merged and k in layout})
+    layout = ("bufferView", "byteOffset", "componentType", "normalized", "count", "type", "min", "max", "sparse")
+    merged = {k: fresh.get(k, v) for k, v in old.items() if k in fresh or k not in layout}  # old order, name kept
+    merged.update({k: v for k, v in fresh.items() if k not in merged})
     old.clear()
     old.update(merged)
     return replace
@@ -158,7 +158,5 @@ def split_primitive(doc, prim: dict, source: np.ndarray, triangles: np.ndarray,
         and old_indices not in done else None
     prim["indices"] = _store(doc, np.asarray(triangles, dtype=np.int64).reshape(-1), index_like,
                              target=ELEMENT_ARRAY_BUFFER, replace=replace)
-    if replace is not None:
-        doc.json["accessors"][replace]["componentType"] = comp
     if "mode" in prim:
         prim["mode"] = 4

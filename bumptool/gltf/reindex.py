@@ -34,7 +34,9 @@ class Frames(NamedTuple):
     tangents : (N', 4) float32, xyz unit, w = +-1 (glTF's TANGENT for v-down UVs).
     source : (N',) int64 input vertex of each output vertex (arange(N) when nothing split).
     triangles : (T, 3) int64 triangle corners re-indexed into the output vertices, winding kept.
-    stats : JSON-safe counts from :func:`bumptool.tangents.compute_tangents` (split_vertices, ...).
+    stats : JSON-safe counts from :func:`bumptool.tangents.compute_tangents` (split_vertices, ...),
+        plus ``unused_vertices`` (no triangle uses them; they get a fallback tangent) and
+        ``fallback_used_vertices`` (vertices that triangles use and that still got the fallback).
     """
 
     tangents: np.ndarray
@@ -56,17 +58,31 @@ def primitive_tangents(positions, normals, uvs_gltf, triangles, *, weighting: st
     res = compute_tangents(positions, normals, uv_from_gltf(np.asarray(uvs_gltf, dtype=np.float64)[:, :2]),
                            triangles, weighting=weighting)
     t4 = np.concatenate([res.tangents, res.signs[:, None]], axis=1).astype(np.float32)
-    return Frames(t4, res.source, res.faces, res.stats)
+    used = np.zeros(len(res.source), bool)
+    used[res.faces.reshape(-1)] = True
+    stats = dict(res.stats, unused_vertices=int((~used).sum()),
+                 fallback_used_vertices=int((res.fallback & used).sum()))
+    return Frames(t4, res.source, res.faces, stats)
 
 
-def stored_tangents_verdict(positions, normals, uvs_gltf, triangles, tangents) -> tuple[bool, str]:
+def stored_tangents_verdict(positions, normals, uvs_gltf, triangles, tangents, *,
+                            quantum: float = 0.0) -> tuple[bool, str]:
     """``(good, reason)`` for a primitive's stored TANGENT (N, 4), by :func:`bumptool.tangents.tangents_are_good`.
 
     Same arguments as :func:`primitive_tangents` plus the stored tangents
-    (glTF convention). ``reason`` is one line with counts.
+    (glTF convention). ``quantum``: the step of a normalized-integer TANGENT
+    (1/127 for BYTE, 1/32767 for SHORT, KHR_mesh_quantization): xyz whose
+    length is within sqrt(3) * quantum / 2 of 1 (what rounding each component
+    can do) are judged as unit. ``reason`` is one line with counts.
     """
     from bumptool.meshes import Mesh
     from bumptool.tangents import tangents_are_good
+
+    tangents = np.array(tangents, dtype=np.float64)
+    if quantum > 0 and np.isfinite(tangents).all():
+        length = np.linalg.norm(tangents[:, :3], axis=1)
+        if (np.abs(length - 1.0) <= np.sqrt(3.0) * quantum / 2 + 1e-7).all():
+            tangents[:, :3] /= length[:, None]
 
     mesh = Mesh(np.asarray(positions, dtype=np.float64), np.asarray(triangles, dtype=np.int64).reshape(-1, 3),
                 None if normals is None else np.asarray(normals, dtype=np.float64),

@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 TRIANGLE_MODES = (4, 5, 6)
-DRACO = "KHR_draco_mesh_compression"
 
 
 def normal_texture_of(doc, prim: dict) -> dict | None:
@@ -66,6 +65,7 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
     warnings (also appended to ``doc.warnings``), and for computed ones
     texcoord (the UV set used) and stats.
     """
+    from bumptool.gltf.compression import decode_compressed, is_compressed
     from bumptool.gltf.document import primitive_triangles
     from bumptool.gltf.edit import set_attribute, split_primitive
     from bumptool.gltf.reindex import (
@@ -95,14 +95,9 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
             def warn(msg: str, rep=rep, where=where) -> None:
                 rep["warnings"].append(f"{where}: {msg}")
 
-            if DRACO in prim.get("extensions", {}):
-                from bumptool.gltf.document import decode_compressed
-
-                n_before = len(doc.warnings)
+            if is_compressed(doc, prim):  # decoded only because it needs tangents (decode_compressed warns)
                 decode_compressed(doc, mesh, prim)
-                rep["decoded"] = DRACO
-                if len(doc.warnings) == n_before:
-                    warn(f"{DRACO} decoded to plain accessors to add tangents; written uncompressed")
+                rep["decoded"] = True
                 attrs = prim.get("attributes", {})
             k = int(info.get("texCoord", 0))
             uv_name = f"TEXCOORD_{k}"
@@ -122,7 +117,8 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
             rep["texcoord"] = k
             stored = "TANGENT" in attrs
             if stored and not recompute and not stale:
-                good, why = stored_tangents_verdict(pos, nrm, uv, tri, doc.accessor(attrs["TANGENT"]))
+                good, why = stored_tangents_verdict(pos, nrm, uv, tri, doc.accessor(attrs["TANGENT"]),
+                                                    quantum=_quantum(doc.json["accessors"][attrs["TANGENT"]]))
                 if good:
                     rep.update(tangents="kept", reason=why)
                     if bitangents:
@@ -152,11 +148,18 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
                        vertices_out=len(frames.source), stats=frames.stats)
             if frames.stats["degenerate_faces"]:
                 warn(f"{frames.stats['degenerate_faces']} triangles with degenerate UVs or zero area contributed nothing")
-            if frames.stats["fallback_vertices"]:
-                warn(f"{frames.stats['fallback_vertices']} vertices had no usable UV direction and got a fallback tangent")
+            if frames.stats["fallback_used_vertices"]:
+                warn(f"{frames.stats['fallback_used_vertices']} vertices had no usable UV direction and got a "
+                     "fallback tangent")
     for rep in reports:
         doc.warnings.extend(rep["warnings"])
     return reports
+
+
+def _quantum(accessor: dict) -> float:
+    """The rounding step of a normalized-integer accessor (0 for floats)."""
+    steps = {5120: 1 / 127, 5121: 1 / 255, 5122: 1 / 32767, 5123: 1 / 65535}
+    return steps.get(accessor.get("componentType"), 0.0) if accessor.get("normalized") else 0.0
 
 
 def _bitangents(doc, prim: dict, normals: np.ndarray, tangents: np.ndarray) -> None:

@@ -64,9 +64,12 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
     The changed set holds the (mesh, primitive) pairs whose TEXCOORD_0 is new
     (stored tangents there no longer apply, see :func:`.tangents_op.add_tangents`).
     Report: mesh, primitive, unwrapped (bool), reason, and for unwrapped ones
-    unwrap (xatlas report), vertices_in, vertices_out, split_vertices.
+    unwrap (xatlas report), vertices_in, vertices_out, split_vertices (output
+    vertices beyond the input vertices the triangles use; vertices no triangle
+    uses are dropped).
     """
     from bumptool.conventions import uv_to_gltf
+    from bumptool.gltf.compression import decode_compressed, is_compressed
     from bumptool.gltf.document import primitive_triangles
     from bumptool.gltf.edit import split_primitive
     from bumptool.gltf.reindex import compact_vertices, source_from_corners
@@ -98,11 +101,9 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
                 if mode == "never":
                     raise BumptoolError(f"{where} has no UVs and its textures need them (use --unwrap auto, "
                                         "or run `bumptool unwrap`)", src)
-            if "extensions" in prim and "KHR_draco_mesh_compression" in prim["extensions"]:
-                from bumptool.gltf.document import decode_compressed
-
+            if is_compressed(doc, prim):  # decoded only because it gets UVs (decode_compressed warns)
                 decode_compressed(doc, mesh, prim)
-                rep["decoded"] = "KHR_draco_mesh_compression"
+                rep["decoded"] = True
             attrs = prim["attributes"]
             tri = primitive_triangles(doc, prim)
             pos = doc.accessor(attrs["POSITION"]).astype(np.float64)
@@ -123,7 +124,7 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
             rep.update(unwrapped=True, reason="forced" if mode == "force" else (
                 "the unwrap command" if command and not needed_sets(doc, prim) else "a texture needs UVs and it had none"),
                 unwrap=report, vertices_in=len(pos), vertices_out=len(source_map),
-                split_vertices=int(len(source_map) - len(pos)))
+                split_vertices=int(len(source_map) - len(np.unique(tri))))
             if report.get("flipped"):
                 rep["warnings"].append(f"{where}: {report['flipped']} UV triangles are flipped (mirrored)")
             if report.get("degenerate_faces"):
