@@ -477,3 +477,372 @@ def test_unwrap_lossless_on_every_fixture(tmp_path, cli, fixture):
     if rep["skipped"]:
         assert any("unwrap skipped" in w for w in res["warnings"])
     assert_no_new_validator_messages(src, out, unwrapped_unused=True)
+
+
+# ---------------------------------------------------------------- targeted properties
+
+def _arrays(path, mesh=0, prim=0):
+    """POSITION, NORMAL, TEXCOORD_n, TANGENT, ... of one primitive, decoded, plus its triangles."""
+    from bumptool.gltf.document import primitive_triangles, read_document
+
+    doc = read_document(path)
+    p = doc.json["meshes"][mesh]["primitives"][prim]
+    out = {k: doc.accessor(v).astype(np.float64) for k, v in p["attributes"].items()}
+    return out, primitive_triangles(doc, p), doc
+
+
+def _mikk_agreement(arr, tri, uv_key="TEXCOORD_0"):
+    """Per corner: angle (degrees) between the file's TANGENT and MikkTSpace's, and whether w agrees."""
+    from oracles import mikktspace_tangents
+
+    uv = arr[uv_key]
+    mk = mikktspace_tangents(arr["POSITION"], arr["NORMAL"], np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]), tri)
+    t = arr["TANGENT"][tri.reshape(-1)]
+    mt = mk[:, :3] / np.linalg.norm(mk[:, :3], axis=1, keepdims=True)
+    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(t[:, :3], mt), axis=1), np.einsum("ij,ij->i", t[:, :3], mt)))
+    return ang, t[:, 3] == mk[:, 3]
+
+
+def test_mirror_seam_with_every_attribute_matches_mikktspace(tmp_path, cli):
+    """The skinned, morphing strip: the seam is split, and the tangents read back from the file agree with
+    MikkTSpace on every corner (< 0.01 degree, same w); the per-corner lossless check ran in the fixture loop."""
+    src = mirror_everything(tmp_path)
+    out = tmp_path / "out.glb"
+    rep = _json(cli, "gltf", src, "-o", out)["results"]["primitives"][0]
+    assert rep["tangents"] == "computed" and rep["split_vertices"] == 5
+    arr, tri, doc = _arrays(out)
+    prim = doc.json["meshes"][0]["primitives"][0]
+    assert {"JOINTS_0", "WEIGHTS_0", "COLOR_0", "TEXCOORD_1"} <= set(arr) and len(prim["targets"]) == 2
+    assert all(doc.json["accessors"][a]["count"] == len(arr["POSITION"]) for t in prim["targets"] for a in t.values())
+    ang, same_w = _mikk_agreement(arr, tri)
+    assert same_w.all() and ang.max() < 0.01
+
+
+def test_strip_split_is_written_as_triangles(tmp_path, cli):
+    """A mirrored triangle strip (mode 5) is split at the seam and so written as mode 4, same corners."""
+    src = mirrored_strip_mode5(tmp_path)
+    out = tmp_path / "out.glb"
+    rep = _json(cli, "gltf", src, "-o", out)["results"]
+    assert_edit_lossless(src, out, rep, command="gltf")
+    arr, tri, doc = _arrays(out)
+    assert doc.json["meshes"][0]["primitives"][0].get("mode", 4) == 4 and rep["primitives"][0]["split_vertices"] == 2
+    ang, same_w = _mikk_agreement(arr, tri)
+    assert same_w.all() and ang.max() < 0.01
+
+
+def test_good_tangents_kept_bit_for_bit_bad_ones_recomputed(tmp_path, cli):
+    """gltf of its own output keeps the TANGENT bits ("kept", with the reason); --recompute-tangents recomputes
+    the same frames; a file whose w was set to +1 everywhere is recomputed with a warning naming the winding."""
+    import gltf_fixtures as F
+
+    from bumptool.gltf.document import read_document, write_document
+    from bumptool.gltf.edit import set_attribute
+
+    first = tmp_path / "first.glb"
+    _json(cli, "gltf", F.mirrored_uvs(tmp_path), "-o", first)
+    second = tmp_path / "second.glb"
+    res = _json(cli, "gltf", first, "-o", second)
+    p = res["results"]["primitives"][0]
+    assert p["tangents"] == "kept" and "agreeing with the UV winding" in p["tangents_reason"] and res["warnings"] == []
+    t1, t2 = _arrays(first)[0]["TANGENT"], _arrays(second)[0]["TANGENT"]
+    assert np.array_equal(t1.astype(np.float32).view(np.uint32), t2.astype(np.float32).view(np.uint32))
+    again = tmp_path / "again.glb"
+    p = _json(cli, "gltf", first, "-o", again, "--recompute-tangents")["results"]["primitives"][0]
+    assert p["tangents"] == "recomputed" and p["tangents_reason"] == "--recompute-tangents"
+    assert np.abs(_arrays(again)[0]["TANGENT"] - t1).max() < 1e-6
+    doc = read_document(first)
+    prim = doc.json["meshes"][0]["primitives"][0]
+    broken = doc.accessor(prim["attributes"]["TANGENT"]).copy()
+    assert (broken[:, 3] < 0).sum() >= 5
+    broken[:, 3] = 1.0
+    set_attribute(doc, prim, "TANGENT", broken)
+    bad = tmp_path / "bad.glb"
+    write_document(doc, bad)
+    fixed = tmp_path / "fixed.glb"
+    res = _json(cli, "gltf", bad, "-o", fixed)
+    p = res["results"]["primitives"][0]
+    assert p["tangents"] == "recomputed" and "UV winding" in p["tangents_reason"]
+    assert any("recomputed" in w and "UV winding" in w and "mesh 0 primitive 0" in w for w in res["warnings"])
+    assert np.abs(_arrays(fixed)[0]["TANGENT"] - t1).max() < 1e-6
+    assert_no_new_validator_messages(bad, fixed)
+
+
+def test_good_quantized_tangents_are_kept(tmp_path, cli):
+    """KHR_mesh_quantization: our own tangents stored as normalized BYTE are good to their rounding and kept."""
+    from bumptool.gltf.document import read_document, write_document
+    from bumptool.gltf.edit import set_attribute
+
+    import gltf_fixtures as F
+
+    first = tmp_path / "first.glb"
+    _json(cli, "gltf", F.mirrored_uvs(tmp_path), "-o", first)
+    doc = read_document(first)
+    prim = doc.json["meshes"][0]["primitives"][0]
+    t = doc.accessor(prim["attributes"]["TANGENT"])
+    set_attribute(doc, prim, "TANGENT", t, like={"componentType": 5120, "normalized": True})
+    doc.json.setdefault("extensionsUsed", []).append("KHR_mesh_quantization")
+    doc.json.setdefault("extensionsRequired", []).append("KHR_mesh_quantization")
+    q = tmp_path / "q.glb"
+    write_document(doc, q)
+    out = tmp_path / "out.glb"
+    p = _json(cli, "gltf", q, "-o", out)["results"]["primitives"][0]
+    assert p["tangents"] == "kept", p
+    assert_edit_lossless(q, out, {"primitives": [p]}, command="gltf")
+
+
+def test_shared_accessors_copy_on_write(tmp_path, cli):
+    """Meshes sharing every accessor: the split ones get their own copies, the plain one keeps the originals
+    (its content is unchanged: the fixture loop's lossless check), and the shared bad TANGENT is recomputed
+    only for the normal-mapped mesh that uses it."""
+    src = shared_with_plain(tmp_path)
+    out = tmp_path / "out.glb"
+    res = _json(cli, "gltf", src, "-o", out)
+    reps = {p["mesh"]: p for p in res["results"]["primitives"]}
+    assert reps[0]["tangents"] == "computed" and reps[0]["split_vertices"] == 5
+    assert reps[1]["tangents"] == "none" and reps[2]["tangents"] == "recomputed"
+    assert any("mesh 2" in w and "recomputed" in w for w in res["warnings"])
+    _, _, doc = _arrays(out)
+    a0, a1, a2 = (doc.json["meshes"][k]["primitives"][0]["attributes"] for k in range(3))
+    assert all(a0[k] != a1[k] for k in ("POSITION", "NORMAL", "TEXCOORD_0")) and a2["TANGENT"] != a1["TANGENT"]
+    assert doc.json["accessors"][a1["POSITION"]]["count"] == len(_strip_arrays()[0])
+    assert_no_new_validator_messages(src, out)
+
+
+def test_mesh_used_by_several_nodes_is_computed_once_in_mesh_space(tmp_path, cli):
+    """shared_multinode: one mesh, three nodes (one mirrored by scale -1): one TANGENT for it, in mesh space
+    (agreeing with MikkTSpace on the untransformed arrays); the node tree is kept (lossless loop)."""
+    import gltf_fixtures as F
+
+    src = F.shared_multinode(tmp_path)
+    out = tmp_path / "out.glb"
+    res = _json(cli, "gltf", src, "-o", out)
+    assert [p["tangents"] for p in res["results"]["primitives"]] == ["computed", "none"]
+    arr, tri, doc = _arrays(out)
+    assert len(doc.json["meshes"]) == 1 and len(doc.json["nodes"]) == 4
+    assert sum("TANGENT" in p["attributes"] for p in doc.json["meshes"][0]["primitives"]) == 1
+    ang, same_w = _mikk_agreement(arr, tri)
+    assert same_w.all() and ang.max() < 0.01
+    assert not any("fallback" in w for w in res["warnings"])  # the 12 vertices no triangle uses are not news
+
+
+def test_texcoord1_drives_the_tangents(tmp_path, cli):
+    """normalTexture.texCoord = 1: the tangents follow TEXCOORD_1 (MikkTSpace on it agrees), not TEXCOORD_0."""
+    src = texcoord1_rotated(tmp_path)
+    out = tmp_path / "out.glb"
+    p = _json(cli, "gltf", src, "-o", out)["results"]["primitives"][0]
+    assert p["texcoord"] == 1
+    arr, tri, _ = _arrays(out)
+    ang, same_w = _mikk_agreement(arr, tri, "TEXCOORD_1")
+    assert same_w.all() and ang.max() < 0.01
+    ang0, _ = _mikk_agreement(arr, tri, "TEXCOORD_0")
+    assert ang0.min() > 45
+
+
+@pytest.mark.parametrize("radius", [0.0035, 5000.0], ids=["7mm", "10km"])
+def test_tiny_and_huge_sphere_unwrapped_and_tangents(tmp_path, cli, radius):
+    """A 7 mm and a 10 km sphere without UVs under a normal texture: `gltf` unwraps (finite UVs) and
+    computes tangents agreeing with MikkTSpace on 99.9% of corners; only TEXCOORD_0 and TANGENT are new."""
+    src = sphere_without_uvs(tmp_path, radius=radius)
+    out = tmp_path / "out.glb"
+    rep = _json(cli, "gltf", src, "-o", out)["results"]
+    p = rep["primitives"][0]
+    assert p["unwrapped"] and p["unwrap"]["charts"] > 1 and p["tangents"] == "computed"
+    assert_edit_lossless(src, out, rep, command="gltf")
+    arr, tri, _ = _arrays(out)
+    ang, same_w = _mikk_agreement(arr, tri)
+    assert same_w.mean() >= 0.999 and np.mean(ang < 0.01) >= 0.999
+    assert_no_new_validator_messages(src, out)
+
+
+def test_unwrap_force_replaces_uvs_and_recomputes_stale_tangents(tmp_path, cli):
+    """unwrap --force on a file with UVs and TANGENT: new TEXCOORD_0 with a warning, and the TANGENT that
+    followed the old UVs recomputed with that reason; without --force nothing is unwrapped."""
+    import gltf_fixtures as F
+
+    first = tmp_path / "first.glb"
+    _json(cli, "gltf", F.textured_box(tmp_path, "glb"), "-o", first)
+    out = tmp_path / "out.glb"
+    res = _json(cli, "unwrap", first, "-o", out, "--force")
+    p = res["results"]["primitives"][0]
+    assert p["unwrapped"] and p["tangents"] == "recomputed" and "unwrap replaced the UVs" in p["tangents_reason"]
+    assert any("--force" in w and "replaced" in w for w in res["warnings"])
+    arr, tri, _ = _arrays(out)
+    ang, same_w = _mikk_agreement(arr, tri)
+    assert same_w.all() and ang.max() < 0.01
+    assert_no_new_validator_messages(first, out)
+    skip = tmp_path / "skip.glb"
+    res = _json(cli, "unwrap", first, "-o", skip)
+    assert res["results"]["skipped"] and not res["results"]["unwrapped"]
+
+
+# ---------------------------------------------------------------- texture options on a glTF input
+
+@pytest.fixture
+def maps(tmp_path, cli):
+    """A 16 x 16 height ramp, a normal map from it, and OpenGL and DirectX packs (``bumptool pack``)."""
+    from bumptool.png import encode_png
+
+    h = np.tile(np.linspace(0, 1, 16), (16, 1)) * np.linspace(0.2, 1, 16)[:, None]
+    hp = tmp_path / "h.png"
+    hp.write_bytes(encode_png(h, bits=8))
+    out = {"height": hp}
+    for conv in ("opengl", "directx"):
+        out[conv] = tmp_path / f"{conv}.png"
+        r = cli("pack", hp, "-o", out[conv], "--convention", conv, "--bits", "8")
+        assert r.code == 0, r.err
+    out["normal"] = tmp_path / "n.png"
+    r = cli("normal", hp, "-o", out["normal"], "--bits", "8")
+    assert r.code == 0, r.err
+    return out
+
+
+def _png_pixels(data: bytes) -> np.ndarray:
+    import png  # pypng: not the encoder that wrote them
+
+    w, h, rows, info = png.Reader(bytes=data).read()
+    return np.array([np.asarray(r) for r in rows], np.float64).reshape(h, w, info["planes"]) / (2 ** info["bitdepth"] - 1)
+
+
+def _texture_pixels(doc, texture_index):
+    return _png_pixels(doc.image_bytes(doc.json["textures"][texture_index]["source"]))
+
+
+def _without_additions(a: dict, b: dict, n_new_textures: int) -> None:
+    """Drop from canonical output ``b`` the textures/images appended at its end (their count checked)."""
+    assert len(b["textures"]) == len(a.get("textures", [])) + n_new_textures
+    assert len(b["images"]) == len(a.get("images", [])) + n_new_textures
+    del b["textures"][len(b["textures"]) - n_new_textures:]
+    del b["images"][len(b["images"]) - n_new_textures:]
+
+
+def test_normal_map_into_the_named_material_only(tmp_path, cli, maps):
+    """--normal-map --material second: only that material's normal texture changes (its slot, scale 0.5 and
+    sampler kept; its texture and image, used by nothing else, rewritten in place so nothing is left unused);
+    the other material and every other member unchanged; TANGENT follows."""
+    from gltf_canonical import _first_difference, canonical
+
+    src = two_materials(tmp_path)
+    out = tmp_path / "out.glb"
+    res = _json(cli, "gltf", src, "-o", out, "--normal-map", maps["normal"], "--material", "second")
+    assert res["results"]["materials_changed"] == [1] and res["warnings"] == []
+    a, b = canonical(src), canonical(out)
+    _, _, doc = _arrays(out)
+    new = doc.json["materials"][1]["normalTexture"]
+    assert new["index"] == a["materials"][1]["normalTexture"]["index"] and new["scale"] == 0.5
+    assert np.abs(_texture_pixels(doc, new["index"]) - _png_pixels(maps["normal"].read_bytes())[..., :3]).max() == 0
+    k = a["textures"][new["index"]]["source"]
+    assert b["images"][k] != a["images"][k]
+    b["images"][k] = a["images"][k]
+    b["meshes"][0]["primitives"][1]["attributes"].pop("TANGENT")
+    assert _first_difference(a, b) is None
+    assert_no_new_validator_messages(src, out)
+
+
+def test_material_selection_by_index_all_and_unknown(tmp_path, cli, maps):
+    """--material 0 picks by index; no --material puts the texture in every material with a warning; an
+    unknown name is one line naming it, exit 2, no output."""
+    src = two_materials(tmp_path)
+    res = _json(cli, "gltf", src, "-o", tmp_path / "a.glb", "--base-color", maps["height"], "--material", "0")
+    assert res["results"]["materials_changed"] == [0]
+    res = _json(cli, "gltf", src, "-o", tmp_path / "b.glb", "--base-color", maps["height"])
+    assert res["results"]["materials_changed"] == [0, 1]
+    assert any("all 2 materials" in w for w in res["warnings"])
+    _, _, doc = _arrays(tmp_path / "b.glb")
+    tex = [m["pbrMetallicRoughness"]["baseColorTexture"]["index"] for m in doc.json["materials"]]
+    assert tex[0] == 0 and tex[1] == len(doc.json["textures"]) - 1  # its own rewritten in place; a new one
+    want = _png_pixels(maps["height"].read_bytes())
+    assert all(np.array_equal(_texture_pixels(doc, t), want) for t in tex)
+    assert_no_new_validator_messages(src, tmp_path / "b.glb")
+    r = cli("gltf", src, "-o", tmp_path / "c.glb", "--base-color", maps["height"], "--material", "nope")
+    assert r.code == 2 and r.err.count("\n") == 1 and "'nope'" in r.err and not (tmp_path / "c.glb").exists()
+
+
+def test_height_never_replaces_a_real_occlusion_texture(tmp_path, cli, maps):
+    """--height on a material with its own occlusion and normal textures: both kept (warnings say so), the
+    relief texture referenced from extras only; on a material without occlusion it is bound there with
+    strength 0. Every other member unchanged."""
+    import gltf_fixtures as F
+    from gltf_canonical import _first_difference, canonical
+
+    src = F.all_texture_slots(tmp_path / "a")
+    out = tmp_path / "a.glb"
+    res = _json(cli, "gltf", src, "-o", out, "--height", maps["height"], "--depth", "0.03")
+    assert any("own occlusionTexture" in w for w in res["warnings"])
+    assert any("keeps its own normalTexture" in w for w in res["warnings"])
+    a, b = canonical(src), canonical(out)
+    relief = b["materials"][0]["extras"]["bumptool"]["parallax"]
+    assert relief["scale"] == 0.03 and relief["texture"]["index"] == len(b["textures"]) - 1
+    del b["materials"][0]["extras"]
+    _without_additions(a, b, 1)
+    b["meshes"][0]["primitives"][0]["attributes"].pop("TANGENT")
+    assert _first_difference(a, b) is None
+    _, _, doc = _arrays(out)
+    depth = _texture_pixels(doc, relief["texture"]["index"])[..., 0]
+    assert np.abs(depth - (1 - _png_pixels(maps["height"].read_bytes())[..., 0])).max() <= 1 / 255 + 1e-9
+    src2 = F.textured_box(tmp_path / "b")
+    out2 = tmp_path / "b.glb"
+    _json(cli, "gltf", src2, "-o", out2, "--height", maps["height"])
+    _, _, doc2 = _arrays(out2)
+    m = doc2.json["materials"][0]
+    assert m["occlusionTexture"] == {"index": m["extras"]["bumptool"]["parallax"]["texture"]["index"], "strength": 0.0}
+    assert_no_new_validator_messages(src2, out2)
+
+
+@pytest.mark.parametrize("convention", ["opengl", "directx"])
+def test_packs_recorded_and_converted(tmp_path, cli, maps, convention):
+    """--packed: the pack is embedded as given and recorded with its convention (packedConvention); the
+    normalTexture is its RGB, with green flipped for a DirectX pack (and a warning saying both)."""
+    import gltf_fixtures as F
+
+    src = F.textured_box(tmp_path)
+    out = tmp_path / "out.glb"
+    res = _json(cli, "gltf", src, "-o", out, "--packed", maps[convention])
+    _, _, doc = _arrays(out)
+    m = doc.json["materials"][0]
+    relief = m["extras"]["bumptool"]["parallax"]
+    assert relief["packedConvention"] == convention and relief["normalConvention"] == "opengl"
+    pack = _png_pixels(maps[convention].read_bytes())
+    assert np.array_equal(_texture_pixels(doc, relief["packedTexture"]["index"]), pack)
+    want = pack[..., :3].copy()
+    if convention == "directx":
+        want[..., 1] = 1 - want[..., 1]
+    assert np.abs(_texture_pixels(doc, m["normalTexture"]["index"]) - want).max() <= 1 / 255 + 1e-9
+    assert m["normalTexture"].get("scale") == 0.2  # the slot's own scale is kept
+    assert m["extensions"]["KHR_materials_clearcoat"] == {"clearcoatFactor": 0.0, "clearcoatTexture":
+                                                          {"index": relief["packedTexture"]["index"]}}
+    assert ("DirectX pack" in " ".join(res["warnings"])) == (convention == "directx")
+    assert_no_new_validator_messages(src, out)
+
+
+# ---------------------------------------------------------------- refusals
+
+@pytest.mark.parametrize("command", ["gltf", "tangents", "unwrap"])
+def test_output_that_is_the_input_is_refused(tmp_path, cli, command):
+    """-o naming the input (also through another spelling of the path), or a .gltf whose .bin would overwrite
+    the input's buffer: one line, exit 2, the input untouched."""
+    import shutil
+
+    import gltf_fixtures as F
+
+    src = F.external_bin(tmp_path / "a", "gltf")
+    before = {p: p.read_bytes() for p in (tmp_path / "a").iterdir() if p.is_file()}
+    (tmp_path / "a" / "sub").mkdir()
+    for out in (src, tmp_path / "a" / "sub" / ".." / src.path.name):
+        r = cli(command, src, "-o", out)
+        assert r.code == 2 and r.err.count("\n") == 1 and "overwrite" in r.err, r.err
+    other = tmp_path / "a" / "other.gltf"
+    shutil.copy(src, other)  # still reads external.bin
+    r = cli(command, other, "-o", tmp_path / "a" / "external.gltf")
+    assert r.code == 2 and "external.bin" in r.err and "overwrite" in r.err, r.err
+    assert {p: p.read_bytes() for p in before} == before
+    assert not (tmp_path / "a" / "external.gltf").exists() or (tmp_path / "a" / "external.gltf") in before
+
+
+def test_rebuild_options_refused_on_gltf(tmp_path, cli):
+    """--clean and --crease-angle would rebuild the geometry: refused on a glTF input with one line."""
+    import gltf_fixtures as F
+
+    src = F.box(tmp_path)
+    for opt in (["--clean"], ["--crease-angle", "30"]):
+        r = cli("gltf", src, "-o", tmp_path / "o.glb", *opt)
+        assert r.code == 2 and r.err.count("\n") == 1 and opt[0] in r.err

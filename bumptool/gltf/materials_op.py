@@ -7,10 +7,13 @@ input (docs/gltf.md, "Texture options on a glTF input"):
   (repeatable); without one, to every material, with a warning when there
   are several; a document without materials gets one new material, given
   to the triangle primitives that have none (warning);
-* new images and textures are appended (identical bytes stored once);
+* new images and textures are appended (identical bytes stored once); but
+  a slot's own texture that nothing else references is rewritten in place
+  (same index, its sampler kept; its image too when only it uses it), so
+  that nothing is left unused;
 * only the slot that an option names is written: ``--normal-map`` and the
   RGB of ``--packed`` the ``normalTexture`` (its texCoord, scale and
-  extensions are kept, only ``index`` changes), ``--base-color`` the
+  extensions are kept), ``--base-color`` the
   ``baseColorTexture``; a normal texture derived from ``--height`` only fills
   an empty ``normalTexture`` slot;
 * the relief texture goes into ``extras.bumptool.parallax`` and, to keep it
@@ -53,15 +56,52 @@ def select_materials(doc, selectors: list[str] | None, *, source: str) -> list[i
     return sorted(chosen)
 
 
+def texture_references(json_doc: dict) -> dict[int, int]:
+    """How many texture-info slots (any ``...Texture`` / ``texture`` member with an ``index``, core or
+    extension, in materials) reference each texture index."""
+    from collections import Counter
+
+    refs: Counter = Counter()
+
+    def walk(node, key=""):
+        if isinstance(node, dict):
+            if (key.endswith("Texture") or key == "texture") and isinstance(node.get("index"), int):
+                refs[node["index"]] += 1
+            for k, v in node.items():
+                walk(v, k)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v, key)
+
+    walk(json_doc.get("materials", []))
+    return refs
+
+
+def image_references(json_doc: dict) -> dict[int, int]:
+    """How many textures (``source``, and ``source`` inside a texture's extensions) reference each image."""
+    from collections import Counter
+
+    refs: Counter = Counter()
+    for tex in json_doc.get("textures", []):
+        if isinstance(tex.get("source"), int):
+            refs[tex["source"]] += 1
+        for ext in (tex.get("extensions") or {}).values():
+            if isinstance(ext, dict) and isinstance(ext.get("source"), int):
+                refs[ext["source"]] += 1
+    return refs
+
+
 class _Images:
-    """Appends images/textures to the document, each distinct byte string once."""
+    """Puts textures into the document: a slot's own texture (and image) rewritten in place when nothing
+    else uses it, else new ones appended (each distinct byte string once)."""
 
     def __init__(self, doc):
         self.doc = doc
         self.by_hash: dict[str, int] = {}
         self.added: list[str] = []
+        self.replaced: list[int] = []
 
-    def texture(self, tex) -> int:
+    def _new_texture(self, tex) -> int:
         digest = hashlib.sha256(tex.data).hexdigest()
         if digest not in self.by_hash:
             image = self.doc.add_image(tex.data, tex.mime, name=tex.label or None)
@@ -69,13 +109,41 @@ class _Images:
             self.added.append(tex.label)
         return self.by_hash[digest]
 
+    def _replace_image(self, index: int, tex) -> None:
+        images = self.doc.json["images"]
+        new = self.doc.add_image(tex.data, tex.mime, name=tex.label or None)
+        fresh = images.pop(new)
+        old = images[index]
+        kept = {k: v for k, v in old.items() if k not in ("uri", "bufferView", "mimeType", "name")}
+        old.clear()
+        old.update(fresh | kept)
 
-def _slot(holder: dict, key: str, texture: int, tex_coord: int | None = None) -> None:
-    info = holder.get(key)
-    if isinstance(info, dict):
-        info["index"] = texture
-    else:
-        holder[key] = {"index": texture} | ({"texCoord": tex_coord} if tex_coord else {})
+    def put(self, holder: dict, key: str, tex, tex_coord: int = 0) -> int:
+        """Point ``holder[key]`` (a textureInfo) at ``tex``; returns the texture index."""
+        info = holder.get(key)
+        textures = self.doc.json.get("textures", [])
+        old = info.get("index") if isinstance(info, dict) else None
+        if isinstance(old, int) and 0 <= old < len(textures) and texture_references(self.doc.json)[old] == 1:
+            t = textures[old]
+            for name, ext in list((t.get("extensions") or {}).items()):  # e.g. KHR_texture_basisu's own source
+                if isinstance(ext, dict) and "source" in ext:
+                    del t["extensions"][name]
+            if t.get("extensions") == {}:
+                del t["extensions"]
+            src = t.get("source")
+            if isinstance(src, int) and image_references(self.doc.json)[src] == 1:
+                self._replace_image(src, tex)
+            else:
+                t["source"] = self.doc.add_image(tex.data, tex.mime, name=tex.label or None)
+            self.replaced.append(old)
+            self.added.append(tex.label)
+            return old
+        index = self._new_texture(tex)
+        if isinstance(info, dict):
+            info["index"] = index
+        else:
+            holder[key] = {"index": index} | ({"texCoord": tex_coord} if tex_coord else {})
+        return index
 
 
 def apply_textures(doc, spec, relief: dict, *, selectors: list[str] | None = None, normal_named: bool = True,
@@ -119,17 +187,17 @@ def apply_textures(doc, spec, relief: dict, *, selectors: list[str] | None = Non
         tex_coord = int((m.get("normalTexture") or {}).get("texCoord", 0))
         if spec.normal is not None:
             if normal_named or "normalTexture" not in m:
-                _slot(m, "normalTexture", images.texture(spec.normal))
+                images.put(m, "normalTexture", spec.normal)
                 written.append("normalTexture")
             else:
                 warnings.append(f"{src}: {label} keeps its own normalTexture (the one derived from --height "
                                 "is not used; give --normal-map to replace it)")
         if spec.base_color is not None:
-            _slot(m.setdefault("pbrMetallicRoughness", {}), "baseColorTexture", images.texture(spec.base_color))
+            images.put(m.setdefault("pbrMetallicRoughness", {}), "baseColorTexture", spec.base_color)
             written.append("pbrMetallicRoughness.baseColorTexture")
         if spec.relief_texture is not None:
             record = dict(relief)
-            rt = images.texture(spec.relief_texture)
+            rt = images._new_texture(spec.relief_texture)
             record = {"texture": {"index": rt, "texCoord": tex_coord}} | record
             if "occlusionTexture" not in m:
                 m["occlusionTexture"] = {"index": rt, "strength": 0.0} | ({"texCoord": tex_coord} if tex_coord else {})
@@ -138,7 +206,7 @@ def apply_textures(doc, spec, relief: dict, *, selectors: list[str] | None = Non
                 warnings.append(f"{src}: {label} has its own occlusionTexture: the relief texture is referenced "
                                 "from extras only (pruning tools may drop it)")
             if spec.packed_texture is not None:
-                pt = images.texture(spec.packed_texture)
+                pt = images._new_texture(spec.packed_texture)
                 record["packedTexture"] = {"index": pt, "texCoord": tex_coord}
                 ext = m.setdefault("extensions", {})
                 if CLEARCOAT not in ext:
@@ -161,5 +229,6 @@ def apply_textures(doc, spec, relief: dict, *, selectors: list[str] | None = Non
         report["materials"].append(i)
         report["slots"][str(i)] = written
     report["images_added"] = images.added
+    report["textures_replaced"] = images.replaced
     doc.warnings.extend(warnings)
     return report
