@@ -42,7 +42,7 @@ def accessor(doc, blob, index):
     view = doc["bufferViews"][acc["bufferView"]]
     dtype = COMPONENT[acc["componentType"]]
     n = acc["count"] * WIDTH[acc["type"]]
-    arr = np.frombuffer(blob, dtype=dtype, count=n, offset=view["byteOffset"] + acc.get("byteOffset", 0))
+    arr = np.frombuffer(blob, dtype=dtype, count=n, offset=view.get("byteOffset", 0) + acc.get("byteOffset", 0))
     return arr.reshape(acc["count"], -1) if acc["type"] != "SCALAR" else arr
 
 
@@ -50,7 +50,8 @@ def image_pixels(doc, blob, texture_index):
     """Decode an embedded PNG with pypng -> (H, W, C) floats in [0, 1]."""
     img = doc["images"][doc["textures"][texture_index]["source"]]
     view = doc["bufferViews"][img["bufferView"]]
-    data = blob[view["byteOffset"]:view["byteOffset"] + view["byteLength"]]
+    start = view.get("byteOffset", 0)
+    data = blob[start:start + view["byteLength"]]
     w, h, rows, info = png.Reader(bytes=bytes(data)).read()
     arr = np.array([np.asarray(r) for r in rows], dtype=np.float64)
     planes = info["planes"]
@@ -93,7 +94,7 @@ def test_wall_with_height_valid_and_laid_out(tmp_path, textures):
     assert_valid_gltf(out)
     doc, blob = read_gltf(out)
     for v in doc["bufferViews"]:
-        assert v["byteOffset"] % 4 == 0
+        assert v.get("byteOffset", 0) % 4 == 0
     attrs = doc["meshes"][0]["primitives"][0]["attributes"]
     for name in ("POSITION", "NORMAL", "TEXCOORD_0", "TANGENT"):
         assert doc["bufferViews"][doc["accessors"][attrs[name]]["bufferView"]]["target"] == 34962
@@ -213,18 +214,16 @@ def test_mirror_end_to_end_shading(tmp_path, textures):
 
 @pytest.mark.parametrize("ext", [".glb", ".gltf"])
 def test_fix_my_asset_keeps_textures(tmp_path, textures, ext):
-    """A .glb/.gltf in keeps its own (good) tangents and its own normal and base-colour textures."""
+    """A .glb/.gltf in keeps its own (good) tangents and everything else: the canonical forms are equal."""
+    from gltf_canonical import assert_lossless
+
     first = tmp_path / f"first{ext}"
     export_gltf("samples/meshes/crate.glb", first, normal_map=textures["normal"], base_color=textures["height"])
     fixed = tmp_path / "fixed.glb"
     res = export_gltf(first, fixed)
-    assert res["tangents"] == "kept" and res.get("textures_kept") == ["base_color", "normal"]
+    assert res["tangents"] == "kept" and [p["tangents"] for p in res["primitives"]] == ["kept"]
     assert_valid_gltf(fixed)
-    d1, b1 = read_gltf(first)
-    d2, b2 = read_gltf(fixed)
-    for key in ("normalTexture",):
-        assert np.array_equal(image_pixels(d1, b1, d1["materials"][0][key]["index"]),
-                              image_pixels(d2, b2, d2["materials"][0][key]["index"]))
+    assert_lossless(first, fixed, added_attributes=())
 
 
 def test_deterministic_and_atomic(tmp_path, textures, cli):
@@ -308,7 +307,7 @@ def _tangent_view(path):
     doc, blob = read_gltf(path)
     acc = doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"]]
     view = doc["bufferViews"][acc["bufferView"]]
-    start = view["byteOffset"] + acc.get("byteOffset", 0)
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
     raw = bytes(blob[start:start + acc["count"] * 16])
     return raw, np.frombuffer(raw, np.float32).reshape(-1, 4), start
 
@@ -479,51 +478,35 @@ def _two_material_glb(tmp_path, textures):
 
 
 def test_multi_material_glb_keeps_each_material(tmp_path, textures, cli):
-    """Two primitives with their own materials survive `gltf`: factors, textures, normal scale, one
-    primitive per material, TANGENT only where a normal texture is; valid and deterministic."""
+    """Two primitives with their own materials survive `gltf` as they are (the document is edited, not
+    rebuilt): canonical forms equal, per-primitive reports (A's good tangents kept, B has no normal texture),
+    valid and deterministic."""
+    from gltf_canonical import assert_lossless
+
     src = _two_material_glb(tmp_path, textures)
-    d0, b0 = read_gltf(src)
     outs = [tmp_path / "a.glb", tmp_path / "b.glb"]
     for out in outs:
         r = cli("gltf", src, "-o", out, "--json")
         assert r.code == 0, r.err
     assert outs[0].read_bytes() == outs[1].read_bytes()
     rep = json.loads(r.out)["results"]
-    assert rep["materials"] == 2 and rep["materials_kept"] == ["A", "B"]
+    assert rep["materials"] == 2 and [p["tangents"] for p in rep["primitives"]] == ["kept", "none"]
     assert_valid_gltf(outs[0])
-    doc, blob = read_gltf(outs[0])
-    prims = doc["meshes"][0]["primitives"]
-    assert len(prims) == 2 and [doc["materials"][p["material"]]["name"] for p in prims] == ["A", "B"]
-    for k, (p, p0) in enumerate(zip(prims, d0["meshes"][0]["primitives"])):
-        m, m0 = doc["materials"][p["material"]], d0["materials"][p0["material"]]
-        assert m["pbrMetallicRoughness"]["baseColorFactor"] == m0["pbrMetallicRoughness"]["baseColorFactor"]
-        for key in ("metallicFactor", "roughnessFactor"):
-            assert m["pbrMetallicRoughness"][key] == m0["pbrMetallicRoughness"][key]
-        assert np.array_equal(image_pixels(doc, blob, m["pbrMetallicRoughness"]["baseColorTexture"]["index"]),
-                              image_pixels(d0, b0, m0["pbrMetallicRoughness"]["baseColorTexture"]["index"]))
-        # each primitive's triangles are its own quad's (x < 1.5 for A, > 1.5 for B)
-        pos = accessor(doc, blob, p["attributes"]["POSITION"])
-        xs = pos[accessor(doc, blob, p["indices"]), 0]
-        assert (xs < 1.5).all() if k == 0 else (xs > 1.5).all()
-        assert len(accessor(doc, blob, p["indices"])) == 6
-    a, b = (doc["materials"][p["material"]] for p in prims)
+    assert_lossless(src, outs[0], added_attributes=())
+    doc, _ = read_gltf(outs[0])
+    a, b = doc["materials"]
     assert a["normalTexture"]["scale"] == 0.5 and "normalTexture" not in b
-    assert np.array_equal(image_pixels(doc, blob, a["normalTexture"]["index"]),
-                          image_pixels(d0, b0, d0["materials"][0]["normalTexture"]["index"]))
-    assert "TANGENT" in prims[0]["attributes"] and "TANGENT" not in prims[1]["attributes"]
-    assert all("TEXCOORD_0" in p["attributes"] for p in prims)
-    # TANGENT was on A's primitive only, so the loader treats the mesh as having none: recomputed, unit, w = +-1
-    assert rep["tangents"] == "computed"
-    t = accessor(doc, blob, prims[0]["attributes"]["TANGENT"]).astype(float)
-    assert np.allclose(np.linalg.norm(t[:, :3], axis=1), 1, atol=1e-6) and set(np.unique(t[:, 3])) <= {-1.0, 1.0}
 
 
-def test_multi_material_with_texture_option_makes_one_material(tmp_path, textures):
-    """--normal-map on a two-material GLB: one material for everything, and a warning says so."""
+def test_multi_material_with_texture_option_goes_into_every_material(tmp_path, textures):
+    """--normal-map on a two-material GLB without --material: both materials get it, a warning says so, the
+    primitives stay two."""
     src = _two_material_glb(tmp_path, textures)
     out = tmp_path / "one.glb"
     res = export_gltf(src, out, normal_map=textures["normal"])
-    assert any("2 materials" in w and "--normal-map" in w for w in res["warnings"]), res["warnings"]
+    assert any("all 2 materials" in w for w in res["warnings"]), res["warnings"]
     assert_valid_gltf(out)
     doc, _ = read_gltf(out)
-    assert len(doc["materials"]) == 1 and len(doc["meshes"][0]["primitives"]) == 1
+    assert len(doc["materials"]) == 2 and len(doc["meshes"][0]["primitives"]) == 2
+    assert all("normalTexture" in m for m in doc["materials"])
+    assert [p["tangents"] for p in res["primitives"]] == ["kept", "computed"]  # A's UVs and tangents unchanged
