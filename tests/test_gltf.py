@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import png  # pypng: a PNG decoder independent of OpenImageIO
 import pytest
+from oracles import assert_valid_gltf
 
 from bumptool.conventions import decode_normals
 from bumptool.gltf import export_gltf
-from bumptool.png import encode_png
 from bumptool.meshes import Mesh
-from oracles import assert_valid_gltf
+from bumptool.png import encode_png
 
 COMPONENT = {5126: np.float32, 5123: np.uint16, 5125: np.uint32}
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
@@ -113,7 +113,8 @@ def test_wall_with_height_valid_and_laid_out(tmp_path, textures):
 
 @pytest.mark.parametrize("technique", ["bump", "emboss"])
 def test_height_only_technique_carries_height_without_normal_texture(tmp_path, textures, technique):
-    """bump/emboss: the height (as depth, inverted from a depth map with invert) is in the extras; no normal texture, no TANGENT."""
+    """bump/emboss: the height (as depth, inverted from a depth map with invert) is in the extras; no normal texture,
+    no TANGENT."""
     out = tmp_path / "wall.glb"
     res = export_gltf("samples/meshes/wall.obj", out, height=textures["height"], depth=0.02, technique=technique)
     assert_valid_gltf(out)
@@ -278,8 +279,7 @@ def test_directx_normal_map_converted(tmp_path, textures):
 def test_mirror_preview_symmetric(tmp_path, textures, break_w):
     """NormalTangentMirrorTest through the preview renderer: the render of a mirrored-UV quad under a
     mirror-symmetric light is its own mirror image; with w forced to +1 (no mirror handling) it is not."""
-    from bumptool.gltf import write_gltf
-    from bumptool.gltf import build_material
+    from bumptool.gltf import build_material, write_gltf
     from bumptool.preview import render_preview
     from bumptool.tangents import mesh_with_tangents
 
@@ -434,7 +434,8 @@ def test_build_skips_tangents_for_good_ones(tmp_path, tangents_glb, textures):
     data[off + start:off + start + len(raw)] = t.tobytes()
     (tmp_path / "bad.glb").write_bytes(bytes(data))
     scene = tmp_path / "scene.toml"
-    scene.write_text('[defaults]\npreviews = "none"\n\n[materials.metal]\nnormal = "metal_n.png"\ntechnique = "normal"\n\n'
+    scene.write_text('[defaults]\npreviews = "none"\n\n'
+                     '[materials.metal]\nnormal = "metal_n.png"\ntechnique = "normal"\n\n'
                      '[meshes.good]\nsource = "t.glb"\nmaterial = "metal"\n\n'
                      '[meshes.bad]\nsource = "bad.glb"\nmaterial = "metal"\n')
     r = build_scene(scene, jobs=1)

@@ -121,7 +121,8 @@ def test_mirror_tangents_agree_with_mikktspace():
     ours = frames.tangents[frames.triangles.reshape(-1)].astype(np.float64)
     mt = mk[:, :3] / np.linalg.norm(mk[:, :3], axis=1, keepdims=True)
     # atan2(|a x b|, a . b): arccos near 1 would turn float32 rounding (1e-7) into 0.02 degree
-    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(ours[:, :3], mt), axis=1), np.einsum("ij,ij->i", ours[:, :3], mt)))
+    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(ours[:, :3], mt), axis=1),
+                                np.einsum("ij,ij->i", ours[:, :3], mt)))
     assert (ours[:, 3] == mk[:, 3]).all()
     assert ang.max() < 0.01
 
@@ -303,9 +304,8 @@ def texcoord1_rotated(folder, fmt="glb"):
 
 def sphere_without_uvs(folder, fmt="glb", *, radius=1.0, stem="sphere"):
     """A normal-mapped UV sphere of ``radius`` (model units) without any UV set: `gltf` must unwrap it."""
-    import trimesh
-
     import gltf_fixtures as F
+    import trimesh
 
     s = trimesh.creation.uv_sphere(radius=radius, count=[12, 12])
     pos = np.asarray(s.vertices, np.float32)
@@ -569,10 +569,10 @@ def test_good_tangents_kept_bit_for_bit_bad_ones_recomputed(tmp_path, cli):
 
 def test_good_quantized_tangents_are_kept(tmp_path, cli):
     """KHR_mesh_quantization: our own tangents stored as normalized BYTE are good to their rounding and kept."""
+    import gltf_fixtures as F
+
     from bumptool.gltf.document import read_document, write_document
     from bumptool.gltf.edit import set_attribute
-
-    import gltf_fixtures as F
 
     first = tmp_path / "first.glb"
     _json(cli, "gltf", F.mirrored_uvs(tmp_path), "-o", first)
@@ -700,7 +700,8 @@ def _png_pixels(data: bytes) -> np.ndarray:
     import png  # pypng: not the encoder that wrote them
 
     w, h, rows, info = png.Reader(bytes=data).read()
-    return np.array([np.asarray(r) for r in rows], np.float64).reshape(h, w, info["planes"]) / (2 ** info["bitdepth"] - 1)
+    px = np.array([np.asarray(r) for r in rows], np.float64).reshape(h, w, info["planes"])
+    return px / (2 ** info["bitdepth"] - 1)
 
 
 def _texture_pixels(doc, texture_index):

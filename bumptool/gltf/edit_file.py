@@ -115,7 +115,7 @@ def edit_gltf_file(in_path, out_path, *, command: str = "gltf", normal_map=None,
                             "(--force unwraps)")
     outputs = write_document(doc, out_path)
     prims = []
-    for u, t in zip(uv_reports, tan_reports):
+    for u, t in zip(uv_reports, tan_reports, strict=True):
         entry = {"mesh": u["mesh"], "primitive": u["primitive"], "tangents": t["tangents"],
                  "tangents_reason": t.get("reason", ""), "unwrapped": u["unwrapped"],
                  "unwrap_reason": u.get("reason", ""),

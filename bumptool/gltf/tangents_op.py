@@ -147,7 +147,8 @@ def add_tangents(doc, *, weighting: str = "angle", recompute: bool = False, bita
             rep.update(tangents="recomputed" if stored else "computed", split_vertices=split,
                        vertices_out=len(frames.source), stats=frames.stats)
             if frames.stats["degenerate_faces"]:
-                warn(f"{frames.stats['degenerate_faces']} triangles with degenerate UVs or zero area contributed nothing")
+                warn(f"{frames.stats['degenerate_faces']} triangles with degenerate UVs or zero area "
+                     "contributed nothing")
             if frames.stats["fallback_used_vertices"]:
                 warn(f"{frames.stats['fallback_used_vertices']} vertices had no usable UV direction and got a "
                      "fallback tangent")

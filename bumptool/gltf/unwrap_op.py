@@ -121,8 +121,13 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
                 rep["warnings"].append(f"{where}: --force: its own UVs (TEXCOORD_0) were replaced by the unwrap")
             split_primitive(doc, prim, source_map, triangles, {"TEXCOORD_0": uv})
             changed.add((mi, pi))
-            rep.update(unwrapped=True, reason="forced" if mode == "force" else (
-                "the unwrap command" if command and not needed_sets(doc, prim) else "a texture needs UVs and it had none"),
+            if mode == "force":
+                why = "forced"
+            elif command and not needed_sets(doc, prim):
+                why = "the unwrap command"
+            else:
+                why = "a texture needs UVs and it had none"
+            rep.update(unwrapped=True, reason=why,
                 unwrap=report, vertices_in=len(pos), vertices_out=len(source_map),
                 split_vertices=int(len(source_map) - len(np.unique(tri))))
             if report.get("flipped"):
