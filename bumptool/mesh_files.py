@@ -177,14 +177,14 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
         if not ok:
             mesh.tangents = None
             warnings.append(f"{mesh_path}: the stored tangents are left out: {why}")
+    from bumptool.gltf.export import zero_normal_warnings
+
+    warnings += zero_normal_warnings(mesh, str(mesh_path))
     material = None
     if Path(out_path).suffix.lower() in GLTF_SUFFIXES:
-        from bumptool.gltf.export import zero_normal_warnings
-
         material = MaterialSpec(name=str(mesh.material.get("name") or "checker"), base_color=checker_texture())
         warnings.append(f"{out_path}: a {CHECKER_TEXELS} x {CHECKER_TEXELS} grey checker base-colour texture "
                         "was added so that the UVs are used (and visible in a viewer)")
-        warnings += zero_normal_warnings(mesh, str(mesh_path))
     outputs = write_mesh(mesh, out_path, material=material)
     return {"outputs": outputs, "warnings": warnings, "skipped": report is None, "unwrap": report,
             "checker": material is not None,
@@ -257,12 +257,12 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
         if stored and not recompute_tangents and unwrap_report is None:
             warnings.append(f"{mesh_path}: the stored tangents were recomputed: {why}")
         mesh, stats = mesh_with_tangents(mesh, weighting=weighting)
+    from bumptool.gltf.export import zero_normal_warnings
+
+    warnings += zero_normal_warnings(mesh, str(mesh_path))
     ext = Path(out_path).suffix.lower()
     material = None
     if ext in GLTF_SUFFIXES:
-        from bumptool.gltf.export import zero_normal_warnings
-
-        warnings += zero_normal_warnings(mesh, str(mesh_path))
         material, _, w = build_material(normal_map=normal_map,
                                         base_color_factor=mesh.material.get("base_color_factor", (1, 1, 1, 1)))
         warnings += w

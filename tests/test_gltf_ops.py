@@ -847,3 +847,47 @@ def test_rebuild_options_refused_on_gltf(tmp_path, cli):
     for opt in (["--clean"], ["--crease-angle", "30"]):
         r = cli("gltf", src, "-o", tmp_path / "o.glb", *opt)
         assert r.code == 2 and r.err.count("\n") == 1 and opt[0] in r.err
+
+
+def test_bitangents_on_a_glb(tmp_path, cli):
+    """--bitangents on a glTF input: _BITANGENT = cross(N, T) * w on the normal-mapped primitive (after its
+    seam split), nothing else new; the validator accepts the application-specific attribute."""
+    import gltf_fixtures as F
+    from gltf_canonical import _first_difference, canonical
+
+    src = F.mirrored_uvs(tmp_path)
+    out = tmp_path / "out.glb"
+    _json(cli, "gltf", src, "-o", out, "--bitangents")
+    arr, _, _ = _arrays(out)
+    n = arr["NORMAL"] / np.linalg.norm(arr["NORMAL"], axis=1, keepdims=True)
+    assert np.abs(np.cross(n, arr["TANGENT"][:, :3]) * arr["TANGENT"][:, 3:] - arr["_BITANGENT"]).max() < 1e-6
+    a, b = canonical(src), canonical(out)
+    for k in ("TANGENT", "_BITANGENT"):
+        b["meshes"][0]["primitives"][0]["attributes"].pop(k)
+    assert _first_difference(a, b) is None
+    assert_no_new_validator_messages(src, out)
+
+
+def test_mesh_file_path_reports_what_it_adds(tmp_path, cli):
+    """OBJ input (built from scratch): a zero normal replaced on load and the unwrap's checker texture are
+    said in the warnings (no silent change); -o equal to the input is refused there too."""
+    from bumptool.gltf.export import zero_normal_warnings
+    from bumptool.mesh_files import write_obj
+    from bumptool.meshes import Mesh
+
+    pos, nrm, uv, tri = mirrored_strip(2)
+    nrm = nrm.copy()
+    nrm[0] = 0.0
+    obj = tmp_path / "m.obj"
+    write_obj(Mesh(pos, tri, nrm, np.column_stack([uv[:, 0], 1 - uv[:, 1]])), obj)
+    for argv in (("unwrap", obj, "-o", tmp_path / "u.glb", "--force"), ("gltf", obj, "-o", tmp_path / "g.glb"),
+                 ("tangents", obj, "-o", tmp_path / "t.glb")):
+        res = _json(cli, *argv)
+        assert any("1 zero normals" in w and "replaced" in w for w in res["warnings"]), res["warnings"]
+    assert res["results"]["tangents"] == "computed"
+    res = _json(cli, "unwrap", obj, "-o", tmp_path / "u2.glb", "--force")
+    assert res["results"]["checker"] and any("checker" in w for w in res["warnings"])
+    r = cli("unwrap", obj, "-o", obj)
+    assert r.code == 2 and "overwrite" in r.err
+    m = Mesh(pos, tri, nrm)  # a mesh handed over in memory, not loaded: the writer's +Z is said too
+    assert any("1 zero or non-finite normals written as +Z" in w for w in zero_normal_warnings(m, "m"))

@@ -258,10 +258,16 @@ def refuse_rebuild_options(path, *, clean: bool = False, crease_angle=None) -> N
 
 
 def zero_normal_warnings(mesh, src: str) -> list[str]:
-    """The warning for a mesh built from scratch whose zero normals will be written as +Z (glTF needs unit)."""
-    if mesh.normals is None:
-        return []
-    from bumptool.gltf.reindex import zero_normal_count
+    """Warnings for a mesh built from scratch: zero normals the loader replaced by the face-weighted normal
+    (``mesh.notes["zero_normals_recomputed"]``), and any still zero that the writer stores as +Z."""
+    out = []
+    fixed = int(mesh.notes.get("zero_normals_recomputed", 0) or 0)
+    if fixed:
+        out.append(f"{src}: {fixed} zero normals in the file were replaced by the angle-weighted face normal")
+    if mesh.normals is not None:
+        from bumptool.gltf.reindex import zero_normal_count
 
-    n = zero_normal_count(mesh.normals)
-    return [f"{src}: {n} zero or non-finite normals written as +Z (glTF requires unit normals)"] if n else []
+        n = zero_normal_count(mesh.normals)
+        if n:
+            out.append(f"{src}: {n} zero or non-finite normals written as +Z (glTF requires unit normals)")
+    return out
