@@ -1,6 +1,14 @@
-"""The glTF home: build a glTF from a mesh (:mod:`.scratch`), edit a glTF document (:mod:`.edit_file` and the
-operations :mod:`.materials_op`, :mod:`.unwrap_op`, :mod:`.tangents_op`), and the ``gltf`` command (:mod:`.export`)."""
+"""The glTF home: the document (:mod:`.document`: read, edit, write), the operations on it
+(:mod:`.materials_op`, :mod:`.unwrap_op`, :mod:`.tangents_op`, driven by :mod:`.edit_file`), a glTF built
+from a mesh (:mod:`.scratch`) and the ``gltf`` command (:mod:`.export`)."""
 
+from bumptool.gltf.compression import decode_compressed
+from bumptool.gltf.document import (
+    Document,
+    primitive_triangles,
+    read_document,
+    write_document,
+)
 from bumptool.gltf.edit_file import edit_gltf_file
 from bumptool.gltf.export import (
     UNWRAP_MODES,
@@ -23,7 +31,25 @@ from bumptool.gltf.tangents_op import add_tangents
 from bumptool.gltf.unwrap_op import add_uvs
 
 __all__ = [
-    "EXTRAS_KEY", "GLTF_EXTENSIONS", "UNWRAP_MODES", "MaterialSpec", "Texture", "add_tangents", "add_uvs",
-    "apply_textures", "build_gltf", "build_material", "edit_gltf_file", "export_gltf", "glb_bytes", "save_gltf",
-    "tangent_decision", "write_gltf",
+    "EXTRAS_KEY",
+    "GLTF_EXTENSIONS",
+    "UNWRAP_MODES",
+    "Document",
+    "MaterialSpec",
+    "Texture",
+    "add_tangents",
+    "add_uvs",
+    "apply_textures",
+    "build_gltf",
+    "build_material",
+    "decode_compressed",
+    "edit_gltf_file",
+    "export_gltf",
+    "glb_bytes",
+    "primitive_triangles",
+    "read_document",
+    "save_gltf",
+    "tangent_decision",
+    "write_document",
+    "write_gltf",
 ]
