@@ -106,7 +106,10 @@ def write_mesh(mesh, path: str | os.PathLike, *, material=None, bitangents: bool
     glTF output of a mesh with UVs and no material gets the checker base-colour
     texture (:func:`checker_texture`) so that its UVs are used and visible.
     """
+    from bumptool.meshes import check_finite_output
+
     ext = Path(path).suffix.lower()
+    check_finite_output(mesh, path)
     if ext not in OUTPUT_EXTENSIONS:
         raise BumptoolError(f"output must end in one of {', '.join(OUTPUT_EXTENSIONS)}, got {ext or '(none)'!r}",
                             path)
@@ -146,7 +149,7 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
         edit_gltf_file,
         is_gltf_path,
     )
-    from bumptool.meshes import load_mesh
+    from bumptool.meshes import load_mesh, load_warnings
     from bumptool.unwrap import unwrap_mesh
 
     check_output_not_input(mesh_path, out_path)
@@ -158,7 +161,7 @@ def unwrap_file(mesh_path, out_path, *, force: bool = False, clean: bool = False
                               unwrap_options=unwrap_options, allow_outside=allow_outside,
                               keep_broken_images=keep_broken_images)
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
-    warnings: list[str] = []
+    warnings: list[str] = load_warnings(mesh)
     vertices_in = mesh.vertex_count
     report = None
     if mesh.uvs is not None and not force:
@@ -222,7 +225,7 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
         edit_gltf_file,
         is_gltf_path,
     )
-    from bumptool.meshes import load_mesh
+    from bumptool.meshes import load_mesh, load_warnings
     from bumptool.tangents import mesh_with_tangents, tangents_are_good
 
     check_output_not_input(mesh_path, out_path)
@@ -239,7 +242,7 @@ def tangents_file(mesh_path, out_path, *, weighting: str = "angle", bitangents: 
     if materials:
         raise UsageError("--material applies to a glTF/GLB input's materials", mesh_path)
     mesh = load_mesh(mesh_path, clean=clean, crease_angle=crease_angle)
-    warnings: list[str] = []
+    warnings: list[str] = load_warnings(mesh)
     vertices_in = mesh.vertex_count
     had_tangents = mesh.tangents is not None
     unwrap_report = None

@@ -76,6 +76,9 @@ WEIGHTINGS = ("angle", "area")
 DEFAULT_WEIGHTING = "angle"
 UNWRAP_MODES = ("auto", "force", "never")
 """``auto`` unwraps a mesh without UVs, ``force`` always, ``never`` fails without UVs."""
+UNWRAP_QUALITIES = ("fast", "balanced", "max")
+"""``--quality`` of the xatlas unwrap (settings per name in ``bumptool.unwrap.QUALITY``)."""
+DEFAULT_UNWRAP_QUALITY = "balanced"
 PREVIEW_MODES = ("used", "all", "none")
 """Which techniques ``bumptool build`` previews per material."""
 

@@ -888,7 +888,7 @@ def test_mesh_file_path_reports_what_it_adds(tmp_path, cli):
     for argv in (("unwrap", obj, "-o", tmp_path / "u.glb", "--force"), ("gltf", obj, "-o", tmp_path / "g.glb"),
                  ("tangents", obj, "-o", tmp_path / "t.glb")):
         res = _json(cli, *argv)
-        assert any("1 zero normals" in w and "replaced" in w for w in res["warnings"]), res["warnings"]
+        assert any("1 zero-length file normals were recomputed" in w for w in res["warnings"]), res["warnings"]
     assert res["results"]["tangents"] == "computed"
     res = _json(cli, "unwrap", obj, "-o", tmp_path / "u2.glb", "--force")
     assert res["results"]["checker"] and any("checker" in w for w in res["warnings"])

@@ -205,6 +205,10 @@ def export_gltf(mesh_path, out_path, *, normal_map=None, height=None, packed=Non
         normal_map=normal_map, height=height, packed=packed, base_color=base_color, depth=depth, alpha=alpha,
         technique=technique, base_color_factor=mesh.material.get("base_color_factor", (1.0, 1.0, 1.0, 1.0)),
         invert=invert, channel=channel)
+    if not isinstance(mesh_path, Mesh):
+        from bumptool.meshes import load_warnings
+
+        warnings[:0] = load_warnings(mesh)
     if material is not None and mesh.material.get("name"):
         material.name = str(mesh.material["name"])
     results: dict[str, Any] = {"vertices_in": mesh.vertex_count, "unwrapped": False, "tangents": "none",
@@ -258,16 +262,11 @@ def refuse_rebuild_options(path, *, clean: bool = False, crease_angle=None) -> N
 
 
 def zero_normal_warnings(mesh, src: str) -> list[str]:
-    """Warnings for a mesh built from scratch: zero normals the loader replaced by the face-weighted normal
-    (``mesh.notes["zero_normals_recomputed"]``), and any still zero that the writer stores as +Z."""
-    out = []
-    fixed = int(mesh.notes.get("zero_normals_recomputed", 0) or 0)
-    if fixed:
-        out.append(f"{src}: {fixed} zero normals in the file were replaced by the angle-weighted face normal")
-    if mesh.normals is not None:
-        from bumptool.gltf.reindex import zero_normal_count
+    """The warning for a mesh built from scratch whose zero (or non-finite) normals the writer stores as +Z
+    (glTF needs unit normals); what loading replaced is :func:`bumptool.meshes.load_warnings`'s."""
+    if mesh.normals is None:
+        return []
+    from bumptool.gltf.reindex import zero_normal_count
 
-        n = zero_normal_count(mesh.normals)
-        if n:
-            out.append(f"{src}: {n} zero or non-finite normals written as +Z (glTF requires unit normals)")
-    return out
+    n = zero_normal_count(mesh.normals)
+    return [f"{src}: {n} zero or non-finite normals written as +Z (glTF requires unit normals)"] if n else []
