@@ -36,6 +36,38 @@ def _input_files(doc) -> list[Path]:
     return files
 
 
+def check_structure(doc) -> None:
+    """BumptoolError (naming the file) for what a document edit would otherwise carry into its output: a node
+    tree that is not a forest (a child with two parents, a cycle, a child index out of range) and triangle
+    indices past their primitive's vertices (compressed primitives are checked when they are decoded)."""
+    from bumptool.gltf.compression import is_compressed
+    from bumptool.gltf.document import primitive_triangles
+
+    nodes = doc.json.get("nodes") or []
+    parent: dict[int, int] = {}
+    try:
+        for i, node in enumerate(nodes):
+            for c in node.get("children") or []:
+                if not isinstance(c, int) or not 0 <= c < len(nodes):
+                    raise BumptoolError(f"nodes[{i}] names child {c!r}, the file has {len(nodes)} nodes")
+                if c in parent:
+                    raise BumptoolError(f"nodes[{c}] has two parents (nodes[{parent[c]}] and nodes[{i}])")
+                parent[c] = i
+        for i in range(len(nodes)):
+            seen, j = set(), i
+            while j in parent:
+                if j in seen:
+                    raise BumptoolError(f"nodes[{j}] is its own ancestor (a cycle in the node tree)")
+                seen.add(j)
+                j = parent[j]
+    except BumptoolError as e:
+        raise BumptoolError(e.message, doc.source) from None
+    for mesh in doc.json.get("meshes") or []:
+        for prim in mesh.get("primitives") or []:
+            if prim.get("mode", 4) in (4, 5, 6) and not is_compressed(doc, prim):  # decoded only when needed
+                primitive_triangles(doc, prim)
+
+
 def check_output_not_input(in_path, out_path, doc=None) -> None:
     """UsageError if writing ``out_path`` (and, for .gltf, its ``<stem>.bin``) would overwrite the input
     file or a file it references."""
@@ -83,6 +115,7 @@ def edit_gltf_file(in_path, out_path, *, command: str = "gltf", normal_map=None,
     check_output_not_input(in_path, out_path)
     doc = read_document(in_path, allow_outside=allow_outside, keep_broken_images=keep_broken_images)
     check_output_not_input(in_path, out_path, doc)
+    check_structure(doc)
     src = os.fspath(in_path)
     given = [f"--{k}" for k, v in (("normal-map", normal_map), ("height", height), ("packed", packed),
                                    ("base-color", base_color)) if v is not None]
