@@ -351,3 +351,16 @@ def test_meshopt_decoded_through_the_cli(tmp_path, cli):
     got = np.concatenate([doc.accessor(p["attributes"]["POSITION"])[primitive_triangles(doc, p).reshape(-1)]
                           for m in doc.json["meshes"] for p in m["primitives"]])
     np.testing.assert_array_equal(np.sort(got, axis=0), np.sort(pos[idx], axis=0))
+
+
+# issue 14.7 (gltfops): an output that is the input is refused, as the other commands do
+
+@pytest.mark.parametrize("command", ["gltf", "tangents", "unwrap"])
+@pytest.mark.parametrize("fmt", ["glb", "gltf"])
+def test_output_that_is_its_input_refused(tmp_path, cli, command, fmt):
+    """`-o` resolving to the input file: exit 2, one line naming it, the input's bytes untouched."""
+    fx = F.textured_box(tmp_path / "asset", fmt)
+    before = {p: p.read_bytes() for p in fx.files}
+    r = cli(command, fx, "-o", tmp_path / "asset" / "." / fx.path.name)
+    assert r.code == 2 and len(r.err.splitlines()) == 1 and "overwrite this input" in r.err, r.err
+    assert {p: p.read_bytes() for p in fx.files} == before
