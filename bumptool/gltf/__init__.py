@@ -1,5 +1,6 @@
-"""The glTF home: the document (:mod:`.document`: read, edit, write), build a glTF from a mesh (:mod:`.scratch`)
-and the file-level export (:mod:`.export`)."""
+"""The glTF home: the document (:mod:`.document`: read, edit, write), the operations on it
+(:mod:`.materials_op`, :mod:`.unwrap_op`, :mod:`.tangents_op`, driven by :mod:`.edit_file`), a glTF built
+from a mesh (:mod:`.scratch`) and the ``gltf`` command (:mod:`.export`)."""
 
 from bumptool.gltf.compression import decode_compressed
 from bumptool.gltf.document import (
@@ -8,13 +9,14 @@ from bumptool.gltf.document import (
     read_document,
     write_document,
 )
+from bumptool.gltf.edit_file import edit_gltf_file
 from bumptool.gltf.export import (
     UNWRAP_MODES,
     build_material,
     export_gltf,
     tangent_decision,
-    textures_from_gltf,
 )
+from bumptool.gltf.materials_op import apply_textures
 from bumptool.gltf.scratch import (
     EXTRAS_KEY,
     GLTF_EXTENSIONS,
@@ -25,6 +27,8 @@ from bumptool.gltf.scratch import (
     save_gltf,
     write_gltf,
 )
+from bumptool.gltf.tangents_op import add_tangents
+from bumptool.gltf.unwrap_op import add_uvs
 
 __all__ = [
     "EXTRAS_KEY",
@@ -33,16 +37,19 @@ __all__ = [
     "Document",
     "MaterialSpec",
     "Texture",
+    "add_tangents",
+    "add_uvs",
+    "apply_textures",
     "build_gltf",
     "build_material",
     "decode_compressed",
+    "edit_gltf_file",
     "export_gltf",
     "glb_bytes",
     "primitive_triangles",
     "read_document",
     "save_gltf",
     "tangent_decision",
-    "textures_from_gltf",
     "write_document",
     "write_gltf",
 ]
