@@ -105,6 +105,44 @@ def banding_step_degrees(*, depth: float, width: int, bits: int) -> float:
     return math.degrees(math.atan(abs(depth) * width / ((1 << bits) - 1)))
 
 
+MAX_SLOPE = 1e18
+"""Largest |S * W * per-texel height difference| the float32 kernel normalises exactly: the
+squared slopes of x and y summed must stay below float32's 3.4e38 (sqrt(1.7e38) = 1.3e19, less
+room for rounding). Past it, n would come out all zero or NaN, so such a depth is refused."""
+
+MAX_SCALE = 1e30
+"""Largest |S * W| (the kernel's float32 slope factor), whatever the height: keeps it finite."""
+
+
+def largest_difference(kernel: str, height_range: tuple[float, float]) -> float:
+    """Bound on |kernel difference| per texel for heights within ``height_range`` = (lo, hi)."""
+    diff, _ = kernel_taps(kernel)
+    return float(height_range[1] - height_range[0]) * float(diff[diff > 0].sum())
+
+
+def depth_limit(width: int, kernel: str, height_range: tuple[float, float]) -> float:
+    """The largest |depth| whose normals float32 can represent for a height of ``width`` texels.
+
+    min(MAX_SLOPE / (W * largest difference), MAX_SCALE / W); inf-free for W >= 1.
+    """
+    w = max(int(width), 1)
+    g = largest_difference(kernel, height_range)
+    by_slope = MAX_SLOPE / (w * g) if g > 0 else math.inf
+    return min(by_slope, MAX_SCALE / w)
+
+
+def check_depth(depth: float, width: int, kernel: str, height_range: tuple[float, float]) -> None:
+    """ValueError if ``depth`` is past :func:`depth_limit` (the normals would be zero or NaN)."""
+    limit = depth_limit(width, kernel, height_range)
+    if abs(depth) > limit:
+        raise ValueError(f"depth {depth:g} is too large for this height: on a {width}-texel width its steepest "
+                         f"slope overflows float32 normals (largest usable depth {limit:.3g})")
+
+
+def _range_of(h: np.ndarray) -> tuple[float, float]:
+    return float(h.min()), float(h.max())
+
+
 def _check(height: np.ndarray, depth: float, kernel: str, edges: str) -> np.ndarray:
     h = np.asarray(height)
     if h.ndim != 2 or h.shape[0] < 1 or h.shape[1] < 1:
@@ -117,11 +155,12 @@ def _check(height: np.ndarray, depth: float, kernel: str, edges: str) -> np.ndar
     return np.ascontiguousarray(h, dtype=np.float32)
 
 
-def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, parallel):
+def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, parallel, height_range=None):
     from bumptool._heightfield_kernel import normal_stencil  # lazy: numba
 
     h = _check(height, depth, kernel, edges)
     rows, cols = h.shape
+    check_depth(depth, cols, kernel, _range_of(h) if height_range is None else height_range)
     diff, smooth = kernel_taps(kernel)
     r = diff.size // 2
     offsets = np.arange(-r, r + 1)
@@ -147,7 +186,8 @@ def _output(out, shape, dtype) -> np.ndarray:
 
 
 def height_to_normal(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel: str = DEFAULT_KERNEL,
-                     edges: str = "wrap", invert: bool = False, parallel: bool = True) -> np.ndarray:
+                     edges: str = "wrap", invert: bool = False, parallel: bool = True,
+                     height_range: tuple[float, float] | None = None) -> np.ndarray:
     """Unit tangent-space normals (OpenGL, +Y up the image) of a heightfield.
 
     Parameters
@@ -158,28 +198,32 @@ def height_to_normal(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel
     edges : one of :data:`EDGE_MODES`; ``wrap`` keeps a tileable height tileable.
     invert : read ``height`` as depth (white = deep): the same as using 1 - height.
     parallel : let numba use its threads; the result is identical either way.
+    height_range : (lo, hi) bounds of ``height`` if known (e.g. (0, 1) for an integer file);
+        skips a min/max pass. Used to refuse a depth whose normals float32 cannot hold.
 
     Returns
     -------
     (H, W, 3) float32, unit length, z > 0: n = normalize(-S h_x, -S h_y, 1) (seed eq. 8).
-    Never NaN for finite input.
+    Never NaN for finite input: a depth past :func:`depth_limit` is a ValueError.
     """
     h = _check(height, depth, kernel, edges)
     out = np.empty(h.shape + (3,), dtype=np.float32)
     return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
-                    convention="opengl", maxv=0.0, parallel=parallel)
+                    convention="opengl", maxv=0.0, parallel=parallel, height_range=height_range)
 
 
 def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFAULT_DEPTH,
                            kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
                            convention: str = "opengl", parallel: bool = True,
-                           out: np.ndarray | None = None) -> np.ndarray:
+                           out: np.ndarray | None = None,
+                           height_range: tuple[float, float] | None = None) -> np.ndarray:
     """Like :func:`height_to_normal`, encoded in the same pass as integer RGB codes.
 
     bits : 8 -> uint8, 16 -> uint16. Codes are round(n * m/2 + m/2), m = 2**bits - 1
     (rounding, never truncation); ``convention='directx'`` negates green before encoding.
     out : optional C-contiguous (H, W, C >= 3) array of that dtype; channels 0-2 are
         written, the others left alone (e.g. a packed texture's alpha). Returned.
+    height_range : as in :func:`height_to_normal`.
 
     Returns (H, W, 3) uint8 or uint16, equal to ``quantize(encode_normals(n))`` up to
     ties (one code at most, where n * m/2 + m/2 is within float32 rounding of .5;
@@ -190,20 +234,22 @@ def height_to_normal_codes(height: np.ndarray, *, bits: int, depth: float = DEFA
     h = _check(height, depth, kernel, edges)
     out = _output(out, h.shape, np.uint8 if bits == 8 else np.uint16)
     return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
-                    convention=convention, maxv=float((1 << bits) - 1), parallel=parallel)
+                    convention=convention, maxv=float((1 << bits) - 1), parallel=parallel,
+                    height_range=height_range)
 
 
 def height_to_normal_rgb(height: np.ndarray, *, depth: float = DEFAULT_DEPTH, kernel: str = DEFAULT_KERNEL,
                          edges: str = "wrap", invert: bool = False, convention: str = "opengl",
-                         parallel: bool = True, out: np.ndarray | None = None) -> np.ndarray:
+                         parallel: bool = True, out: np.ndarray | None = None,
+                         height_range: tuple[float, float] | None = None) -> np.ndarray:
     """Like :func:`height_to_normal`, encoded in the same pass as float RGB = n * 0.5 + 0.5.
 
     For float outputs (EXR, 32-bit TIFF): (H, W, 3) float32 in [0, 1], equal to
     ``encode_normals(height_to_normal(...), convention=convention)`` without the
     intermediate array. ``convention='directx'`` stores -n_y in green.
-    ``out`` as in :func:`height_to_normal_codes` (float32).
+    ``out`` and ``height_range`` as in :func:`height_to_normal_codes` (float32).
     """
     h = _check(height, depth, kernel, edges)
     out = _output(out, h.shape, np.float32)
     return _stencil(h, out, depth=depth, kernel=kernel, edges=edges, invert=invert,
-                    convention=convention, maxv=-1.0, parallel=parallel)
+                    convention=convention, maxv=-1.0, parallel=parallel, height_range=height_range)

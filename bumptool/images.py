@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -127,76 +128,203 @@ def output_bits(path: str | os.PathLike, bits: int | None) -> int:
     return bits
 
 
+def check_input_file(path: str | os.PathLike) -> os.stat_result:
+    """Stat an input file; BumptoolError naming it if it is missing, a folder, a symlink loop,
+    not a regular file (a FIFO would block the reader) or empty."""
+    import errno
+    import stat
+
+    path = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if os.path.islink(path):
+            raise BumptoolError(f"broken symbolic link (to {os.readlink(path)})", path) from None
+        raise BumptoolError("file not found", path) from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise BumptoolError("symbolic link loop", path) from None
+        if e.errno == errno.ENOTDIR:
+            raise BumptoolError("file not found (a parent is not a folder)", path) from None
+        raise BumptoolError(f"cannot read: {e.strerror or e}", path) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise BumptoolError("is a folder, not a file", path)
+    if not stat.S_ISREG(st.st_mode):
+        raise BumptoolError("not a regular file", path)
+    if st.st_size == 0:
+        raise BumptoolError("file is empty", path)
+    if not os.access(path, os.R_OK):
+        raise BumptoolError("cannot read: permission denied", path)
+    return st
+
+
+MAX_PIXELS_ENV = "BUMPTOOL_MAX_PIXELS"
+"""Environment variable holding ``--max-pixels`` (so worker processes see the same limit)."""
+
+
+def memory_limit_bytes() -> int:
+    """The default decode limit: a quarter of this machine's memory (or of the cgroup's limit, if lower)."""
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    for f in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(f).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit() and 0 < int(text) < total:
+            total = int(text)
+    return total // 4
+
+
+def decoded_bytes(width: int, height: int, nchannels: int, file_bytes_per_sample: int) -> int:
+    """Memory ``read_image`` needs for an image: the decoded buffer plus its float32 copy."""
+    return int(width) * int(height) * int(nchannels) * (int(file_bytes_per_sample) + 4)
+
+
+def check_size_limit(path: str, width: int, height: int, nchannels: int, file_bytes_per_sample: int) -> None:
+    """Refuse, before any allocation, an image whose decode would pass the limit.
+
+    The limit is ``--max-pixels`` (:data:`MAX_PIXELS_ENV`) in pixels if set, else
+    :func:`memory_limit_bytes` of decoded memory. BumptoolError naming the file and the size.
+    """
+    from bumptool.fileio import format_megabytes
+
+    pixels = int(width) * int(height)
+    need = decoded_bytes(width, height, nchannels, file_bytes_per_sample)
+    size = f"{width}x{height} ({pixels / 1e6:.3g} Mpixel, {nchannels} channel{'s' if nchannels != 1 else ''})"
+    limit = os.environ.get(MAX_PIXELS_ENV)
+    if limit:
+        if pixels > int(limit):
+            raise BumptoolError(f"image is {size}, over --max-pixels {int(limit)}; decoding needs "
+                                f"~{format_megabytes(need)} MB", path)
+        return
+    cap = memory_limit_bytes()
+    if need > cap:
+        raise BumptoolError(f"image is {size}: decoding needs ~{format_megabytes(need)} MB, over the limit of "
+                            f"{format_megabytes(cap)} MB (a quarter of this machine's memory; --max-pixels "
+                            "changes it)", path)
+
+
 def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Image:
     """Read any OIIO-readable image (PNG, TIFF, TGA, JPEG, EXR, ...) as float32 (H, W, C).
 
-    Raises BumptoolError naming the file if it is missing, empty, not an image,
-    truncated, has no pixels, or (unless ``allow_nonfinite``) holds NaN/inf.
+    Raises BumptoolError naming the file if it is missing, a folder, a symlink loop,
+    empty, not an image, truncated or corrupt, has no pixels, would pass the
+    decode limit (:func:`check_size_limit`, checked from the header before any
+    allocation), or (unless ``allow_nonfinite``) holds NaN/inf. C libraries'
+    own messages become part of that one error (:mod:`bumptool.quiet`).
     """
+    from bumptool.quiet import c_messages
+
     oiio = _oiio()
     path = os.fspath(path)
-    p = Path(path)
-    if not p.exists():
-        raise BumptoolError("file not found", path)
-    if p.is_dir():
-        raise BumptoolError("is a folder, not an image", path)
-    if p.stat().st_size == 0:
-        raise BumptoolError("file is empty", path)
+    check_input_file(path)
     _check_png_structure(path)
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)
-    inp = oiio.ImageInput.open(path, config)
-    if inp is None:
-        raise BumptoolError(f"not a readable image ({_first_line(oiio.geterror())})", path)
-    try:
-        spec = inp.spec()
-        if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
-            raise BumptoolError(f"image has no pixels ({spec.width}x{spec.height})", path)
-        fmt_name = inp.format_name()
-        base = str(spec.format)
-        is_float = base in ("half", "float", "double")
-        if is_float:
-            bits = 16 if base == "half" else 32
-            data = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
-        else:
-            bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or (8 if base in ("uint8", "int8") else 16)
-            read_type = oiio.UINT8 if bits <= 8 else oiio.UINT16
-            data = inp.read_image(0, 0, 0, spec.nchannels, read_type)
-        if data is None:
-            raise BumptoolError(f"cannot decode pixels ({_first_line(inp.geterror() or oiio.geterror())})", path)
-        err = inp.geterror()
-        if err:
-            raise BumptoolError(f"cannot decode pixels ({_first_line(err)})", path)
-        metadata = _read_metadata(spec)
-        names = tuple(spec.channelnames)
-    finally:
-        inp.close()
+    with c_messages() as lines:
+        inp = oiio.ImageInput.open(path, config)
+        if inp is None:
+            raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+        try:
+            spec = inp.spec()
+            if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
+                raise BumptoolError(f"image has no pixels ({spec.width}x{spec.height})", path)
+            fmt_name = inp.format_name()
+            base = str(spec.format)
+            is_float = base in ("half", "float", "double")
+            if is_float:
+                bits = 16 if base == "half" else 32
+                read_type, sample_bytes = oiio.FLOAT, 4
+            else:
+                bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or (8 if base in ("uint8", "int8") else 16)
+                read_type, sample_bytes = (oiio.UINT8, 1) if bits <= 8 else (oiio.UINT16, 2)
+            check_size_limit(path, spec.width, spec.height, spec.nchannels, sample_bytes)
+            try:
+                data = inp.read_image(0, 0, 0, spec.nchannels, read_type)
+            except MemoryError:
+                raise _out_of_memory(path, spec, sample_bytes) from None
+            if data is None:
+                raise BumptoolError(f"cannot decode pixels ({_error_text(inp.geterror() or oiio.geterror(), lines)})",
+                                    path)
+            err = inp.geterror()
+            if err:
+                raise BumptoolError(f"cannot decode pixels ({_error_text(err, lines)})", path)
+            metadata = _read_metadata(spec)
+            names = tuple(spec.channelnames)
+        finally:
+            inp.close()
     data = np.asarray(data)
     if data.ndim == 2:
         data = data[:, :, None]
-    if is_float:
-        pixels = np.ascontiguousarray(data, dtype=np.float32)
-        if not allow_nonfinite:
-            bad = int(np.count_nonzero(~np.isfinite(pixels)))
-            if bad:
-                raise BumptoolError(f"float data contains {bad} NaN/inf values", path)
-    else:
-        scale = np.float32(1.0 / (255.0 if data.dtype == np.uint8 else 65535.0))
-        pixels = np.multiply(data, scale, dtype=np.float32)  # one float32 allocation, not two
+    try:
+        if is_float:
+            pixels = np.ascontiguousarray(data, dtype=np.float32)
+            if not allow_nonfinite:
+                bad = int(np.count_nonzero(~np.isfinite(pixels)))
+                if bad:
+                    raise BumptoolError(f"float data contains {bad} NaN/inf values", path)
+        else:
+            scale = np.float32(1.0 / (255.0 if data.dtype == np.uint8 else 65535.0))
+            pixels = np.multiply(data, scale, dtype=np.float32)  # one float32 allocation, not two
+    except MemoryError:
+        raise _out_of_memory(path, spec, sample_bytes) from None
     return Image(pixels=pixels, bits=bits, is_float=is_float, channel_names=names,
                  format=fmt_name, path=path, metadata=metadata)
 
 
+def read_header(path: str | os.PathLike) -> dict:
+    """What an image's header says, without decoding pixels: width, height, nchannels, format, metadata.
+
+    BumptoolError naming the file if it is missing or not an image (one line, C libraries' own lines included).
+    """
+    from bumptool.quiet import c_messages
+
+    oiio = _oiio()
+    path = os.fspath(path)
+    check_input_file(path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    with c_messages() as lines:
+        inp = oiio.ImageInput.open(path, config)
+        if inp is None:
+            raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+        try:
+            spec = inp.spec()
+            out = {"width": int(spec.width), "height": int(spec.height), "nchannels": int(spec.nchannels),
+                   "format": inp.format_name(), "metadata": _read_metadata(spec)}
+        finally:
+            inp.close()
+    return out
+
+
+def _out_of_memory(path: str, spec, sample_bytes: int) -> BumptoolError:
+    from bumptool.fileio import format_megabytes
+
+    need = decoded_bytes(spec.width, spec.height, spec.nchannels, sample_bytes)
+    return BumptoolError(f"not enough memory to decode a {spec.width}x{spec.height} image "
+                         f"(needs ~{format_megabytes(need)} MB; --max-pixels refuses such files early)", path)
+
+
+def _error_text(message: str, lines: list[str]) -> str:
+    """OIIO's error text, else the captured C library lines, as one short clause."""
+    from bumptool.quiet import library_detail
+
+    first = _first_line(message) if (message or "").strip() else ""
+    return first or library_detail(lines) or "unknown error"
+
+
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_DEPTHS = {0: (1, 2, 4, 8, 16), 2: (8, 16), 3: (1, 2, 4, 8), 4: (8, 16), 6: (8, 16)}
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}
 
 
 def _check_png_structure(path: str) -> None:
-    """Walk a PNG's chunks (lengths, CRCs, IHDR size, IEND); BumptoolError naming the file if damaged.
+    """Walk a PNG's chunks (lengths, CRCs, IHDR fields and size, IDAT present, IEND); BumptoolError if damaged.
 
-    Done before OIIO sees the file because OIIO's libpng error handler returns
-    instead of jumping, so libpng then prints its own "libpng error: ..." line
-    on stderr, breaking the one-line error contract. Files that do not start
-    with the PNG signature are left to OIIO. Costs one read + CRC of the file.
+    Done before OIIO sees the file, for clear messages (libpng's own lines are
+    captured anyway, :mod:`bumptool.quiet`), and so that the decode limit is
+    checked from IHDR before libpng allocates. Files that do not start with the
+    PNG signature are left to OIIO. Costs one read + CRC of the file.
     """
     import struct
     import zlib
@@ -205,6 +333,7 @@ def _check_png_structure(path: str) -> None:
         if f.read(8) != _PNG_SIGNATURE:
             return
         first = True
+        seen_idat = False
         while True:
             head = f.read(8)
             if len(head) < 8:
@@ -212,18 +341,34 @@ def _check_png_structure(path: str) -> None:
             length, kind = struct.unpack(">I4s", head)
             data = f.read(length)
             crc = f.read(4)
+            name = kind.decode("latin-1")
             if len(data) < length or len(crc) < 4:
-                raise BumptoolError(f"truncated PNG (in chunk {kind.decode('latin-1')})", path)
+                raise BumptoolError(f"truncated PNG (in chunk {name})", path)
             if zlib.crc32(data, zlib.crc32(kind)) != struct.unpack(">I", crc)[0]:
-                raise BumptoolError(f"corrupt PNG (CRC error in chunk {kind.decode('latin-1')})", path)
+                raise BumptoolError(f"corrupt PNG (CRC error in chunk {name})", path)
             if first:
-                if kind != b"IHDR" or length < 8:
+                if kind != b"IHDR" or length != 13:
                     raise BumptoolError("corrupt PNG (no IHDR header)", path)
-                width, height = struct.unpack(">II", data[:8])
+                width, height, depth, colour, compression, filtering, interlace = struct.unpack(">IIBBBBB", data)
                 if width == 0 or height == 0:
                     raise BumptoolError(f"image has no pixels ({width}x{height})", path)
+                if width > 2**31 - 1 or height > 2**31 - 1:
+                    raise BumptoolError(f"corrupt PNG (IHDR size {width}x{height} is out of range)", path)
+                if colour not in _PNG_DEPTHS:
+                    raise BumptoolError(f"corrupt PNG (IHDR colour type {colour} does not exist)", path)
+                if depth not in _PNG_DEPTHS[colour]:
+                    raise BumptoolError(f"corrupt PNG (IHDR bit depth {depth} is not allowed for colour type "
+                                        f"{colour})", path)
+                if compression != 0 or filtering != 0 or interlace not in (0, 1):
+                    raise BumptoolError(f"corrupt PNG (IHDR compression {compression}, filter {filtering}, "
+                                        f"interlace {interlace}: only 0, 0 and 0 or 1 exist)", path)
+                check_size_limit(path, width, height, _PNG_CHANNELS[colour], 1 if depth <= 8 else 2)
                 first = False
+            elif kind == b"IDAT":
+                seen_idat = True
             if kind == b"IEND":
+                if not seen_idat:
+                    raise BumptoolError("corrupt PNG (no IDAT chunk: no pixel data)", path)
                 return
 
 
@@ -333,18 +478,47 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     for key, value in meta.items():
         spec.attribute(_META_PREFIX + key, str(value))
     spec.attribute("ImageDescription", _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True))
-    with atomic_output(path, make_dirs=make_dirs) as tmp:
+    with atomic_output(path, make_dirs=make_dirs, expected_bytes=data.nbytes) as tmp:
+        _write_oiio(path, tmp, spec, data)
+    return bits
+
+
+def _write_oiio(path: str, tmp, spec, data: np.ndarray) -> None:
+    """Write ``data`` to ``tmp`` with OIIO, checking the return value and error state of every call.
+
+    OIIO's PNG writer returns True on a short write and only records the error,
+    so ``geterror()`` is checked after the write and after the close. A failure
+    becomes one BumptoolError naming ``path`` (the full-disk line when the disk is full).
+    """
+    from bumptool.fileio import writer_failed
+    from bumptool.quiet import c_messages
+
+    oiio = _oiio()
+    with c_messages() as lines:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
-            raise BumptoolError(f"cannot create writer ({_first_line(oiio.geterror())})", path)
+            raise BumptoolError(f"cannot create writer ({_error_text(oiio.geterror(), lines)})", path)
+        detail = ""
         try:
             if not out.open(str(tmp), spec):
-                raise BumptoolError(f"cannot open for writing ({_first_line(out.geterror())})", path)
-            if not out.write_image(data):
-                raise BumptoolError(f"cannot write pixels ({_first_line(out.geterror())})", path)
+                detail = out.geterror() or "open failed"
+            elif not out.write_image(data):
+                detail = out.geterror() or "write failed"
+            else:
+                detail = out.geterror()
         finally:
-            out.close()
-    return bits
+            closed = out.close()
+            after = out.geterror()
+            if not closed:
+                detail = detail or after or "close failed"
+            elif after and not _BENIGN_CLOSE.search(after):
+                detail = detail or after
+    if detail:
+        raise writer_failed(path, tmp, _first_line(detail), data.nbytes)
+
+
+_BENIGN_CLOSE = re.compile(r"TIFFWriteCustomDirectory\(\) of the Exif data")
+"""OIIO 3.2's TIFF writer reports this on every close (the file is complete and reads back); not a failure."""
 
 
 def _channel_names(c: int) -> list[str]:

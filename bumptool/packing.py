@@ -7,9 +7,75 @@ functions; file handling lives in :mod:`bumptool.textures`.
 
 from __future__ import annotations
 
+import math
+import os
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
-from bumptool.conventions import check_alpha_mode
+from bumptool.conventions import (
+    ALPHA_MODES,
+    DEFAULT_DEPTH,
+    META_ALPHA,
+    META_CONVENTION,
+    META_DEPTH,
+    NORMAL_CONVENTIONS,
+    check_alpha_mode,
+)
+from bumptool.errors import BumptoolError
+
+
+def relief_settings(metadata: Mapping[str, Any], path: str | os.PathLike, *, depth: float | None = None,
+                    alpha: str | None = None, convention: str | None = None,
+                    max_depth: float = math.inf,
+                    keys: tuple[str, ...] = ("depth", "alpha", "convention")) -> dict[str, Any]:
+    """The depth scale S, alpha mode and normal convention to use for a packed or normal texture.
+
+    A value the caller gives (an option) wins and its metadata key is not read.
+    Otherwise the file's ``bumptool:depth`` / ``bumptool:alpha`` / ``bumptool:convention``
+    (``metadata`` holds them without the prefix, as :class:`bumptool.images.Image` does)
+    is used if present, else the defaults (0.05, depth, opengl). A present but unusable
+    value is a BumptoolError naming ``path`` and the key, never an option: S must be a
+    finite number in (0, ``max_depth``], alpha one of depth/height, the convention
+    opengl/directx. Only ``keys`` are resolved. Returns {"depth", "alpha", "convention"
+    (those of ``keys``), "source": {key: "option" | "metadata" | "default"}}.
+    """
+    out: dict[str, Any] = {"source": {}}
+    names = {"depth": META_DEPTH, "alpha": META_ALPHA, "convention": META_CONVENTION}
+    given = {"depth": depth, "alpha": alpha, "convention": convention}
+    defaults = {"depth": DEFAULT_DEPTH, "alpha": "depth", "convention": "opengl"}
+    for name, key in names.items():
+        if name not in keys:
+            continue
+        short = key.split(":", 1)[1]
+        if given[name] is not None:
+            out[name], out["source"][name] = given[name], "option"
+            continue
+        raw = metadata.get(short)
+        if raw is None:
+            out[name], out["source"][name] = defaults[name], "default"
+            continue
+        out[name], out["source"][name] = _metadata_value(name, key, raw, path, max_depth), "metadata"
+    return out
+
+
+def _metadata_value(name: str, key: str, raw: Any, path, max_depth: float):
+    text = str(raw).strip()
+    if name == "depth":
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and 0.0 < value <= max_depth):
+            span = f"(0, {max_depth:g}]" if math.isfinite(max_depth) else "(0, inf)"
+            raise BumptoolError(f"metadata {key} is {text!r}: not a depth scale in {span} "
+                                "(a fraction of the texture width)", path)
+        return value
+    allowed = ALPHA_MODES if name == "alpha" else NORMAL_CONVENTIONS
+    if text.lower() not in allowed:
+        raise BumptoolError(f"metadata {key} is {text!r}, not one of {', '.join(allowed)}", path)
+    return text.lower()
 
 
 def quantize_codes(values: np.ndarray, bits: int) -> np.ndarray:

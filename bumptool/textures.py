@@ -11,18 +11,33 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 from bumptool import __version__
-from bumptool.conventions import (DEFAULT_DEPTH, META_ALPHA, META_CONVENTION, META_DEPTH, check_alpha_mode,
-                                  check_convention)
+from bumptool.conventions import (
+    DEFAULT_DEPTH,
+    META_ALPHA,
+    META_CONVENTION,
+    META_DEPTH,
+    check_alpha_mode,
+    check_convention,
+)
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.heightfield import (BANDING_WARN_DEGREES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, banding_step_degrees,
-                                  height_to_normal_codes, height_to_normal_rgb)
+from bumptool.heightfield import (
+    BANDING_WARN_DEGREES,
+    DEFAULT_KERNEL,
+    EDGE_MODES,
+    KERNELS,
+    banding_step_degrees,
+    check_depth,
+    height_to_normal_codes,
+    height_to_normal_rgb,
+)
 
 _KEY = {k: k.split(":", 1)[1] for k in (META_DEPTH, META_ALPHA, META_CONVENTION)}
 
@@ -57,10 +72,21 @@ def _check_options(path, *, depth, kernel, edges, convention, bits):
 
 def _check_not_input(out_path: str, inputs: list[str]) -> None:
     """UsageError if the output would overwrite one of the inputs (e.g. a template like '{dir}/{name}')."""
-    target = Path(out_path).resolve()
+    target = os.path.realpath(out_path)  # not Path.resolve: it raises RuntimeError on a symlink loop
     for p in inputs:
-        if p is not None and Path(p).resolve() == target:
+        if p is not None and os.path.realpath(p) == target:
             raise UsageError("the output would overwrite this input; choose another -o", out_path)
+
+
+def _depth_fits(h: np.ndarray, image, *, depth: float, kernel: str, path: str) -> tuple[float, float]:
+    """The height's range (exact (0, 1) for integer files, else measured); UsageError naming the
+    height if ``depth`` is past what float32 normals can hold (seed eq. 8 would give zero or NaN normals)."""
+    hr = (0.0, 1.0) if not image.is_float else (float(h.min()), float(h.max()))
+    try:
+        check_depth(depth, h.shape[1], kernel, hr)
+    except ValueError as e:
+        raise UsageError(str(e), path) from None
+    return hr
 
 
 def _integer_output(path: str, bits: int) -> bool:
@@ -90,13 +116,15 @@ def _normal_metadata(kind, *, depth, convention, kernel, edges, invert, source):
 
 def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike, *, depth: float = DEFAULT_DEPTH,
                     kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
-                    convention: str = "opengl", bits: int | None = None, channel: str = "auto") -> dict[str, Any]:
+                    convention: str = "opengl", bits: int | None = None, channel: str = "auto",
+                    make_dirs: bool = False) -> dict[str, Any]:
     """Write the tangent-space normal map of the heightfield in ``height_path`` to ``out_path``.
 
     n = normalize(-S dh/dx, -S dh/dy, 1) (seed eq. 8; :func:`bumptool.heightfield.height_to_normal`),
     S = ``depth`` (fraction of the texture width), encoded RGB = n * 0.5 + 0.5 with rounding,
     green up (OpenGL) unless ``convention='directx'``. ``bits``: 8 / 16 / 32 (float),
     default per format (PNG 16). Metadata records depth, convention, kernel, edges.
+    ``make_dirs`` creates a missing output folder at write time (removed again if the write fails).
 
     Returns {"inputs", "outputs", "warnings", "seconds", "size": [W, H], "bits_in", "bits_out",
     "depth", "kernel", "edges", "convention", "banding_step_deg"}.
@@ -112,22 +140,23 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
     warnings: list[str] = []
     with stage("read"):
         h, image = read_height(height_path, channel=channel)
+    hr = _depth_fits(h, image, depth=depth, kernel=kernel, path=height_path)
     w = banding_warning(image, depth=depth, path=height_path)
     if w:
         warnings.append(w)
     with stage("normal"):
         if _integer_output(out_path, bits_out):
             pixels = height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
-                                            invert=invert, convention=convention)
+                                            invert=invert, convention=convention, height_range=hr)
         else:
             pixels = height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, invert=invert,
-                                          convention=convention)
+                                          convention=convention, height_range=hr)
     info = {"size": [image.width, image.height], "bits_in": image.bits, "float_in": image.is_float}
     del h, image  # free the height before the writer allocates its buffers (peak memory)
     meta = _normal_metadata("normal", depth=depth, convention=convention, kernel=kernel, edges=edges,
                             invert=invert, source=height_path)
     with stage("write"):
-        write_image(out_path, pixels, bits=bits_out, metadata=meta)
+        write_image(out_path, pixels, bits=bits_out, metadata=meta, make_dirs=make_dirs)
     return {
         "inputs": [height_path], "outputs": [out_path], "warnings": warnings, "seconds": stage.seconds,
         **info, "bits_out": bits_out, "depth": float(depth), "kernel": kernel, "edges": edges,
@@ -141,7 +170,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
                 normal_path: str | os.PathLike | None = None, depth: float = DEFAULT_DEPTH, alpha: str = "depth",
                 kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
                 convention: str = "opengl", bits: int | None = None, channel: str = "auto",
-                resize: bool = False) -> dict[str, Any]:
+                resize: bool = False, make_dirs: bool = False) -> dict[str, Any]:
     """Write an RGBA relief texture: RGB = normal map, A = depth 1 - h (or h with ``alpha='height'``).
 
     RGB is computed from the height with the same options as :func:`make_normal_map`
@@ -150,7 +179,8 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     ``bits``: 8, 16 or 32 (float); None = the format's default (PNG and TIFF 16, EXR float, TGA 8).
     Sizes must match unless ``resize``, which resamples the height (bilinear, ``edges``)
     to the normal map's size and says so in the warnings. Metadata records
-    ``bumptool:depth``, ``bumptool:alpha`` and ``bumptool:convention``.
+    ``bumptool:depth``, ``bumptool:alpha`` and ``bumptool:convention``. ``make_dirs`` as in
+    :func:`make_normal_map`.
 
     Returns {"inputs", "outputs", "warnings", "seconds", "size", "bits_out", "alpha", "depth",
     "convention", "normal_from": "height" | path, "resized": bool}.
@@ -205,6 +235,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
         if given_conv and given_conv != convention:
             warnings.append(f"{normal_path}: normal map says convention {given_conv}, the pack records {convention}")
     else:
+        hr = _depth_fits(h, himage, depth=depth, kernel=kernel, path=height_path)
         w = banding_warning(himage, depth=depth, path=height_path)
         if w:
             warnings.append(w)
@@ -216,9 +247,10 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
             nimage = None  # free the decoded normal map before writing
         elif dtype != np.float32:
             height_to_normal_codes(h, bits=bits_out, depth=depth, kernel=kernel, edges=edges,
-                                   convention=convention, out=pixels)
+                                   convention=convention, out=pixels, height_range=hr)
         else:
-            height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, convention=convention, out=pixels)
+            height_to_normal_rgb(h, depth=depth, kernel=kernel, edges=edges, convention=convention, out=pixels,
+                                 height_range=hr)
         fill_alpha(pixels, h, alpha=alpha)
     size = [int(pixels.shape[1]), int(pixels.shape[0])]
     del h, himage
@@ -228,7 +260,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     if normal_path is not None:
         meta["normal_source"] = Path(normal_path).name
     with stage("write"):
-        write_image(out_path, pixels, bits=bits_out, metadata=meta)
+        write_image(out_path, pixels, bits=bits_out, metadata=meta, make_dirs=make_dirs)
     return {
         "inputs": inputs, "outputs": [out_path], "warnings": warnings, "seconds": stage.seconds,
         "size": size, "bits_out": bits_out, "alpha": alpha,
@@ -241,38 +273,24 @@ def read_relief_metadata(path: str | os.PathLike) -> dict[str, Any]:
     """The relief settings a packed or normal texture records, without decoding its pixels.
 
     Returns {"depth": float | None, "alpha": "depth" | "height" | None, "convention": str | None,
-    "kind": str | None}. Missing or unparsable values are None. BumptoolError if the file
-    is missing or not an image.
+    "kind": str | None}; None where the file records nothing. BumptoolError if the file
+    is missing or not an image, or if a recorded value is unusable (naming the file and
+    the metadata key, :func:`bumptool.packing.relief_settings`).
     """
-    import OpenImageIO as oiio
-
-    from bumptool.images import _read_metadata
+    from bumptool.images import read_header
+    from bumptool.packing import relief_settings
 
     path = os.fspath(path)
-    if not Path(path).is_file():
-        raise BumptoolError("file not found", path)
-    config = oiio.ImageSpec()
-    config.attribute("oiio:UnassociatedAlpha", 1)
-    inp = oiio.ImageInput.open(path, config)
-    if inp is None:
-        raise BumptoolError(f"not a readable image ({(oiio.geterror() or 'unknown error').strip().splitlines()[0]})",
-                            path)
-    try:
-        meta = _read_metadata(inp.spec())
-    finally:
-        inp.close()
-    depth = meta.get("depth")
-    try:
-        depth = float(depth) if depth is not None else None
-        if depth is not None and not math.isfinite(depth):
-            depth = None
-    except ValueError:
-        depth = None
-    alpha = meta.get("alpha")
-    conv = meta.get("convention")
-    return {
-        "depth": depth,
-        "alpha": alpha if alpha in ("depth", "height") else None,
-        "convention": conv if conv in ("opengl", "directx") else None,
-        "kind": meta.get("kind"),
-    }
+    meta = read_header(path)["metadata"]
+    packed = meta.get("kind") != "normal"  # a normal map may record any finite depth (negative flips it)
+    rel = relief_settings(meta, path, keys=("depth", "alpha", "convention") if packed else ("alpha", "convention"))
+    out: dict[str, Any] = {k: (rel[k] if rel["source"].get(k) == "metadata" else None)
+                           for k in ("depth", "alpha", "convention")}
+    if not packed:
+        try:
+            depth = float(meta.get("depth", "nan"))
+        except ValueError:
+            depth = math.nan
+        out["depth"] = depth if math.isfinite(depth) else None
+    out["kind"] = meta.get("kind")
+    return out

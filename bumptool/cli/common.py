@@ -70,9 +70,34 @@ class Report:
 
 
 def add_common_options(parser: argparse.ArgumentParser) -> None:
-    """-v and --json, accepted after any subcommand."""
+    """-v, --json and --max-pixels, accepted after any subcommand."""
     parser.add_argument("-v", "--verbose", action="store_true", help="show tracebacks and more detail on errors")
     parser.add_argument("--json", action="store_true", help="print a machine-readable report on stdout (JSON Lines in batch mode)")
+    parser.add_argument("--max-pixels", type=positive_int, default=None, metavar="N",
+                        help="refuse input images of more than N pixels, read from the header before decoding "
+                             "(default: images whose decode needs over a quarter of this machine's memory)")
+
+
+@contextmanager
+def common_settings(args: argparse.Namespace) -> Iterator[None]:
+    """Apply the process-wide options (--max-pixels) while a command runs; restored afterwards.
+
+    --max-pixels travels in the environment (``BUMPTOOL_MAX_PIXELS``) so build's
+    worker processes apply the same limit.
+    """
+    name = "BUMPTOOL_MAX_PIXELS"  # bumptool.images.MAX_PIXELS_ENV (not imported: keeps start-up light)
+    value = getattr(args, "max_pixels", None)
+    previous = os.environ.get(name)
+    if value is not None:
+        os.environ[name] = str(value)
+    try:
+        yield
+    finally:
+        if value is not None:
+            if previous is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = previous
 
 
 def add_batch_options(parser: argparse.ArgumentParser) -> None:
@@ -99,7 +124,7 @@ def finite_float(text: str) -> float:
 
 def options_of(args: argparse.Namespace, *, drop: tuple[str, ...] = ()) -> dict[str, Any]:
     """The options a run used, JSON-safe, for the report."""
-    skip = {"func", "command", "verbose", "json", *drop}
+    skip = {"func", "command", "verbose", "json", "max_pixels", *drop}
     out = {}
     for k, v in vars(args).items():
         if k in skip or k.startswith("_"):

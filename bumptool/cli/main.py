@@ -93,8 +93,11 @@ def _main(argv: list[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    from bumptool.cli.common import common_settings
+
     try:
-        return int(args.func(args) or 0)
+        with common_settings(args):
+            return int(args.func(args) or 0)
     except BumptoolError as e:
         if args.verbose:
             traceback.print_exc()

@@ -48,20 +48,6 @@ def resolve_depth(args: argparse.Namespace) -> float:
     return DEFAULT_DEPTH if args.depth is None else args.depth
 
 
-def ensure_folder(output: str) -> None:
-    """Create the output's folder if it is missing (templates such as 'out/{stem}_n.png' need it)."""
-    from pathlib import Path
-
-    from bumptool.errors import BumptoolError
-
-    folder = Path(output).parent
-    if str(folder) and not folder.exists():
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise BumptoolError(f"cannot create the output folder {folder}: {e.strerror or e}", output) from None
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """HEIGHT..., -o, --bits, the relief options and -j."""
     parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
@@ -83,9 +69,9 @@ def run(args: argparse.Namespace) -> int:
     depth = resolve_depth(args)
 
     def work(inp: str, out: str, report) -> None:
-        ensure_folder(out)
         res = make_normal_map(inp, out, depth=depth, kernel=args.kernel, edges=args.edges, invert=args.invert,
-                              convention=args.convention, bits=args.bits, channel=args.channel)
+                              convention=args.convention, bits=args.bits, channel=args.channel,
+                              make_dirs=True)  # a missing folder is made at write time, removed if that fails
         report.options["depth"] = depth
         report.outputs = res.pop("outputs")
         report.seconds.update(res.pop("seconds"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import add_batch_options, run_files
-from bumptool.cli.normal import add_relief_options, ensure_folder, resolve_depth
+from bumptool.cli.normal import add_relief_options, resolve_depth
 from bumptool.conventions import ALPHA_MODES
 
 HELP = "pack a normal map and depth (or height) into one RGBA texture"
@@ -44,10 +44,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--normal takes one HEIGHT, not a batch")
 
     def work(inp: str, out: str, report) -> None:
-        ensure_folder(out)
         res = make_packed(inp, out, normal_path=args.normal, depth=depth, alpha=args.alpha, kernel=args.kernel,
                           edges=args.edges, invert=args.invert, convention=args.convention, bits=args.bits,
-                          channel=args.channel, resize=args.resize)
+                          channel=args.channel, resize=args.resize, make_dirs=True)
         report.options["depth"] = depth
         report.inputs = res.pop("inputs")
         report.outputs = res.pop("outputs")

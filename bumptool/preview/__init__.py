@@ -97,6 +97,7 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
     """
     from bumptool.conventions import check_alpha_mode, check_convention, decode_normals
     from bumptool.images import read_height, read_image
+    from bumptool.packing import relief_settings
     from bumptool.preview.render import Textures
 
     warnings: list[str] = []
@@ -113,8 +114,9 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
             raise BumptoolError(f"a packed texture needs RGBA (normal + depth alpha), found {img.nchannels} "
                                 "channels (use --height H --normal N for separate files)", packed)
         meta = img.metadata
-        alpha_mode = check_alpha_mode(alpha or meta.get("alpha") or "depth")
-        conv = check_convention(convention or meta.get("convention") or "opengl")
+        rel = relief_settings(meta, packed, depth=depth, alpha=alpha, convention=convention, max_depth=MAX_DEPTH)
+        alpha_mode = check_alpha_mode(rel["alpha"])
+        conv = check_convention(rel["convention"])
         a = img.pixels[..., 3]
         d = a if alpha_mode == "depth" else 1.0 - a
         normals = decode_normals(img.pixels[..., :3], convention=conv)
@@ -128,7 +130,9 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
             if nimg.nchannels < 3:
                 raise BumptoolError(f"a normal map needs RGB, found {nimg.nchannels} channels", normal)
             meta = nimg.metadata
-            conv = check_convention(convention or meta.get("convention") or "opengl")
+            rel = relief_settings(meta, normal, depth=depth, convention=convention, max_depth=MAX_DEPTH,
+                                  keys=("depth", "convention"))
+            conv = check_convention(rel["convention"])
             normals = decode_normals(nimg.pixels[..., :3], convention=conv)
             if normals.shape[:2] != d.shape:
                 warnings.append(f"normal map is {normals.shape[1]}x{normals.shape[0]} but the height is "
@@ -137,12 +141,8 @@ def load_textures(*, packed=None, height=None, normal=None, diffuse=None, depth=
             conv = "opengl"
             normals = None
         source = {"height": os.fspath(height), "normal": None if normal is None else os.fspath(normal)}
-    if depth is None:
-        try:
-            depth = float(meta["depth"]) if "depth" in meta else DEFAULT_DEPTH
-        except ValueError:
-            depth = DEFAULT_DEPTH
-            warnings.append(f"unreadable bumptool:depth metadata {meta['depth']!r}; using {DEFAULT_DEPTH}")
+    if depth is None:  # the file's bumptool:depth (checked, blamed on the file) or the default
+        depth = rel["depth"] if meta else DEFAULT_DEPTH
     depth = float(depth)
     if not (math.isfinite(depth) and 0.0 < depth <= MAX_DEPTH):
         raise UsageError(f"--depth must be in (0, {MAX_DEPTH:g}] (a fraction of the texture width), got {depth:g}")
