@@ -225,14 +225,14 @@ def atomic_outputs(paths: Sequence[str | os.PathLike], *, make_dirs: bool = Fals
         except OSError as e:
             i = _index_of(e, temps)
             raise os_error(finals[i], e, needed=expected[i], written=_size(temps[i])) from None
-        for final, tmp, need in zip(finals, temps, expected):
+        for final, tmp, need in zip(finals, temps, expected, strict=True):
             if not tmp.exists():
                 raise BumptoolError("writer produced no file", final)
             try:
                 _fsync_path(tmp)
             except OSError as e:
                 raise os_error(final, e, needed=need if need is not None else _size(tmp)) from None
-        for final, tmp, need in zip(finals, temps, expected):
+        for final, tmp, need in zip(finals, temps, expected, strict=True):
             try:
                 os.replace(tmp, final)
             except OSError as e:

@@ -14,16 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from bumptool.conventions import (
-    ALPHA_MODES,
-    DEFAULT_DEPTH,
-    META_ALPHA,
-    META_CONVENTION,
-    META_DEPTH,
-    NORMAL_CONVENTIONS,
-    check_alpha_mode,
-)
+from bumptool.conventions import DEFAULT_DEPTH, META_ALPHA, META_CONVENTION, META_DEPTH, check_alpha_mode
 from bumptool.errors import BumptoolError
+from bumptool.names import ALPHA_MODES, NORMAL_CONVENTIONS
 
 
 def relief_settings(metadata: Mapping[str, Any], path: str | os.PathLike, *, depth: float | None = None,

@@ -23,7 +23,8 @@ import threading
 from collections.abc import Iterator
 
 LIBRARY_LINE = re.compile(
-    rb"^\s*(libpng (error|warning)|libtiff|TIFF\w*:|OpenEXR|OpenImageIO|OIIO|libjpeg|Corrupt JPEG|Premature end of JPEG)",
+    rb"^\s*(libpng (error|warning)|libtiff|TIFF\w*:|OpenEXR|OpenImageIO|OIIO|libjpeg|Corrupt JPEG"
+    rb"|Premature end of JPEG)",
     re.IGNORECASE)
 """Lines from C libraries that are kept off stderr (they reach the user inside our error line)."""
 

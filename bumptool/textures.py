@@ -30,14 +30,12 @@ from bumptool.conventions import (
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.heightfield import (
     BANDING_WARN_DEGREES,
-    DEFAULT_KERNEL,
-    EDGE_MODES,
-    KERNELS,
     banding_step_degrees,
     check_depth,
     height_to_normal_codes,
     height_to_normal_rgb,
 )
+from bumptool.names import DEFAULT_KERNEL, EDGE_MODES, KERNELS
 
 _KEY = {k: k.split(":", 1)[1] for k in (META_DEPTH, META_ALPHA, META_CONVENTION)}
 
