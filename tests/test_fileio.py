@@ -200,14 +200,13 @@ def test_format_megabytes(nbytes, text):
     assert format_megabytes(nbytes) == text
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
-def test_unwritable_folder_is_a_named_error(tmp_path):
-    """A read-only folder gives a clear error, not a traceback."""
+def test_unwritable_folder_is_a_named_error(tmp_path, deny_writes):
+    """A read-only folder (writes refused with PermissionError, as for root too) gives a clear error naming the
+    output, not a traceback, and leaves nothing in it."""
     folder = tmp_path / "ro"
     folder.mkdir()
-    folder.chmod(0o500)
-    try:
-        with pytest.raises(BumptoolError):
-            write_bytes_atomic(folder / "a.bin", b"x")
-    finally:
-        folder.chmod(0o700)
+    deny_writes(folder)
+    with pytest.raises(BumptoolError) as e:
+        write_bytes_atomic(folder / "a.bin", b"x")
+    assert str(folder / "a.bin") in str(e.value)
+    assert list(folder.iterdir()) == []
