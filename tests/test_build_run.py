@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from bumptool.bench.build import tiny_output
 from bumptool.pipeline import build_scene
 from bumptool.pipeline.cache import STATE_NAME, Cache
 from bumptool.errors import BumptoolError
@@ -29,7 +30,7 @@ def fake_step(spec: dict) -> dict:
     if spec["options"].get("sleep"):
         time.sleep(spec["options"]["sleep"])
     for out in spec["outputs"]:
-        write_bytes_atomic(out, (spec["kind"] + ":" + h.hexdigest()).encode(), make_dirs=True)
+        write_bytes_atomic(out, tiny_output(out, (spec["kind"] + ":" + h.hexdigest()).encode()), make_dirs=True)
     return {"outputs": list(spec["outputs"]), "warnings": [], "pid": os.getpid()}
 
 

@@ -37,12 +37,34 @@ PLOTS = [{"name": "overhead", "x": "setting", "y": "seconds", "xlabel": "executo
 _TECHS = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
 
 
+def tiny_output(name: str, payload: bytes) -> bytes:
+    """The smallest complete file the build accepts for output ``name`` that carries ``payload``.
+
+    A .png holds the payload bytes as a 1-row grey image; a .glb is a JSON-only
+    GLB with the payload (hex) in ``asset.extras``; anything else is the payload.
+    """
+    import json
+    import struct
+
+    import numpy as np
+
+    if name.lower().endswith(".png"):
+        from bumptool.png import encode_png
+
+        return encode_png(np.frombuffer(payload or b"\0", dtype=np.uint8)[None, :] / 255.0)
+    if name.lower().endswith(".glb"):
+        doc = json.dumps({"asset": {"version": "2.0", "extras": {"payload": payload.hex()}}}).encode()
+        doc += b" " * (-len(doc) % 4)
+        return b"glTF" + struct.pack("<II", 2, 20 + len(doc)) + struct.pack("<II", len(doc), 0x4E4F534A) + doc
+    return payload
+
+
 def touch_step(spec: dict) -> dict:
-    """A trivial step (for the overhead rows): write the step id into each output."""
+    """A trivial step (for the overhead rows): write the step id into each output (as a tiny valid file)."""
     from bumptool.fileio import write_bytes_atomic
 
     for out in spec["outputs"]:
-        write_bytes_atomic(out, spec["id"].encode(), make_dirs=True)
+        write_bytes_atomic(out, tiny_output(out, spec["id"].encode()), make_dirs=True)
     return {"outputs": list(spec["outputs"]), "warnings": []}
 
 

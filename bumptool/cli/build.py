@@ -25,6 +25,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "inputs and outputs on a shared filesystem)")
     parser.add_argument("--dry-run", action="store_true", help="print the plan (each step, why, cached or not); write nothing")
     parser.add_argument("--cache", metavar="DIR", help="cache folder, may be shared or read-only (default: DIR/.bumptool-cache)")
+    parser.add_argument("--verify", action="store_true",
+                        help="re-hash every previous output instead of trusting its size and mtime (see docs/scene.md for the cost)")
+    parser.add_argument("--prune", action="store_true",
+                        help="remove outputs of steps no longer in the scene (only files that still hold what the build wrote)")
     parser.add_argument("--previews", choices=("used", "all", "none"), default=None,
                         help="previews of the techniques in use (default), of all techniques, or none")
 
@@ -60,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         report = build_scene(args.scene, out_dir=args.output, jobs=args.jobs, dask=args.dask, dry_run=args.dry_run,
-                             cache_dir=args.cache, previews=args.previews, events=events)
+                             cache_dir=args.cache, previews=args.previews, verify=args.verify,
+                             prune=args.prune, events=events)
     except SceneError as e:
         if args.verbose and len(getattr(e, "all_errors", [])) > 1:  # the one-line error names the first
             for line in e.all_errors[1:]:

@@ -27,7 +27,7 @@ import hashlib
 import json
 import os
 import shutil
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from bumptool import __version__
@@ -35,7 +35,12 @@ from bumptool.fileio import atomic_output, write_bytes_atomic
 
 STATE_NAME = ".bumptool-state.json"
 DEFAULT_CACHE_NAME = ".bumptool-cache"
-STATE_FORMAT = 1
+STATE_FORMAT = 2
+WORK_NAME = ".bumptool-tmp"
+"""The build's private folder for work in progress (per-step work folders, state and report temps)."""
+REPORT_NAME = "build-report.json"
+"""The build report beside the outputs."""
+LOCK_NAME = ".bumptool-lock"
 _CHUNK = 1 << 20
 
 
@@ -87,57 +92,130 @@ class Fingerprints:
 
 
 class State:
-    """What the last builds into one output folder produced (``DIR/.bumptool-state.json``)."""
+    """What the builds into one output folder produced (``DIR/.bumptool-state.json``).
+
+    ``steps``: per step, the key it was built with and each output's
+    [size, mtime_ns, sha256]. ``owned``: rel path -> sha256 of every file the
+    build placed and has not removed (only these may ever be removed, and only
+    while they still hold those bytes). ``temps``: the build's own work folders
+    (under ``DIR/.bumptool-tmp/``) registered before they are made, so the next
+    build removes exactly those after a kill.
+    """
 
     def __init__(self, out_dir: Path):
         self.path = Path(out_dir) / STATE_NAME
         self.steps: dict[str, dict] = {}
         self.probes: dict[str, dict] = {}
+        self.owned: dict[str, str] = {}
+        self.temps: list[str] = []
         self.fingerprints = Fingerprints()
         self.corrupt = False
         try:
             doc = json.loads(self.path.read_text())
-            if doc.get("format") != STATE_FORMAT:
+            if doc.get("format") not in (1, STATE_FORMAT):
                 raise ValueError("other format")
             self.steps = dict(doc["steps"])
             self.probes = dict(doc.get("probes", {}))
             self.fingerprints = Fingerprints(doc.get("fingerprints", {}))
+            self.owned = dict(doc.get("owned") or {rel: e[2] for rec in self.steps.values()
+                                                   for rel, e in rec.get("files", {}).items()})
+            self.temps = [t for t in doc.get("temps", []) if isinstance(t, str)]
         except FileNotFoundError:
             pass
-        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError):
             self.corrupt = True  # a damaged state is a full miss, never an error
 
-    def is_current(self, step_id: str, key: str, out_dir: Path) -> bool:
-        """True if ``step_id`` was built with ``key`` and every output it wrote is intact."""
+    def is_current(self, step_id: str, key: str, out_dir: Path, *, verify: bool = False,
+                   mismatched: list[str] | None = None) -> bool:
+        """True if ``step_id`` was built with ``key`` and every output it wrote is intact.
+
+        Each output must exist with its recorded size (one stat); a changed
+        mtime, or ``verify``, re-hashes it against the recorded SHA-256.
+        Outputs that fail are appended to ``mismatched``.
+        """
         rec = self.steps.get(step_id)
         if not rec or rec.get("key") != key:
             return False
+        ok = True
         for rel, (size, mtime, sha) in rec.get("files", {}).items():
             p = out_dir / rel
             try:
                 st = os.stat(p)
+                good = st.st_size == size and ((st.st_mtime_ns == mtime and not verify) or file_sha256(p) == sha)
             except OSError:
-                return False
-            if st.st_size != size:
-                return False
-            if st.st_mtime_ns != mtime:
-                if file_sha256(p) != sha:
+                good = False
+            if not good:
+                ok = False
+                if mismatched is not None:
+                    mismatched.append(rel)
+                if not verify:
                     return False
+            elif st.st_mtime_ns != mtime:
                 rec["files"][rel] = [size, st.st_mtime_ns, sha]
-        return True
+        return ok
 
     def set_step(self, step_id: str, key: str, files: dict[str, list], results: dict) -> None:
         self.steps[step_id] = {"key": key, "files": files, "results": results}
+        for rel, (_size, _mtime, sha) in files.items():
+            self.owned[rel] = sha
 
     def forget(self, step_id: str) -> None:
         self.steps.pop(step_id, None)
+
+    def owns_as_written(self, out_dir: Path, rel: str) -> bool:
+        """True if ``rel`` is a file the build placed and it still holds the bytes the build wrote."""
+        sha = self.owned.get(rel)
+        p = out_dir / rel
+        try:
+            return sha is not None and p.is_file() and not p.is_symlink() and file_sha256(p) == sha
+        except OSError:
+            return False
 
     def save(self) -> None:
         """Write the state atomically; only files this build looked at keep their fingerprints."""
         fps = {k: v for k, v in self.fingerprints.table.items() if k in self.fingerprints.used}
         doc = {"format": STATE_FORMAT, "bumptool": __version__, "steps": self.steps, "probes": self.probes,
-               "fingerprints": fps}
-        write_bytes_atomic(self.path, json.dumps(doc, sort_keys=True).encode())
+               "fingerprints": fps, "owned": self.owned, "temps": self.temps}
+        write_private(self.path.parent, self.path, json.dumps(doc, sort_keys=True).encode())
+
+
+def write_private(out_dir: Path, target: Path, data: bytes) -> None:
+    """Write the build's own file ``target`` (state, report) via a fixed temp name in ``DIR/.bumptool-tmp/``.
+
+    The temp is written, flushed and fsynced, then renamed over ``target``; the
+    build holds the folder lock, so a fixed name is safe, and a leftover from a
+    killed build is simply overwritten (no pattern search ever needed).
+    """
+    work = Path(out_dir) / WORK_NAME
+    work.mkdir(parents=True, exist_ok=True)
+    tmp = work / f"{target.name}.partial"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def remove_own_temps(state: State, out_dir: Path) -> int:
+    """Remove the work folders a killed build registered in ``state`` (and nothing else); return how many."""
+    n = 0
+    for rel in list(state.temps):
+        p = out_dir / rel
+        if PurePosixPath(rel).parts[:1] == (WORK_NAME,) and ".." not in PurePosixPath(rel).parts and p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+            n += 1
+        state.temps.remove(rel)
+    for name in (STATE_NAME, REPORT_NAME):
+        with contextlib.suppress(OSError):
+            (out_dir / WORK_NAME / f"{name}.partial").unlink()
+    with contextlib.suppress(OSError):
+        (out_dir / WORK_NAME).rmdir()  # only if empty
+    return n
 
 
 class Cache:
@@ -146,6 +224,7 @@ class Cache:
     def __init__(self, folder: Path):
         self.folder = Path(folder)
         self.problems: list[str] = []
+        self.evicted: list[str] = []
         self._writable: bool | None = None
 
     @property
@@ -183,34 +262,60 @@ class Cache:
         except (OSError, ValueError, AttributeError):
             return None
 
-    def restore(self, manifest: dict, out_dir: Path) -> dict[str, list]:
-        """Copy a manifest's outputs into ``out_dir`` atomically, checking each object's hash.
+    def fetch(self, manifest: dict) -> dict[str, bytes]:
+        """The verified bytes of a manifest's outputs: rel path -> data.
 
-        Returns rel path -> [size, mtime_ns, sha]. Raises ValueError if an
-        object is corrupt (the caller then runs the step instead).
+        Each object must hash to its name, be non-empty and decode
+        (:func:`bumptool.pipeline.integrity.check_bytes`). A bad entry raises
+        IncompleteOutput after it is removed from the cache (when writable):
+        the caller treats it as a miss and runs the step.
         """
-        files: dict[str, list] = {}
+        from bumptool.pipeline.integrity import IncompleteOutput, check_bytes
+
+        out: dict[str, bytes] = {}
         for rel, sha in sorted(manifest["files"].items()):
-            data = self._object_path(sha).read_bytes()
-            if hashlib.sha256(data).hexdigest() != sha:
-                raise ValueError(f"cache object {sha[:12]} is corrupt")
-            target = out_dir / rel
-            write_bytes_atomic(target, data, make_dirs=True)
-            st = os.stat(target)
-            files[rel] = [st.st_size, st.st_mtime_ns, sha]
-        return files
+            obj = self._object_path(sha)
+            try:
+                data = obj.read_bytes()
+                if hashlib.sha256(data).hexdigest() != sha:
+                    raise IncompleteOutput(f"cache object {sha[:12]} is corrupt (its bytes do not match its hash)")
+                check_bytes(rel, data)
+            except (OSError, IncompleteOutput) as e:
+                self.evict(manifest["key"], obj)
+                raise IncompleteOutput(f"{e}") from None
+            out[rel] = data
+        return out
+
+    def evict(self, key: str, obj: Path | None = None) -> None:
+        """Remove a bad entry: its manifest, and the bad object (objects are content-addressed: a bad one is bad for all)."""
+        self.evicted.append(key)
+        if not self.writable:
+            return
+        for p in (self._manifest_path(key), obj):
+            if p is not None:
+                with contextlib.suppress(OSError):
+                    p.unlink()
 
     def store(self, key: str, files: dict[str, list], out_dir: Path, results: dict) -> bool:
-        """Store a step's outputs under ``key``; False (and a note in ``problems``) if the cache is read-only."""
+        """Store a step's checked outputs under ``key``; False (and a note in ``problems``) if that fails.
+
+        ``files`` must already have passed :func:`bumptool.pipeline.integrity.check_file`
+        (the runner checks every output before it takes its final name); each
+        copy into the cache is checked again for its size before it is renamed
+        into place, and the manifest is written last, so a reader never sees an
+        entry whose objects are incomplete.
+        """
         if not self.writable:
             return False
         try:
-            for rel, (_size, _mtime, sha) in files.items():
+            for rel, (size, _mtime, sha) in files.items():
                 obj = self._object_path(sha)
                 if not obj.is_file():
                     obj.parent.mkdir(parents=True, exist_ok=True)
                     with atomic_output(obj) as tmp:
                         shutil.copyfile(out_dir / rel, tmp)
+                        if os.stat(tmp).st_size != size or size == 0:
+                            raise OSError(f"copy of {rel} is incomplete")
             doc = {"key": key, "files": {rel: e[2] for rel, e in files.items()}, "results": results}
             write_bytes_atomic(self._manifest_path(key), json.dumps(doc, sort_keys=True).encode(), make_dirs=True)
             return True
@@ -229,7 +334,7 @@ def folder_lock(out_dir: Path):
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        f = open(out_dir / ".bumptool-lock", "a+")
+        f = open(out_dir / LOCK_NAME, "a+")
     except OSError as e:  # read-only filesystem, a file in the path, no permission
         raise BumptoolError(f"cannot create the output folder or its lock file: {e.strerror or e}", out_dir) from None
     with f:
@@ -241,20 +346,3 @@ def folder_lock(out_dir: Path):
             yield
         finally:
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
-
-
-def clean_stale(out_dir: Path) -> int:
-    """Remove temp files and temp folders that a killed build left under ``out_dir``; return how many."""
-    from bumptool.fileio import TEMP_MARK
-
-    n = 0
-    if not out_dir.is_dir():
-        return 0
-    for p in sorted(out_dir.rglob(f".*{TEMP_MARK}*"), key=lambda q: -len(q.parts)):
-        with contextlib.suppress(OSError):
-            if p.is_dir():
-                shutil.rmtree(p)
-            else:
-                p.unlink()
-            n += 1
-    return n

@@ -16,7 +16,13 @@ optional extra, imported only for ``--dask``.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import errno
 import os
+import select
+import signal
+import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -30,30 +36,91 @@ PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.previ
 """Imported once by the forkserver, so pool workers start as forks that already hold them."""
 
 
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
+"""errno values that stop the whole build (a full disk fails every later step too)."""
+_ENVIRONMENT = NO_SPACE + (errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG, errno.ENAMETOOLONG)
+"""errno values that are the file system's answer, not a bug: one line, no 'internal error'."""
+
+
+def os_error_line(e: OSError, fallback: str) -> str:
+    """``FILE: what is wrong`` for an OSError (``fallback`` names the file when the error does not)."""
+    what = "no space left on device" if e.errno in NO_SPACE else (e.strerror or str(e)).lower()
+    return f"{e.filename or fallback}: {what}"
+
+
 def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
     """Run one step function on ``spec`` and return {"ok", "results", "error", "seconds", ...}.
 
-    A BumptoolError becomes its one-line message (``FILE: what is wrong``);
-    any other exception becomes ``internal error: ...`` with the traceback kept
-    in ``traceback`` for ``-v``.
+    A BumptoolError becomes its one-line message (``FILE: what is wrong``), an
+    OSError from the file system (no space, read-only, permission) too, with
+    ``fatal`` set for a full disk; any other exception becomes ``internal
+    error: ...`` with the traceback kept in ``traceback`` for ``-v``. When the
+    spec names a ``marker`` file, this process's pid is written there first,
+    so the runner can tell which step a dying worker was running.
     """
     t0 = time.perf_counter()
     out: dict[str, Any] = {"id": spec.get("id"), "ok": True, "results": {}, "error": None, "pid": os.getpid()}
+    primary = spec.get("primary", spec.get("id"))
     try:
+        if spec.get("marker"):
+            Path(spec["marker"]).write_text(str(os.getpid()))
         out["results"] = dict(function(spec) or {})
     except BumptoolError as e:
-        out.update(ok=False, error=str(e) if e.path else f"{spec.get('primary', spec.get('id'))}: {e}")
+        out.update(ok=False, error=str(e) if e.path else f"{primary}: {e}")
+        if "no space left" in str(e):
+            out["fatal"] = True
+    except OSError as e:
+        if e.errno not in _ENVIRONMENT:
+            out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}", traceback=traceback.format_exc())
+        else:
+            out.update(ok=False, error=os_error_line(e, primary), fatal=e.errno in NO_SPACE)
     except Exception as e:  # noqa: BLE001 - a bug in one step must not stop the build
-        out.update(ok=False, error=f"{spec.get('primary', spec.get('id'))}: internal error: {type(e).__name__}: {e}",
+        out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}",
                    traceback=traceback.format_exc())
     out["seconds"] = round(time.perf_counter() - t0, 6)
     return out
 
 
-def _limit_threads(threads: int) -> None:
-    """Worker initializer: share the cores between workers (numba/BLAS read these before they load)."""
+def _watch_parent(pid: int) -> None:
+    """Kill this process as soon as process ``pid`` (the build's main process) is gone."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        fd = None
+    if fd is not None:
+        select.select([fd], [], [])  # readable once the process has exited
+    else:  # no pidfd (old kernel, not Linux): poll
+        while True:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            except PermissionError:
+                pass
+            time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _worker_init(threads: int, main_pid: int) -> None:
+    """Pool worker initializer: share the cores, and die with the build.
+
+    Workers are forked by the forkserver, so they are not children of the
+    build's main process. Two guards: PR_SET_PDEATHSIG (SIGKILL when the
+    forkserver, the parent, dies) and a thread that waits on a pidfd of the
+    main process and kills this worker when it exits (SIGKILL included). Once
+    the workers are gone the forkserver and the resource tracker see their
+    pipes close and exit too. SIGINT is left to the main process; SIGTERM
+    keeps its default (the pool itself terminates workers with it).
+    """
     for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, str(threads))
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    threading.Thread(target=_watch_parent, args=(main_pid,), daemon=True, name="bumptool-parent-watch").start()
 
 
 class SerialExecutor:
@@ -78,7 +145,16 @@ class SerialExecutor:
 
 
 class PoolExecutor:
-    """A local process (default) or thread pool of ``workers`` workers, created on first use."""
+    """A local process (default) or thread pool of ``workers`` workers, created on first use.
+
+    ``submit`` returns a future of its own. When a worker dies (killed, out of
+    memory) the pool breaks and every step in it fails; the step whose worker
+    died (known from the pid it wrote to its ``marker`` file) fails with the
+    asset it was building, and the others are submitted again, once, to a new
+    pool.
+    """
+
+    RETRIES = 2
 
     def __init__(self, workers: int, *, pool: str = "process"):
         if pool not in ("process", "thread"):
@@ -87,6 +163,8 @@ class PoolExecutor:
         self.kind = pool
         self.name = f"{pool} pool x{workers}"
         self._pool: cf.Executor | None = None
+        self._retry: list[tuple[cf.Future, Callable, dict, int]] = []
+        self._lock = threading.Lock()
 
     def _ensure(self) -> cf.Executor:
         if self._pool is None:
@@ -99,26 +177,93 @@ class PoolExecutor:
                 ctx = multiprocessing.get_context("forkserver")
                 ctx.set_forkserver_preload(list(PRELOAD))
                 self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                                    initializer=_limit_threads, initargs=(threads,))
+                                                    initializer=_worker_init, initargs=(threads, os.getpid()))
         return self._pool
 
     def submit(self, function, spec) -> cf.Future:
-        return self._ensure().submit(execute_step, function, spec)
+        proxy: cf.Future = cf.Future()
+        self._submit(proxy, function, spec, 0)
+        return proxy
+
+    def _submit(self, proxy: cf.Future, function, spec, tries: int) -> None:
+        pool = self._ensure()
+        try:
+            inner = pool.submit(execute_step, function, spec)
+        except cf.process.BrokenProcessPool:
+            self._discard(pool)
+            inner = self._ensure().submit(execute_step, function, spec)
+        procs = getattr(pool, "_processes", None) or {}  # pid -> Process (to read a dead worker's exit code)
+        inner.add_done_callback(lambda f: self._done(f, proxy, function, spec, tries, pool, procs))
+
+    def _done(self, inner: cf.Future, proxy: cf.Future, function, spec, tries: int, pool, procs) -> None:
+        try:
+            proxy.set_result(inner.result())
+            return
+        except cf.process.BrokenProcessPool:
+            pass
+        except BaseException as e:  # noqa: BLE001 - e.g. an unpicklable result: that step fails
+            proxy.set_result({"ok": False, "error": f"{spec.get('primary')}: internal error: {type(e).__name__}: {e}",
+                              "results": {}, "seconds": 0.0})
+            return
+        pid = _marker_pid(spec.get("marker"))
+        proc = procs.get(pid) if pid is not None else None
+        code = getattr(proc, "exitcode", None)
+        if pid is not None and (code is not None or tries >= self.RETRIES):
+            how = f"killed by signal {-code}" if code is not None and code < 0 else (
+                f"exit code {code}" if code is not None else "it died")
+            proxy.set_result({"ok": False, "error": f"{spec.get('primary')}: the worker process building this "
+                              f"asset ({spec.get('id')}) died ({how}); the other steps are not affected",
+                              "results": {}, "seconds": 0.0})
+            return
+        with self._lock:  # not the dead worker's step: run it again on a new pool (from the main thread)
+            self._retry.append((proxy, function, spec, tries + 1))
+
+    def _discard(self, pool) -> None:
+        if self._pool is pool:
+            self._pool = None
+        with contextlib.suppress(Exception):
+            pool.shutdown(wait=False, cancel_futures=True)
 
     def wait_first(self, running: set) -> set:
-        done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-        return done
+        while True:
+            with self._lock:
+                retry, self._retry = self._retry, []
+            if retry and self._pool is not None:
+                self._discard(self._pool)
+            for proxy, function, spec, tries in retry:
+                if spec.get("marker"):
+                    with contextlib.suppress(OSError):
+                        os.unlink(spec["marker"])
+                self._submit(proxy, function, spec, tries)
+            done, _ = cf.wait(running, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            if done:
+                return done
 
     def result(self, fut) -> dict:
-        try:
-            return fut.result()
-        except cf.process.BrokenProcessPool as e:  # a worker died (killed, out of memory)
-            return {"ok": False, "error": f"worker process died ({e})", "results": {}, "seconds": 0.0}
+        return fut.result()
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+    def abort(self) -> None:
+        """Stop now (SIGTERM, a full disk): cancel what has not started, end the workers, then shut down."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            with contextlib.suppress(Exception):
+                proc.kill()
+        with contextlib.suppress(Exception):
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _marker_pid(marker: str | None) -> int | None:
+    try:
+        return int(Path(marker).read_text()) if marker else None
+    except (OSError, ValueError):
+        return None
 
 
 def import_distributed():
@@ -165,10 +310,17 @@ class DaskExecutor:
             from distributed.comm.addressing import parse_address, parse_host_port
 
             scheme, location = parse_address(address)
-            if scheme in ("tcp", "tls"):
-                parse_host_port(location)
+            host_port = parse_host_port(location) if scheme in ("tcp", "tls") else None
         except (ValueError, TypeError) as e:
             raise UsageError(f"not a Dask scheduler address ({e}); expected e.g. tcp://scheduler:8786", address) from None
+        if host_port is not None:  # nothing listening: say so now, not after Client's retries run out
+            import socket
+
+            try:
+                socket.create_connection(host_port, timeout=min(timeout, 5.0)).close()
+            except OSError as e:
+                raise BumptoolError(f"cannot connect to the Dask scheduler ({e.strerror or type(e).__name__})",
+                                    address) from None
         try:
             self.client = distributed.Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as e:

@@ -12,33 +12,46 @@ Step functions are looked up by kind in ``step_functions`` (default:
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import hashlib
+import json
 import os
+import secrets
+import shutil
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from bumptool.pipeline.cache import DEFAULT_CACHE_NAME, Cache, State, clean_stale, folder_lock, step_key
+from bumptool.errors import BumptoolError
+from bumptool.pipeline.cache import (
+    DEFAULT_CACHE_NAME, LOCK_NAME, REPORT_NAME, STATE_NAME, WORK_NAME, Cache, State, folder_lock,
+    remove_own_temps, step_key, write_private,
+)
 from bumptool.pipeline.plan import Plan, Step, make_plan
 from bumptool.pipeline.scene import load_scene
-from bumptool.errors import BumptoolError
-from bumptool.fileio import write_bytes_atomic
 
-REPORT_NAME = "build-report.json"
 REASONS = {
     "up-to-date": "up to date: key unchanged and outputs intact",
     "restored": "restored from the cache (same key built before)",
 }
 
 
-def _spec(step: Step, plan: Plan, steps: dict[str, Step]) -> dict[str, Any]:
+MARKER = ".worker-pid"
+"""In a step's work folder: the pid of the worker running it (names the asset when a worker dies)."""
+
+
+def _spec(step: Step, plan: Plan, steps: dict[str, Step], work: Path) -> dict[str, Any]:
+    """What a step function gets: inputs at their final paths, outputs inside the step's work folder."""
     out = plan.out_dir
     inputs = dict(step.inputs)
     for role, dep in step.deps.items():
         inputs[role] = str(out / steps[dep].outputs[0])
     primary = step.inputs.get("mesh") or step.inputs.get("height") or next(iter(inputs.values()), step.id)
-    return {"id": step.id, "kind": step.kind, "inputs": inputs, "outputs": [str(out / r) for r in step.outputs],
-            "folder": str(out / step.folder) if step.folder else None, "options": dict(step.options),
-            "primary": primary, "out_dir": str(out)}
+    return {"id": step.id, "kind": step.kind, "inputs": inputs, "outputs": [str(work / r) for r in step.outputs],
+            "folder": str(work / step.folder) if step.folder else None, "options": dict(step.options),
+            "primary": primary, "out_dir": str(out), "work_dir": str(work), "marker": str(work / MARKER)}
 
 
 def _default_functions() -> dict[str, Callable]:
@@ -53,9 +66,47 @@ def _algorithms() -> dict[str, int]:
     return ALGORITHMS
 
 
+def check_own_files(out: Path) -> None:
+    """Refuse to build when a path the build keeps for itself is taken by something else (a folder, a socket)."""
+    for name, what in ((STATE_NAME, "the build state file"), (REPORT_NAME, "the build report"),
+                       (LOCK_NAME, "the build lock file")):
+        p = out / name
+        if (p.exists() or p.is_symlink()) and not p.is_file():
+            kind = "folder" if p.is_dir() else "broken link" if p.is_symlink() else "special file"
+            raise BumptoolError(f"{what} is a {kind}, not a file; move it out of the way and build again", p)
+    work = out / WORK_NAME
+    if (work.exists() or work.is_symlink()) and (work.is_symlink() or not work.is_dir()):
+        raise BumptoolError("the build's work folder is not a folder; move it out of the way and build again", work)
+
+
+def _missing_ancestors(folder: Path) -> list[Path]:
+    """``folder`` and its parents that do not exist yet, deepest first (what a build would create)."""
+    missing = []
+    p = folder
+    while not p.exists() and not p.is_symlink() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    return missing
+
+
+def _undo_new_folder(out: Path, created: list[Path]) -> None:
+    """After a build that failed before it placed anything: remove what it created in a new output folder."""
+    if not created:
+        return
+    for name in (LOCK_NAME, STATE_NAME, REPORT_NAME, ".bumptool-dask-check"):
+        with contextlib.suppress(OSError):
+            (out / name).unlink()
+    for name in (WORK_NAME, DEFAULT_CACHE_NAME):
+        shutil.rmtree(out / name, ignore_errors=True)
+    for folder in created:  # deepest first; only folders that are empty now
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+
+
 def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | None = None, jobs: int | None = None,
                 dask: str | None = None, dry_run: bool = False, cache_dir: str | os.PathLike | None = None,
-                previews: str | None = None, step_functions: dict[str, Callable] | None = None,
+                previews: str | None = None, verify: bool = False, prune: bool = False,
+                step_functions: dict[str, Callable] | None = None,
                 probe: Callable[[Path], dict] | None = None, events: Callable[[dict], None] | None = None,
                 pool: str = "process", executor=None) -> dict[str, Any]:
     """Build ``scene_path`` into ``out_dir`` (default ``out/`` beside the scene); return the report.
@@ -66,6 +117,9 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     dry_run : plan and check the cache only; nothing is written.
     cache_dir : shared cache folder (default ``DIR/.bumptool-cache``); may be read-only.
     previews : 'used' | 'all' | 'none' (default: the scene's ``[defaults] previews``).
+    verify : re-hash every previous output instead of trusting an unchanged (size, mtime).
+    prune : remove outputs of steps no longer in the scene (only files that still
+        hold what the build wrote); without it they are listed and kept.
     step_functions : kind -> function(spec) -> results, overriding the real operations.
     probe : mesh path -> {"uvs": bool, "tangents": bool}, overriding :func:`bumptool.pipeline.probe.mesh_info`.
     events : called with one JSON-safe dict per event (plan, step, done).
@@ -73,7 +127,8 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     The report (also written to ``DIR/build-report.json`` unless ``dry_run``)
     lists every step with its status (ran, up-to-date, restored, failed,
     blocked), why it is needed, its outputs and seconds; ``ok`` is False if any
-    step failed. Scene errors raise SceneError before any work.
+    step failed. Scene errors raise SceneError before any work; a full disk
+    raises BumptoolError (one line) after the running steps end.
     """
     t_start = time.perf_counter()
     emit = events or (lambda e: None)
@@ -81,6 +136,7 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     out = Path(os.path.abspath(out_dir if out_dir is not None else scene.root / "out"))
     if out.exists() and not out.is_dir():
         raise BumptoolError("output folder is a file", out)
+    check_own_files(out)
     state = State(out)
     fps = state.fingerprints
     used_probes: dict[str, dict] = {}
@@ -99,7 +155,6 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         return info
 
     plan = make_plan(scene, out, previews=previews, probe=cached_probe)
-    steps = plan.by_id()
     algorithms = _algorithms()
     keys: dict[str, str] = {}
     for s in plan.steps:
@@ -115,12 +170,17 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     status: dict[str, str] = {}
     in_cache: dict[str, dict] = {}
     previous: dict[str, dict] = {}
+    changed: list[str] = []
     for s in plan.steps:
-        if state.is_current(s.id, keys[s.id], out):
+        if state.is_current(s.id, keys[s.id], out, verify=verify, mismatched=changed):
             status[s.id] = "up-to-date"
             previous[s.id] = state.steps[s.id].get("results", {})
         elif (manifest := cache.lookup(keys[s.id])) is not None:
             in_cache[s.id] = manifest
+    verified = None
+    if verify:
+        verified = {"outputs": sum(len(state.steps[s.id].get("files", {})) for s in plan.steps
+                                   if state.steps.get(s.id, {}).get("key") == keys[s.id]), "changed": changed}
     t_plan = time.perf_counter() - t_start
     records: dict[str, dict] = {s.id: {"id": s.id, "kind": s.kind, "why": s.why, "notes": s.notes,
                                        "key": keys[s.id][:16], "outputs": s.outputs, "seconds": 0.0,
@@ -136,151 +196,356 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
             if s.error:
                 records[s.id]["error"] = s.error
         report = _report(plan, records, [], cache, None, t_plan, t_start, dry_run=True, rehashed=fps.rehashed)
+        if verified is not None:
+            report["verified"] = verified
         emit({"event": "done", **report})
         return report
 
-    with folder_lock(out):
-        return _execute(plan, state, cache, keys, status, in_cache, records, step_functions=step_functions, jobs=jobs,
-                        dask=dask, pool=pool, executor=executor, emit=emit, t_plan=t_plan, t_start=t_start,
-                        used_probes=used_probes)
-
-
-def _execute(plan: Plan, state: State, cache: Cache, keys, status, in_cache, records, *, step_functions, jobs, dask,
-             pool, executor, emit, t_plan, t_start, used_probes) -> dict[str, Any]:
-    """Run the steps that are not up to date; save the state after each; write the report."""
-    out = plan.out_dir
-    steps = plan.by_id()
-    clean_stale(out)
-    functions = {**_default_functions(), **(step_functions or {})} if any(
-        s.id not in status for s in plan.steps) else dict(step_functions or {})
-    to_do = [s for s in plan.steps if s.id not in status]
-    emit({"event": "plan", "steps": len(plan.steps), "to_do": len(to_do),
-          "up_to_date": len(plan.steps) - len(to_do)})
-    warnings: list[str] = []
     ex = None
-    finished: dict[str, bool] = {sid: True for sid in status}
-    running: dict[Any, Step] = {}
-    pending = list(to_do)
+    if dask and executor is None and any(s.id not in status and not s.error for s in plan.steps):
+        from bumptool.pipeline.executors import make_executor
 
-    def finish(s: Step, st: str, **fields) -> None:
-        status[s.id] = st
-        finished[s.id] = st in ("ran", "restored", "up-to-date")
-        records[s.id].update(status=st, **fields)
-        emit({"event": "step", "id": s.id, "status": st, "seconds": records[s.id]["seconds"],
-              **({"error": fields["error"]} if "error" in fields else {})})
-
+        ex = make_executor(dask=dask)  # before anything is created: an unreachable scheduler leaves nothing behind
+    run = Run(plan=plan, state=state, cache=cache, keys=keys, status=status, in_cache=in_cache, records=records,
+              functions=step_functions, jobs=jobs, dask=dask, pool=pool, executor=executor, ex=ex, emit=emit,
+              t_plan=t_plan, t_start=t_start, used_probes=used_probes, verified=verified, prune=prune)
+    created = _missing_ancestors(out)
     try:
-        while pending or running:
-            progressed = False
-            for s in list(pending):
-                if not all(d in finished for d in s.deps.values()):
-                    continue
-                pending.remove(s)
-                progressed = True
-                bad = [d for d in s.deps.values() if not finished[d]]
-                if bad:
-                    finish(s, "blocked", reason=f"not run: depends on failed step {bad[0]}")
-                elif s.error:
-                    finish(s, "failed", error=s.error)
-                elif s.id in in_cache and _try_restore(cache, in_cache[s.id], s, keys[s.id], state, out, records):
-                    finish(s, "restored")
-                    state.save()
-                else:
-                    if ex is None:
-                        ex = executor or _executor(jobs, dask, pool, out, plan)
-                    running[ex.submit(functions[s.kind], _spec(s, plan, steps))] = s
-            if not running:
-                if not progressed and pending:
-                    raise RuntimeError("build bug: steps left that can never become ready")
-                continue
-            for fut in ex.wait_first(set(running)):
-                s = running.pop(fut)
-                res = ex.result(fut)
-                records[s.id]["seconds"] = res.get("seconds", 0.0)
-                records[s.id]["pid"] = res.get("pid")
-                if res.get("ok"):
-                    error = _record_outputs(s, res.get("results", {}), keys[s.id], state, cache, out, records)
-                    if error is None:
-                        finish(s, "ran")
+        with folder_lock(out):
+            return run.execute()
+    except BaseException:
+        if run.placed == 0:
+            _undo_new_folder(out, created)
+        raise
+
+
+@dataclass
+class Run:
+    """One build's execution: schedule the steps that are not up to date, place their outputs, save the state."""
+
+    plan: Plan
+    state: State
+    cache: Cache
+    keys: dict[str, str]
+    status: dict[str, str]
+    in_cache: dict[str, dict]
+    records: dict[str, dict]
+    functions: dict[str, Callable] | None
+    jobs: int | None
+    dask: str | None
+    pool: str
+    executor: Any
+    ex: Any
+    emit: Callable[[dict], None]
+    t_plan: float
+    t_start: float
+    used_probes: dict[str, dict]
+    verified: dict | None
+    prune: bool
+    placed: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def out(self) -> Path:
+        return self.plan.out_dir
+
+    def new_work(self) -> Path:
+        """A fresh work folder, registered in the state (and the state saved) before it is made."""
+        rel = f"{WORK_NAME}/w-{secrets.token_hex(8)}"
+        self.state.temps.append(rel)
+        self.state.save()
+        work = self.out / rel
+        work.mkdir(parents=True)
+        return work
+
+    def drop_work(self, work: Path) -> None:
+        shutil.rmtree(work, ignore_errors=True)
+        rel = work.relative_to(self.out).as_posix()
+        if rel in self.state.temps:
+            self.state.temps.remove(rel)
+
+    def execute(self) -> dict[str, Any]:
+        """Run the steps that are not up to date; save the state after each; write the report."""
+        plan, state, out, status, records = self.plan, self.state, self.out, self.status, self.records
+        steps = plan.by_id()
+        remove_own_temps(state, out)
+        to_do = [s for s in plan.steps if s.id not in status]
+        functions = {**_default_functions(), **(self.functions or {})} if to_do else dict(self.functions or {})
+        self.emit({"event": "plan", "steps": len(plan.steps), "to_do": len(to_do),
+                   "up_to_date": len(plan.steps) - len(to_do)})
+        ex = self.ex
+        if ex is not None and self.dask:
+            ex.check_shared(out, sorted({p for s in plan.steps for p in s.inputs.values()}))
+        finished: dict[str, bool] = {sid: True for sid in status}
+        running: dict[Any, tuple[Step, Path]] = {}
+        pending = list(to_do)
+        fatal: str | None = None
+
+        def finish(s: Step, st: str, **fields) -> None:
+            status[s.id] = st
+            finished[s.id] = st in ("ran", "restored", "up-to-date")
+            records[s.id].update(status=st, **fields)
+            self.emit({"event": "step", "id": s.id, "status": st, "seconds": records[s.id]["seconds"],
+                       **({"error": fields["error"]} if "error" in fields else {})})
+
+        try:
+            while pending or running:
+                progressed = False
+                for s in list(pending):
+                    if fatal is not None:
+                        break
+                    if not all(d in finished for d in s.deps.values()):
+                        continue
+                    pending.remove(s)
+                    progressed = True
+                    bad = [d for d in s.deps.values() if not finished[d]]
+                    if bad:
+                        finish(s, "blocked", reason=f"not run: depends on failed step {bad[0]}")
+                        continue
+                    if s.error:
+                        finish(s, "failed", error=s.error)
+                        continue
+                    restored = self.try_restore(s) if s.id in self.in_cache else False
+                    if restored is True:
+                        finish(s, "restored")
                         state.save()
                         continue
-                    res = {**res, "ok": False, "error": error}
-                state.forget(s.id)
-                finish(s, "failed", error=res.get("error") or "unknown error",
-                       **({"traceback": res["traceback"]} if res.get("traceback") else {}))
-    finally:
-        if ex is not None and ex is not executor:
-            ex.close()
-        state.probes = used_probes or state.probes
-        state.save()
-    warnings += cache.problems
-    planned = {s.id for s in plan.steps}
-    stale = sorted(rel for sid, rec in state.steps.items() if sid not in planned for rel in rec.get("files", {})
-                   if (out / rel).exists())
-    if stale:
-        warnings.append(f"{len(stale)} output(s) of steps no longer in the scene are left in place (not deleted): "
-                        + ", ".join(stale[:5]) + (" ..." if len(stale) > 5 else ""))
-    report = _report(plan, records, warnings, cache, ex, t_plan, t_start, dry_run=False,
-                     rehashed=state.fingerprints.rehashed)
-    report["stale_outputs"] = stale
-    write_bytes_atomic(out / REPORT_NAME, (_json(report) + "\n").encode())
-    emit({"event": "done", **{k: report[k] for k in ("ok", "summary", "seconds")}})
-    return report
+                    if isinstance(restored, tuple):  # writing the restored files failed (a full disk)
+                        finish(s, "failed", error=restored[0])
+                        fatal = restored[0] if restored[1] else fatal
+                        continue
+                    if ex is None:
+                        ex = self.ex = self.executor or _executor(self.jobs, self.pool)
+                    work = self.new_work()
+                    running[ex.submit(functions[s.kind], _spec(s, plan, steps, work))] = (s, work)
+                if fatal is not None and not running:
+                    for s in pending:
+                        finish(s, "blocked", reason="not run: the build stopped (no space left on device)")
+                    pending.clear()
+                    break
+                if not running:
+                    if not progressed and pending:
+                        raise RuntimeError("build bug: steps left that can never become ready")
+                    continue
+                for fut in ex.wait_first(set(running)):
+                    s, work = running.pop(fut)
+                    res = ex.result(fut)
+                    records[s.id]["seconds"] = res.get("seconds", 0.0)
+                    records[s.id]["pid"] = res.get("pid")
+                    if res.get("ok"):
+                        error, is_fatal = self.place(s, work, res.get("results", {}))
+                        if error is None:
+                            self.drop_work(work)
+                            finish(s, "ran")
+                            state.save()
+                            continue
+                        res = {**res, "ok": False, "error": error, "fatal": is_fatal}
+                    self.drop_work(work)
+                    state.forget(s.id)
+                    if res.get("fatal") and fatal is None:
+                        fatal = res.get("error")
+                    finish(s, "failed", error=res.get("error") or "unknown error",
+                           **({"traceback": res["traceback"]} if res.get("traceback") else {}))
+        except BaseException:  # SIGTERM (Terminated), Ctrl-C, a bug: stop the workers now, not after their steps
+            if ex is not None and ex is not self.executor and hasattr(ex, "abort"):
+                ex.abort()
+            raise
+        finally:
+            if ex is not None and ex is not self.executor:
+                ex.close()
+            for _s, work in running.values():
+                self.drop_work(work)
+            state.probes = self.used_probes or state.probes
+            try:
+                state.save()
+            except OSError:
+                if fatal is None:
+                    raise
+        return self.finish_report(fatal)
+
+    def finish_report(self, fatal: str | None) -> dict[str, Any]:
+        plan, state, out = self.plan, self.state, self.out
+        warnings = self.warnings + self.cache.problems
+        if self.verified and self.verified["changed"]:
+            ch = self.verified["changed"]
+            warnings.append(f"--verify: {len(ch)} output(s) no longer hold what the build wrote and were built again: "
+                            + ", ".join(ch[:5]) + (" ..." if len(ch) > 5 else ""))
+        stale, pruned, kept = self.stale_outputs()
+        if stale and not self.prune:
+            warnings.append(f"{len(stale)} output(s) of steps no longer in the scene are left in place (--prune removes "
+                            "them): " + ", ".join(stale[:5]) + (" ..." if len(stale) > 5 else ""))
+        if kept:
+            warnings.append(f"--prune: {len(kept)} stale output(s) were edited since the build wrote them and are kept: "
+                            + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
+        report = _report(plan, self.records, warnings, self.cache, self.ex, self.t_plan, self.t_start, dry_run=False,
+                         rehashed=state.fingerprints.rehashed)
+        report["stale_outputs"] = stale if not self.prune else kept
+        report["pruned"] = pruned
+        report["cache_evicted"] = list(self.cache.evicted)
+        if self.verified is not None:
+            report["verified"] = self.verified
+        if fatal is not None:
+            with contextlib.suppress(OSError):
+                write_private(out, out / REPORT_NAME, (_json(report) + "\n").encode())
+            done = sum(1 for r in report["steps"] if r["status"] in ("ran", "restored", "up-to-date"))
+            raise BumptoolError(f"{fatal} (the build stopped: {done} of {len(report['steps'])} steps done; "
+                                "free some space and build again)")
+        try:
+            write_private(out, out / REPORT_NAME, (_json(report) + "\n").encode())
+        except OSError as e:
+            from bumptool.pipeline.executors import os_error_line
+
+            raise BumptoolError(os_error_line(e, str(out / REPORT_NAME))) from None
+        self.emit({"event": "done", **{k: report[k] for k in ("ok", "summary", "seconds")}})
+        return report
+
+    def stale_outputs(self) -> tuple[list[str], list[str], list[str]]:
+        """(stale, pruned, kept): files the build placed for steps no longer planned; with --prune, removed if intact."""
+        state, out = self.state, self.out
+        planned = {s.id for s in self.plan.steps}
+        current = {o for s in self.plan.steps for o in s.outputs}
+        current |= {rel for sid in planned for rel in state.steps.get(sid, {}).get("files", {})}
+        stale = []
+        for rel in sorted(state.owned):
+            if rel in current:
+                continue
+            if not (out / rel).is_file():
+                del state.owned[rel]  # gone (removed by hand, or never restored)
+                continue
+            stale.append(rel)
+        pruned, kept = [], []
+        if self.prune:
+            for rel in stale:
+                if state.owns_as_written(out, rel):
+                    (out / rel).unlink()
+                    del state.owned[rel]
+                    pruned.append(rel)
+                    _remove_empty_parents(out / rel, out)
+                else:
+                    kept.append(rel)
+            for sid in [sid for sid in state.steps if sid not in planned]:
+                del state.steps[sid]
+            state.save()
+        return stale, pruned, kept
+
+    def try_restore(self, s: Step) -> bool | tuple[str, bool]:
+        """Restore ``s`` from the cache: True, False (a miss: run it) or (error, fatal) when placing failed."""
+        from bumptool.pipeline.integrity import IncompleteOutput
+
+        manifest = self.in_cache[s.id]
+        try:
+            blobs = self.cache.fetch(manifest)
+        except (IncompleteOutput, KeyError, TypeError) as e:
+            self.warnings.append(f"{s.id}: the cache entry was bad ({e}) and is removed; the step runs")
+            return False
+        if [r for r in s.outputs if r not in blobs]:
+            return False
+        work = self.new_work()
+        try:
+            checked = {}
+            for rel, data in blobs.items():
+                (work / rel).parent.mkdir(parents=True, exist_ok=True)
+                with open(work / rel, "wb") as f:
+                    f.write(data)
+                    f.flush()
+                    os.fsync(f.fileno())
+                checked[rel] = (len(data), hashlib.sha256(data).hexdigest())
+            files = self.install(s, work, checked)
+        except OSError as e:
+            from bumptool.pipeline.executors import NO_SPACE, os_error_line
+
+            return os_error_line(e, str(self.out / s.outputs[0])), e.errno in NO_SPACE
+        finally:
+            self.drop_work(work)
+        results = manifest.get("results", {})
+        self.state.set_step(s.id, self.keys[s.id], files, results)
+        self.records[s.id]["results"] = results
+        return True
+
+    def place(self, s: Step, work: Path, results: dict) -> tuple[str | None, bool]:
+        """Check what a step wrote in its work folder, move it into place, record it, store it in the cache.
+
+        Returns (error, fatal): an output that is missing, empty, truncated or
+        does not decode fails the step and never gets its final name.
+        """
+        from bumptool.pipeline.integrity import IncompleteOutput, check_file
+
+        out = self.out
+        written = [Path(p) for p in results.get("outputs", [])] or [work / r for r in s.outputs]
+        rels = []
+        for p in written:
+            try:
+                rels.append(Path(os.path.abspath(p)).relative_to(work).as_posix())
+            except ValueError:
+                return f"{p}: the step wrote outside its work folder", False
+        for rel in s.outputs:
+            if rel not in rels or not (work / rel).is_file():
+                return f"{out / rel}: the step finished but did not write this output", False
+        checked = {}
+        for rel in rels:
+            try:
+                checked[rel] = check_file(work / rel)
+            except IncompleteOutput as e:
+                return f"{out / rel}: the step wrote an incomplete file ({e}); it is not used", False
+            except OSError as e:
+                from bumptool.pipeline.executors import NO_SPACE, os_error_line
+
+                return os_error_line(e, str(out / rel)), e.errno in NO_SPACE
+        try:
+            files = self.install(s, work, checked)
+        except OSError as e:
+            from bumptool.pipeline.executors import NO_SPACE, os_error_line
+
+            return os_error_line(e, str(out / s.outputs[0])), e.errno in NO_SPACE
+        clean = _jsonable({k: v for k, v in results.items() if k != "outputs"})
+        clean = json.loads(json.dumps(clean).replace(json.dumps(str(work))[1:-1], json.dumps(str(out))[1:-1]))
+        self.records[s.id]["results"] = clean
+        self.records[s.id]["warnings"] = list(results.get("warnings", [])) + _plan_mismatches(s, results)
+        self.state.set_step(s.id, self.keys[s.id], files, clean)
+        self.cache.store(self.keys[s.id], files, out, clean)
+        return None, False
+
+    def install(self, s: Step, work: Path, checked: dict[str, tuple[int, str]]) -> dict[str, list]:
+        """Rename checked files from ``work`` to their final names; a folder step drops its own superseded files.
+
+        Returns rel -> [size, mtime_ns, sha256] as now on disk. Only files the
+        build placed and that still hold its bytes are ever removed.
+        """
+        out, state = self.out, self.state
+        files: dict[str, list] = {}
+        for rel, (size, sha) in sorted(checked.items()):
+            target = out / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(work / rel, target)
+            st = os.stat(target)
+            if st.st_size != size:
+                raise OSError(errno.EIO, "size changed while it was moved into place", str(target))
+            files[rel] = [st.st_size, st.st_mtime_ns, sha]
+            state.owned[rel] = sha
+        self.placed += 1
+        if s.folder:
+            prefix = s.folder + "/"
+            for rel in sorted(state.owned):
+                if rel.startswith(prefix) and rel not in files and state.owns_as_written(out, rel):
+                    (out / rel).unlink()
+                    del state.owned[rel]
+        return files
 
 
-def _executor(jobs, dask, pool, out: Path, plan: Plan):
+def _remove_empty_parents(path: Path, stop: Path) -> None:
+    p = path.parent
+    while p != stop and stop in p.parents:
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        p = p.parent
+
+
+def _executor(jobs, pool):
     from bumptool.pipeline.executors import make_executor
 
-    ex = make_executor(jobs=jobs, dask=dask, pool=pool)
-    if dask:
-        inputs = sorted({p for s in plan.steps for p in s.inputs.values()})
-        try:
-            ex.check_shared(out, inputs)
-        except BaseException:
-            ex.close()
-            raise
-    return ex
-
-
-def _try_restore(cache: Cache, manifest: dict, s: Step, key: str, state: State, out: Path, records) -> bool:
-    try:
-        files = cache.restore(manifest, out)
-    except (OSError, ValueError, KeyError, TypeError):
-        return False  # a corrupt entry is a miss: run the step
-    missing = [r for r in s.outputs if r not in files]
-    if missing:
-        return False
-    if s.folder:  # a folder step owns its folder: drop files the restored version does not have
-        for p in sorted((out / s.folder).iterdir()):
-            if p.is_file() and f"{s.folder}/{p.name}" not in files:
-                p.unlink()
-    state.set_step(s.id, key, files, manifest.get("results", {}))
-    records[s.id]["results"] = manifest.get("results", {})
-    return True
-
-
-def _record_outputs(s: Step, results: dict, key: str, state: State, cache: Cache | None, out: Path, records) -> str | None:
-    """Check and fingerprint what a step wrote; store it in the cache. Returns an error or None."""
-    written = [Path(p) for p in results.get("outputs", [])] or [out / r for r in s.outputs]
-    for rel in s.outputs:
-        if not (out / rel).is_file():
-            return f"{out / rel}: the step finished but did not write this output"
-    files: dict[str, list] = {}
-    for p in written:
-        p = Path(os.path.abspath(p))
-        try:
-            rel = p.relative_to(out).as_posix()
-        except ValueError:
-            return f"{p}: the step wrote outside the output folder"
-        files[rel] = state.fingerprints.record(p)
-        state.fingerprints.table.pop(str(p), None)  # outputs are tracked per step, not as inputs
-    clean = {k: v for k, v in results.items() if k != "outputs"}
-    records[s.id]["results"] = clean
-    records[s.id]["warnings"] = list(results.get("warnings", [])) + _plan_mismatches(s, results)
-    state.set_step(s.id, key, files, _jsonable(clean))
-    if cache is not None:
-        cache.store(key, files, out, _jsonable(clean))
-    return None
+    return make_executor(jobs=jobs, pool=pool)
 
 
 def _plan_mismatches(s: Step, results: dict) -> list[str]:

@@ -16,11 +16,16 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from bumptool import fileio
 from bumptool.pipeline.diagnostics import Checker as _Checker
 from bumptool.pipeline.diagnostics import SceneError, did_you_mean, key_lines  # noqa: F401 (re-exported)
 
@@ -39,6 +44,14 @@ ALPHA_MODES = ("depth", "height")
 EDGE_MODES = ("wrap", "clamp", "mirror")
 DEFAULT_PREVIEW_SIZE = 256
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
+NAME_MAX_BYTES = 255
+"""The longest file name most file systems allow (ext4, XFS, APFS, NTFS: 255)."""
+NAME_LIMIT = 180
+"""Longest material/mesh name and output path part: the build appends up to ~11 characters
+(``_normal.png``) and a temp name adds ~40 more (``.<name>.<mark><token>.png``), all within NAME_MAX_BYTES."""
+PREVIEW_TILT_LIMIT = 90.0
+"""Preview camera tilt must lie strictly inside (-90, 90) degrees (at 90 the square is seen edge on)."""
+RESERVED_OUTPUT_PARTS = ("build-report.json",)
 
 def _kernels() -> tuple[str, ...]:
     from bumptool.heightfield import KERNELS  # imports numpy: only when a scene names a kernel
@@ -59,8 +72,8 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
     "depth": ("relief", None),
     "previews": ("previews", None),
-    "preview_size": ("int+", None),
-    "preview_tilt": ("float", None),
+    "preview_size": ("size", None),
+    "preview_tilt": ("tilt", None),
     "kernel": ("str", _kernels),
     "edges": ("str", EDGE_MODES),
     "convention": ("str", CONVENTIONS),
@@ -166,6 +179,18 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
         if kind == "float+" and value <= 0:
             return ck.error(key, f"must be > 0, found {value!r}")
         return float(value)
+    if kind == "size":
+        from bumptool.preview.defaults import MAX_SIZE
+
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SIZE:
+            return ck.error(key, f"expected a whole number of pixels in 1..{MAX_SIZE}, found {value!r}")
+        return value
+    if kind == "tilt":
+        value = _value(ck, root, key, value, "float", None)
+        if value is not None and not -PREVIEW_TILT_LIMIT < value < PREVIEW_TILT_LIMIT:
+            return ck.error(key, f"a tilt in degrees strictly between -{PREVIEW_TILT_LIMIT:g} and "
+                            f"{PREVIEW_TILT_LIMIT:g}, found {value!r}")
+        return value
     if kind == "int+":
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             return ck.error(key, f"expected a whole number >= 1, found {value!r}")
@@ -340,9 +365,27 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
     return scene
 
 
+def _is_temp_name(name: str) -> bool:
+    """The build's temp-file pattern (``fileio.is_temp_name`` once it exists), for names the scene may not use."""
+    rule = getattr(fileio, "is_temp_name", None)
+    return rule(name) if rule is not None else name.startswith(".") and fileio.TEMP_MARK in name
+
+
+def _too_long(part: str) -> str | None:
+    n = len(part.encode("utf-8"))
+    if n > NAME_LIMIT:
+        return (f"is {n} characters long; at most {NAME_LIMIT} (the build makes file names from it, adding "
+                f"suffixes and temp marks, and file systems allow {NAME_MAX_BYTES})")
+    return None
+
+
 def _check_name(ck: _Checker, key: tuple[str, ...], name: str) -> None:
     if not _NAME_RE.match(name):
         ck.error(key, f"name {name!r} cannot be used in a file name; use letters, digits, '_', '-' and '.'")
+    elif (why := _too_long(name)) is not None:
+        ck.error(key, f"name {why}")
+    elif _is_temp_name(name):
+        ck.error(key, f"name {name!r} looks like a temp file of the build (which builds remove); choose another")
 
 
 def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
@@ -354,7 +397,21 @@ def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
         return ck.error(key, f"output path {value!r} escapes the output folder ('..' refused)")
     if not value.lower().endswith(".glb"):
         return ck.error(key, f"output {value!r} must end in .glb")
-    return "/".join(p for p in parts if p != ".")
+    parts = tuple(p for p in parts if p not in (".", "/"))
+    for part in parts:
+        if (why := _too_long(part)) is not None:
+            return ck.error(key, f"output path part {part[:24]!r}... {why}")
+        if _is_temp_name(part):
+            return ck.error(key, f"output path {value!r} has the name of a build temp file ({part!r}); "
+                            "builds remove such files, choose another name")
+        if part.lower().startswith(".bumptool"):
+            return ck.error(key, f"output path {value!r} is inside the build's own files ({part!r})")
+    if parts and parts[0].lower() == "previews":
+        return ck.error(key, f"output path {value!r} lies inside previews/, the folder the preview steps own; "
+                        "put meshes elsewhere (the default is meshes/<mesh>.glb)")
+    if "/".join(parts).lower() in RESERVED_OUTPUT_PARTS:
+        return ck.error(key, f"output path {value!r} is the build report's name")
+    return "/".join(parts)
 
 
 def check_outputs(scene: Scene, outputs: list[tuple[str, str]], out_dir: Path) -> None:

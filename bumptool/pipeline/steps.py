@@ -8,10 +8,13 @@ operations it calls inside the function and must be picklable by name.
 
 * normal  -> :func:`bumptool.textures.make_normal_map`
 * pack    -> :func:`bumptool.textures.make_packed`
-* preview -> :func:`bumptool.preview.render_preview`, rendered into a temp
-  folder that then replaces ``previews/<material>/`` whole (a killed build
-  never leaves a half-updated folder). The preview's own ``report.json`` holds
-  timings, so it is not kept: its content is in ``build-report.json``.
+* preview -> :func:`bumptool.preview.render_preview`. The preview's own
+  ``report.json`` holds timings, so it is not kept: its content is in
+  ``build-report.json``.
+
+Every step writes into its own work folder (``spec["outputs"]`` and
+``spec["folder"]`` point there); the runner checks each file and only then
+gives it its final name (:mod:`bumptool.pipeline.runner`).
 * gltf    -> :func:`bumptool.gltf.export_gltf` (unwrap and tangents inside, as planned)
 
 :data:`ALGORITHMS` holds a version per kind; bump one when a step's output
@@ -21,12 +24,8 @@ is rebuilt.
 
 from __future__ import annotations
 
-import contextlib
-import os
 import shutil
 from pathlib import Path
-
-from bumptool.fileio import TEMP_MARK
 
 ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 3}  # 2: stored tangents kept when good; 3: bump/emboss heights; preview 2: W:H surface, sheet cells fit labels
 """Per-kind algorithm versions; part of every step key."""
@@ -84,17 +83,18 @@ def _inverted_height(src: str, path: Path, channel: str) -> None:
 
 
 def preview_step(spec: dict) -> dict:
-    """Render ``previews/<material>/<technique>.png`` (+ error maps and a sheet) for the planned techniques."""
-    import secrets
+    """Render ``previews/<material>/<technique>.png`` (+ error maps and a sheet) for the planned techniques.
 
+    ``spec["folder"]`` is a fresh folder inside the step's work folder; the
+    runner checks every file and then moves each to its final name.
+    """
     from bumptool.preview import render_preview
 
     o = spec["options"]
     inp = spec["inputs"]
     final = Path(spec["folder"])
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.parent / f".{final.name}{TEMP_MARK}{secrets.token_hex(4)}"
-    scratch = final.parent / f".{final.name}{TEMP_MARK}{secrets.token_hex(4)}-in"
+    scratch = Path(spec.get("work_dir") or final.parent) / "preview-inputs"
     try:
         scratch.mkdir()
         kw: dict = {"diffuse": inp.get("diffuse"), "techniques": tuple(o["techniques"]), "size": o["size"],
@@ -111,30 +111,15 @@ def preview_step(spec: dict) -> dict:
             else:
                 kw["height"] = str(scratch / "flat.png")
                 _flat_height(Path(kw["height"]), inp.get("normal"))
-        result = render_preview(tmp, **kw)
+        result = render_preview(final, **kw)
         for name in PREVIEW_DROPPED:
-            (tmp / name).unlink(missing_ok=True)
-        _replace_folder(tmp, final)
+            (final / name).unlink(missing_ok=True)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-        shutil.rmtree(tmp, ignore_errors=True)
     result = dict(result)
     result["outputs"] = sorted(str(p) for p in final.iterdir() if p.is_file())
-    result.pop("textures", None)  # names temp files
+    result.pop("textures", None)  # names scratch files
     return result
-
-
-def _replace_folder(new: Path, final: Path) -> None:
-    """Put folder ``new`` in place of ``final``: old one aside, new one in, old one removed."""
-    old = None
-    if final.exists():
-        old = final.parent / f".{final.name}{TEMP_MARK}old-{os.getpid()}"
-        shutil.rmtree(old, ignore_errors=True)
-        os.replace(final, old)
-    os.replace(new, final)
-    if old is not None:
-        with contextlib.suppress(OSError):
-            shutil.rmtree(old)
 
 
 def gltf_step(spec: dict) -> dict:
