@@ -38,7 +38,7 @@ PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.previ
 
 NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
 """errno values that stop the whole build (a full disk fails every later step too)."""
-_ENVIRONMENT = NO_SPACE + (errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG, errno.ENAMETOOLONG)
+ENVIRONMENT_ERRNOS = NO_SPACE + (errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG, errno.ENAMETOOLONG)
 """errno values that are the file system's answer, not a bug: one line, no 'internal error'."""
 
 
@@ -70,7 +70,7 @@ def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
         if "no space left" in str(e):
             out["fatal"] = True
     except OSError as e:
-        if e.errno not in _ENVIRONMENT:
+        if e.errno not in ENVIRONMENT_ERRNOS:
             out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}", traceback=traceback.format_exc())
         else:
             out.update(ok=False, error=os_error_line(e, primary), fatal=e.errno in NO_SPACE)

@@ -213,6 +213,14 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
     try:
         with folder_lock(out):
             return run.execute()
+    except OSError as e:  # the build's own writes (state, work folders, report): the file system's answer
+        from bumptool.pipeline.executors import ENVIRONMENT_ERRNOS, os_error_line
+
+        if run.placed == 0:
+            _undo_new_folder(out, created)
+        if e.errno not in ENVIRONMENT_ERRNOS:
+            raise
+        raise BumptoolError(os_error_line(e, str(out))) from None
     except BaseException:
         if run.placed == 0:
             _undo_new_folder(out, created)
