@@ -6,17 +6,16 @@ import hashlib
 import json
 import os
 import shutil
-import textwrap
 import time
 from pathlib import Path
 
 import pytest
 
 from bumptool.bench.build import tiny_output
-from bumptool.pipeline import build_scene
-from bumptool.pipeline.cache import STATE_NAME, Cache
 from bumptool.errors import BumptoolError
 from bumptool.fileio import write_bytes_atomic
+from bumptool.pipeline import build_scene
+from bumptool.pipeline.cache import STATE_NAME, Cache
 
 
 def fake_step(spec: dict) -> dict:
@@ -180,7 +179,8 @@ def test_skip_rules(scene):
     r = build(scene, dry_run=True)
     ids = {s["id"] for s in r["steps"]}
     assert ids == ALL_STEPS
-    assert not any(i.startswith(("normal:rivets", "normal:paint", "normal:metal", "pack:metal", "pack:rivets")) for i in ids)
+    unused = ("normal:rivets", "normal:paint", "normal:metal", "pack:metal", "pack:rivets")
+    assert not any(i.startswith(unused) for i in ids)
     whys = {n["what"]: n["why"] for n in r["not_needed"]}
     assert whys["normal map for material 'rivets'"] == "technique 'bump' uses no normal map"
     assert "used as it is" in whys["normal map for material 'metal'"]
@@ -300,21 +300,15 @@ def test_read_only_cache_still_builds(scene, tmp_path, monkeypatch):
     assert not Cache(cache).lookup(_key_of(r, "preview:rivets"))  # nothing was stored
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores folder permissions")
-def test_read_only_cache_by_permissions(scene, tmp_path):
-    """A cache folder without write permission is used read-only."""
+def test_read_only_cache_by_permissions(scene, tmp_path, deny_writes):
+    """A cache folder without write permission (writes refused with PermissionError, root too) is used read-only."""
     cache = tmp_path / "ro"
     build(scene, out_dir=tmp_path / "a", cache_dir=cache)
-    for p in [cache, *cache.rglob("*")]:
-        if p.is_dir():
-            p.chmod(0o555)
-    try:
-        r = build(scene, out_dir=tmp_path / "b", cache_dir=cache)
-        assert r["ok"] and not r["cache_writable"] and by_status(r, "restored") == ALL_STEPS
-    finally:
-        for p in [cache, *cache.rglob("*")]:
-            if p.is_dir():
-                p.chmod(0o755)
+    before = sorted((p.relative_to(cache), p.stat().st_mtime_ns) for p in cache.rglob("*"))
+    deny_writes(cache)
+    r = build(scene, out_dir=tmp_path / "b", cache_dir=cache)
+    assert r["ok"] and not r["cache_writable"] and by_status(r, "restored") == ALL_STEPS
+    assert sorted((p.relative_to(cache), p.stat().st_mtime_ns) for p in cache.rglob("*")) == before
 
 
 def _key_of(report: dict, step_id: str) -> str:
@@ -416,7 +410,8 @@ def test_report_lists_inputs_outputs_and_options(scene, cli):
     assert str((scene.parent / "tex" / "bricks_h.png").resolve()) in r["inputs"]
     assert not any("unused_h" in p for p in r["inputs"])  # nothing for a texture no material uses
     assert "textures/bricks_packed.png" in r["outputs"] and "meshes/wall.glb" in r["outputs"]
-    text = "\n".join(line for line in scene.read_text().split("\n") if not line.startswith(("[meshes", "source", "material")))
+    text = "\n".join(line for line in scene.read_text().split("\n")
+                     if not line.startswith(("[meshes", "source", "material")))
     only_materials = scene.parent / "materials.toml"
     only_materials.write_text(text)
     res = cli("build", only_materials, "--dry-run", "--json", "-j", "1")

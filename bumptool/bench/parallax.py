@@ -109,9 +109,10 @@ def _row(series, setting, rendered, ref, gbuf, tex, **extra):
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
     """Accuracy (fields x tilts x techniques x rules, fixed counts 4..256), speed, mesh rows; see the module doc."""
+    from bumptool.names import LAYERED_TECHNIQUES
+    from bumptool.names import PREVIEW_TECHNIQUES as TECHNIQUES
     from bumptool.preview.render import render_technique, warm_up
     from bumptool.preview.scene import square_gbuffer
-    from bumptool.preview.techniques import LAYERED_TECHNIQUES, TECHNIQUES
 
     warm_up()
     tex_n = 128 if quick else 512
@@ -169,7 +170,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
         else:
             done(_row("speed", f"{name}, {size}^2", r, ref, gbuf, tex, kind="speed", technique=name, size=size))
     done({"series": "speed", "setting": f"all techniques, {size}^2 (kernels only)", "seconds": total,
-          "error": 0.0, "error_unit": "texels", "kind": "speed-all", "size": size})
+          "kind": "speed-all", "size": size})  # speed only: no error field, so not in the error plot
     rows.extend(_mesh_rows(quick, tex, progress))
     return rows
 

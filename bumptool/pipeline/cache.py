@@ -287,7 +287,7 @@ class Cache:
         return out
 
     def evict(self, key: str, obj: Path | None = None) -> None:
-        """Remove a bad entry: its manifest, and the bad object (objects are content-addressed: a bad one is bad for all)."""
+        """Remove a bad entry: its manifest and the bad object (content-addressed: a bad object is bad for all)."""
         self.evicted.append(key)
         if not self.writable:
             return

@@ -25,8 +25,9 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from bumptool.errors import BumptoolError, UsageError
 
@@ -71,7 +72,8 @@ def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
             out["fatal"] = True
     except OSError as e:
         if e.errno not in ENVIRONMENT_ERRNOS:
-            out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}", traceback=traceback.format_exc())
+            out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}",
+                       traceback=traceback.format_exc())
         else:
             out.update(ok=False, error=os_error_line(e, primary), fatal=e.errno in NO_SPACE)
     except Exception as e:  # noqa: BLE001 - a bug in one step must not stop the build
@@ -312,7 +314,8 @@ class DaskExecutor:
             scheme, location = parse_address(address)
             host_port = parse_host_port(location) if scheme in ("tcp", "tls") else None
         except (ValueError, TypeError) as e:
-            raise UsageError(f"not a Dask scheduler address ({e}); expected e.g. tcp://scheduler:8786", address) from None
+            raise UsageError(f"not a Dask scheduler address ({e}); expected e.g. tcp://scheduler:8786",
+                             address) from None
         if host_port is not None:  # nothing listening: say so now, not after Client's retries run out
             import socket
 
@@ -358,7 +361,8 @@ class DaskExecutor:
                     f"with every worker, at the same paths (docs/scene.md)", self.address)
 
     def submit(self, function, spec):
-        return self.client.submit(execute_step, function, spec, pure=False, key=f"bumptool-{spec['id']}-{os.urandom(4).hex()}")
+        key = f"bumptool-{spec['id']}-{os.urandom(4).hex()}"
+        return self.client.submit(execute_step, function, spec, pure=False, key=key)
 
     def wait_first(self, running: set) -> set:
         done, _ = self.client.sync(self._wait, list(running), return_when="FIRST_COMPLETED")

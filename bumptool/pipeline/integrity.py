@@ -63,7 +63,9 @@ def _png_raw_size(width: int, height: int, bits: int, channels: int, interlace: 
         return rows(width, height)
     total = 0
     for x0, y0, dx, dy in _ADAM7:
-        total += rows((width - x0 + dx - 1) // dx if width > x0 else 0, (height - y0 + dy - 1) // dy if height > y0 else 0)
+        w = (width - x0 + dx - 1) // dx if width > x0 else 0
+        h = (height - y0 + dy - 1) // dy if height > y0 else 0
+        total += rows(w, h)
     return total
 
 
@@ -136,8 +138,10 @@ def _check_glb(data: bytes) -> None:
     buffers = doc.get("buffers", [])
     for i, b in enumerate(buffers):
         if "uri" not in b and (bin_len is None or b.get("byteLength", 0) > bin_len):
-            raise IncompleteOutput(f"truncated GLB (buffer {i} needs {b.get('byteLength')} bytes, BIN chunk has {bin_len})")
+            raise IncompleteOutput(f"truncated GLB (buffer {i} needs {b.get('byteLength')} bytes, "
+                                   f"BIN chunk has {bin_len})")
     for i, v in enumerate(doc.get("bufferViews", [])):
         b = v.get("buffer", 0)
-        if not (0 <= b < len(buffers)) or v.get("byteOffset", 0) + v.get("byteLength", 0) > buffers[b].get("byteLength", 0):
+        end = v.get("byteOffset", 0) + v.get("byteLength", 0)
+        if not (0 <= b < len(buffers)) or end > buffers[b].get("byteLength", 0):
             raise IncompleteOutput(f"corrupt GLB (buffer view {i} lies outside its buffer)")

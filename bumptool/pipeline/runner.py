@@ -20,14 +20,24 @@ import os
 import secrets
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from bumptool.errors import BumptoolError
 from bumptool.pipeline.cache import (
-    DEFAULT_CACHE_NAME, LOCK_NAME, REPORT_NAME, STATE_NAME, WORK_NAME, Cache, State, folder_lock,
-    remove_own_temps, step_key, write_private,
+    DEFAULT_CACHE_NAME,
+    LOCK_NAME,
+    REPORT_NAME,
+    STATE_NAME,
+    WORK_NAME,
+    Cache,
+    State,
+    folder_lock,
+    remove_own_temps,
+    step_key,
+    write_private,
 )
 from bumptool.pipeline.plan import Plan, Step, make_plan
 from bumptool.pipeline.scene import load_scene
@@ -380,10 +390,11 @@ class Run:
                             + ", ".join(ch[:5]) + (" ..." if len(ch) > 5 else ""))
         stale, pruned, kept = self.stale_outputs()
         if stale and not self.prune:
-            warnings.append(f"{len(stale)} output(s) of steps no longer in the scene are left in place (--prune removes "
-                            "them): " + ", ".join(stale[:5]) + (" ..." if len(stale) > 5 else ""))
+            warnings.append(f"{len(stale)} output(s) of steps no longer in the scene are left in place "
+                            "(--prune removes them): " + ", ".join(stale[:5]) + (" ..." if len(stale) > 5 else ""))
         if kept:
-            warnings.append(f"--prune: {len(kept)} stale output(s) were edited since the build wrote them and are kept: "
+            warnings.append(f"--prune: {len(kept)} stale output(s) were edited since the build wrote them "
+                            "and are kept: "
                             + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
         report = _report(plan, self.records, warnings, self.cache, self.ex, self.t_plan, self.t_start, dry_run=False,
                          rehashed=state.fingerprints.rehashed)
@@ -408,7 +419,7 @@ class Run:
         return report
 
     def stale_outputs(self) -> tuple[list[str], list[str], list[str]]:
-        """(stale, pruned, kept): files the build placed for steps no longer planned; with --prune, removed if intact."""
+        """(stale, pruned, kept): files placed for steps no longer planned; --prune removes the intact ones."""
         state, out = self.state, self.out
         planned = {s.id for s in self.plan.steps}
         current = {o for s in self.plan.steps for o in s.outputs}
@@ -583,7 +594,7 @@ def _json(obj) -> str:
 def _report(plan: Plan, records: dict[str, dict], warnings: list[str], cache, ex, t_plan: float, t_start: float,
             *, dry_run: bool, rehashed: list[str]) -> dict[str, Any]:
     steps = [records[s.id] for s in plan.steps]
-    for s, r in zip(plan.steps, steps):
+    for r in steps:
         r.setdefault("status", "up-to-date")
         if r["status"] in REASONS:
             r.setdefault("reason", REASONS[r["status"]])

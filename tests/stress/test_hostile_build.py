@@ -125,7 +125,8 @@ def test_user_file_with_a_temp_like_name_survives(tmp_path, fake_cli):
     out = tmp_path / "out"
     assert fake_cli("build", scene, "-j", "1").code == 0
     user = [out / ".notes.tmp-2024.txt", out / "textures" / ".bricks_normal.tmp-1234abcd.png",
-            out / "previews" / "bricks" / ".sheet.png.bumptool-partial-0123456789abcdef.png", out / "previews" / "bricks" / "notes.txt"]
+            out / "previews" / "bricks" / ".sheet.png.bumptool-partial-0123456789abcdef.png",
+            out / "previews" / "bricks" / "notes.txt"]
     for i, p in enumerate(user):
         p.write_text(f"user file {i}")
     # a build killed part way left one registered work folder (and an unregistered look-alike)
@@ -221,7 +222,8 @@ def test_poisoned_cache_entry_is_a_miss_and_removed(tmp_path, fake_cli, poison):
     steps = {s["id"]: s["status"] for s in report["steps"]}
     assert r.code == 0 and steps["pack:bricks"] == "ran" and list(steps.values()).count("restored") == STEPS - 1
     assert not manifest.exists() or json.loads(manifest.read_text())["files"]["textures/bricks_packed.png"] == sha
-    assert (tmp_path / "b/textures/bricks_packed.png").read_bytes() == (tmp_path / "a/textures/bricks_packed.png").read_bytes()
+    packed = "textures/bricks_packed.png"
+    assert (tmp_path / "b" / packed).read_bytes() == (tmp_path / "a" / packed).read_bytes()
     (msg,) = error_lines(r.err)
     assert "pack:bricks: the cache entry was bad" in msg
     r = fake_cli("build", scene, "-o", tmp_path / "c", "--cache", cache, "-j", "1", "--json")
@@ -382,7 +384,8 @@ def make_real_scene(root: Path) -> Path:
 def _start_build(scene: Path, *args: str, sleep: float = 1.5) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(REPO)]), "BUMPTOOL_FAKE_SLEEP": str(sleep)}
     return subprocess.Popen([sys.executable, "-m", "build_fakes", "build", str(scene), "-j", "2", *args], env=env,
-                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=TESTS)
+                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=TESTS)
 
 
 def _group(pgid: int) -> dict[int, tuple[int, str]]:
@@ -541,7 +544,8 @@ RANGE_CASES = {
 @pytest.mark.parametrize("setting", sorted(RANGE_CASES))
 def test_scene_range_error_names_scene_line(tmp_path, fake_cli, setting):
     """Out-of-range preview settings are refused at their scene line before any work, naming no option or output."""
-    text = SCENE.replace("preview_size = 32\n", f"{setting}\n" if "size" in setting else f"preview_size = 32\n{setting}\n")
+    new = f"{setting}\n" if "size" in setting else f"preview_size = 32\n{setting}\n"
+    text = SCENE.replace("preview_size = 32\n", new)
     scene = make_scene(tmp_path, text)
     line = text.splitlines().index(setting) + 1
     key, what = RANGE_CASES[setting]
@@ -552,7 +556,7 @@ def test_scene_range_error_names_scene_line(tmp_path, fake_cli, setting):
 
 
 def test_long_material_name_is_refused_at_its_line_or_builds(tmp_path, fake_cli):
-    """A 235-character material name is refused at its line; the longest allowed name (180) builds, default [defaults]."""
+    """Under the default [defaults]: a 235-character material name is refused at its line; 180 (the limit) builds."""
     long = "m" * 235
     text = SCENE.replace("[defaults]\ndepth = 0.05\npreview_size = 32\n", "").replace("paint", long)
     scene = make_scene(tmp_path, text)

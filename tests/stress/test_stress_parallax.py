@@ -19,13 +19,12 @@ through the relief, S W |v.xy| / max(v.z, MIN_VZ), n the ray's layer count):
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from bumptool import names
 from bumptool.preview import techniques as tq
 from bumptool.preview.render import layer_rule, trace_rays
 from bumptool.preview.report import error_texels
@@ -92,8 +91,8 @@ def ray_geometry(depth: np.ndarray, view: np.ndarray, scale: float):
 
 def layer_counts(technique: str, layers, view, vz, scale, width) -> np.ndarray:
     mode, lo, hi = layer_rule(technique, layers)
-    return np.array([tq.layer_count(mode, lo, hi, float(x), float(y), float(z), scale, width,
-                                    tq.DEFAULT_TARGET_TEXELS) for x, y, z in zip(view[:, 0], view[:, 1], vz)])
+    return np.array([tq.layer_count(mode, lo, hi, float(x), float(y), float(z), scale, width, tq.DEFAULT_TARGET_TEXELS)
+                     for x, y, z in zip(view[:, 0], view[:, 1], vz, strict=True)])
 
 
 def check_rays(depth, uv, view, scale, layers) -> None:
@@ -105,7 +104,7 @@ def check_rays(depth, uv, view, scale, layers) -> None:
     assert np.isfinite(ref.uv).all() and np.isfinite(ref.rgba).all()
     ref_cells = ref.fetches[0] - 2
     assert (ref_cells <= np.floor(length * np.sqrt(2)) + 8).all()  # |dc| + |dr| <= sqrt(2) L
-    for name in tq.PARALLAX_TECHNIQUES:
+    for name in names.PARALLAX_TECHNIQUES:
         r = trace_rays(name, depth, uv, view, scale=scale, layers=layers)
         assert np.isfinite(r.uv).all() and np.isfinite(r.rgba).all(), name
         err = error_texels(r.uv, ref.uv, mask, w, h)[0]
@@ -187,7 +186,8 @@ def test_rays_grazing_a_ridge(layers):
 
 
 def test_flat_fields_are_exact():
-    """On D = 0 parallax, offset-limited, steep and pom return t; on D = 1 parallax, pom, pom-zink hit t - offset exactly.
+    """On D = 0 parallax, offset-limited, steep and pom return t; on D = 1 parallax, pom, pom-zink hit
+    t - offset exactly.
 
     (relief ends within its binary-search tolerance of t, and pom-zink with one layer, a ray shorter than
     the auto target, never tests k = 1 and returns the floor: both are inside their bounds above.)
