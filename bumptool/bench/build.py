@@ -9,6 +9,12 @@
   serial executor, a 2-process local pool and a 2-worker Dask LocalCluster;
   ``seconds`` = wall time per step (scheduling, pickling, state and cache
   bookkeeping). ``error`` = failed steps.
+* ``check`` rows: what each output check costs, on the outputs of a real
+  build (10 materials, 1024^2 textures, 256 px previews): exists + size (every
+  build), SHA-256 of every output (``--verify``), hash + structural decode
+  (:mod:`bumptool.pipeline.integrity`, each new output and each cache
+  restore), and the peer, a full PNG decode by OIIO; then a no-op rebuild
+  with and without ``--verify``. ``error`` = outputs failing the check (0).
 * ``speedup`` rows: a scene with real operations (10 materials, 1024^2
   textures, 256 px previews, 32 steps), built cold by ``python -m bumptool
   build`` with -j 1 and -j 2 (numba's disk cache warmed first; best of two
@@ -217,9 +223,84 @@ def _speedup_rows(tmp: Path, quick: bool, progress) -> list[dict]:
     return rows
 
 
+def _best(fn, repeats: int) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _check_rows(tmp: Path, quick: bool, progress) -> list[dict]:
+    """What each output check costs, on the outputs of a real build, against a full decode by OIIO (the peer)."""
+    from bumptool.images import read_image
+    from bumptool.pipeline import build_scene
+    from bumptool.pipeline.cache import State
+    from bumptool.pipeline.integrity import IncompleteOutput, check_file
+
+    materials, size = (2, 128) if quick else (10, 1024)
+    scene = make_scene(tmp / "checks", materials=materials, size=size, previews="used", preview_size=256)
+    out = tmp / "checks-out"
+    first = build_scene(scene, out_dir=out, jobs=2)
+    state = State(out)
+    files = [(sid, rel) for sid, rec in state.steps.items() for rel in rec["files"]]
+    mb = sum((out / rel).stat().st_size for _sid, rel in files) / 1e6
+    pngs = [out / rel for _sid, rel in files if rel.endswith(".png")]
+    keys = {sid: rec["key"] for sid, rec in state.steps.items()}
+    bad = {"n": 0}
+
+    def stat_size():
+        bad["n"] = sum(not state.is_current(sid, keys[sid], out) for sid in keys)
+
+    def rehash():
+        bad["n"] = sum(not state.is_current(sid, keys[sid], out, verify=True) for sid in keys)
+
+    def structural():
+        n = 0
+        for _sid, rel in files:
+            try:
+                check_file(out / rel)
+            except IncompleteOutput:
+                n += 1
+        bad["n"] = n
+
+    def oiio():
+        for p in pngs:
+            read_image(p)
+        bad["n"] = 0
+
+    repeats = 2 if quick else 5
+    setting = f"{len(files)} outputs, {mb:.1f} MB ({materials} materials {size}px, previews 256px)"
+    rows = []
+    for series, fn in (("check: exists + size (every build)", stat_size),
+                       ("check: SHA-256 of every output (--verify)", rehash),
+                       ("check: hash + structural decode (each new output, each cache restore)", structural),
+                       ("peer: full PNG decode by OIIO (PNG outputs only)", oiio)):
+        sec = _best(fn, repeats)
+        rows.append({"series": series, "setting": setting, "seconds": sec, "mb_per_s": mb / sec if sec else None,
+                     "error": float(bad["n"] + len(first["failed"])), "error_unit": "outputs failing the check"})
+        if progress:
+            progress()
+    steps = [r for r in first["steps"] if "check_seconds" in r]
+    in_build = sum(r["check_seconds"] for r in steps)
+    rows.append({"series": "check inside the first build (workers, -j 2)", "setting": setting, "seconds": in_build,
+                 "share_of_step_seconds": in_build / max(sum(r["seconds"] for r in steps), 1e-9),
+                 "build_total_s": first["seconds"]["total"], "error": float(len(first["failed"])),
+                 "error_unit": "failed steps"})
+    for verify in (False, True):
+        t = _best(lambda v=verify: build_scene(scene, out_dir=out, jobs=1, verify=v), repeats)
+        again = build_scene(scene, out_dir=out, jobs=1, verify=verify)
+        rows.append({"series": "no-op rebuild, in-process", "setting": f"{setting}{', --verify' if verify else ''}",
+                     "seconds": t, "error": float(len(again["ran"])), "error_unit": "steps"})
+        if progress:
+            progress()
+    return rows
+
+
 def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """No-op rebuild, per-step overhead and -j speedup rows (see the module docstring)."""
+    """No-op rebuild, per-step overhead, output-check cost and -j speedup rows (see the module docstring)."""
     with tempfile.TemporaryDirectory(prefix="bumptool-bench-build-") as d:
         tmp = Path(d)
         return (_noop_rows(tmp, quick, progress) + _overhead_rows(tmp, quick, progress)
-                + _speedup_rows(tmp, quick, progress))
+                + _check_rows(tmp, quick, progress) + _speedup_rows(tmp, quick, progress))

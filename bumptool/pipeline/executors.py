@@ -57,7 +57,9 @@ def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
     ``fatal`` set for a full disk; any other exception becomes ``internal
     error: ...`` with the traceback kept in ``traceback`` for ``-v``. When the
     spec names a ``marker`` file, this process's pid is written there first,
-    so the runner can tell which step a dying worker was running.
+    so the runner can tell which step a dying worker was running. With a
+    ``work_dir``, every file written is checked afterwards
+    (:func:`bumptool.pipeline.integrity.check_files`, into ``checked``).
     """
     t0 = time.perf_counter()
     out: dict[str, Any] = {"id": spec.get("id"), "ok": True, "results": {}, "error": None, "pid": os.getpid()}
@@ -66,6 +68,13 @@ def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
         if spec.get("marker"):
             Path(spec["marker"]).write_text(str(os.getpid()))
         out["results"] = dict(function(spec) or {})
+        if spec.get("work_dir"):  # check what the step wrote here, in parallel, while it is in the page cache
+            from bumptool.pipeline.integrity import check_files
+
+            t_check = time.perf_counter()
+            written = out["results"].get("outputs") or spec["outputs"]
+            out["checked"] = check_files(p for p in written if os.path.isfile(p))
+            out["check_seconds"] = round(time.perf_counter() - t_check, 6)
     except BumptoolError as e:
         out.update(ok=False, error=str(e) if e.path else f"{primary}: {e}")
         if "no space left" in str(e):

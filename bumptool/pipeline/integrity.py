@@ -1,7 +1,8 @@
 """Is a build output complete? Non-empty, every byte that was written, and it decodes (PNG, GLB).
 
 The build trusts a file only after :func:`check_file` (a step's fresh output,
-before it gets its final name and before it enters the cache) or
+checked by the worker that wrote it, :func:`check_files`, before it gets its
+final name and before it enters the cache) or
 :func:`check_bytes` (a cache object, before it is restored). Both read the
 file once: the SHA-256 and the byte count come from the same pass, so a file
 that shrank or grew while it was read is caught too.
@@ -42,6 +43,23 @@ def check_file(path: str | os.PathLike) -> tuple[int, str]:
         raise IncompleteOutput(f"size changed while it was read ({size} -> {len(data)} bytes)")
     check_bytes(os.fspath(path), data)
     return size, hashlib.sha256(data).hexdigest()
+
+
+def check_files(paths) -> dict[str, list | str]:
+    """path -> [size, sha256] for each complete file, or the reason (a str) it is not.
+
+    Run by the worker that wrote the files, right after its step (in
+    parallel with other steps, while the bytes are still in the page cache).
+    """
+    checked: dict[str, list | str] = {}
+    for p in paths:
+        try:
+            checked[os.fspath(p)] = list(check_file(p))
+        except IncompleteOutput as e:
+            checked[os.fspath(p)] = str(e)
+        except OSError as e:
+            checked[os.fspath(p)] = f"cannot read it back ({e.strerror or e})"
+    return checked
 
 
 def check_bytes(name: str, data: bytes) -> None:

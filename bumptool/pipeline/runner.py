@@ -350,8 +350,10 @@ class Run:
                     res = ex.result(fut)
                     records[s.id]["seconds"] = res.get("seconds", 0.0)
                     records[s.id]["pid"] = res.get("pid")
+                    if "check_seconds" in res:
+                        records[s.id]["check_seconds"] = res["check_seconds"]
                     if res.get("ok"):
-                        error, is_fatal = self.place(s, work, res.get("results", {}))
+                        error, is_fatal = self.place(s, work, res.get("results", {}), res.get("checked") or {})
                         if error is None:
                             self.drop_work(work)
                             finish(s, "ran")
@@ -481,11 +483,14 @@ class Run:
         self.records[s.id]["results"] = results
         return True
 
-    def place(self, s: Step, work: Path, results: dict) -> tuple[str | None, bool]:
+    def place(self, s: Step, work: Path, results: dict, checked_by_worker: dict) -> tuple[str | None, bool]:
         """Check what a step wrote in its work folder, move it into place, record it, store it in the cache.
 
-        Returns (error, fatal): an output that is missing, empty, truncated or
-        does not decode fails the step and never gets its final name.
+        ``checked_by_worker``: path -> [size, sha256] or the reason it failed,
+        from the worker's own check; a file it does not cover, or whose size
+        changed since, is checked here. Returns (error, fatal): an output that
+        is missing, empty, truncated or does not decode fails the step and
+        never gets its final name.
         """
         from bumptool.pipeline.integrity import IncompleteOutput, check_file
 
@@ -502,8 +507,14 @@ class Run:
                 return f"{out / rel}: the step finished but did not write this output", False
         checked = {}
         for rel in rels:
+            entry = checked_by_worker.get(str(work / rel))
+            if isinstance(entry, str):
+                return f"{out / rel}: the step wrote an incomplete file ({entry}); it is not used", False
             try:
-                checked[rel] = check_file(work / rel)
+                if entry is not None and os.stat(work / rel).st_size == entry[0]:
+                    checked[rel] = (entry[0], entry[1])
+                else:
+                    checked[rel] = check_file(work / rel)
             except IncompleteOutput as e:
                 return f"{out / rel}: the step wrote an incomplete file ({e}); it is not used", False
             except OSError as e:
