@@ -1,0 +1,242 @@
+"""``bumptool bake`` on files: read HIGH and LOW, make the LOW ready (UVs, tangents), bake, write the maps.
+
+The LOW gets exactly the tangents ``bumptool gltf LOW`` writes (its stored ones
+when :func:`bumptool.tangents.tangents_are_good` accepts them, else
+:func:`bumptool.tangents.mesh_with_tangents`), and the bake is done in that
+frame. ``DIR/low.glb`` is that LOW (unwrapped if it had to be) with the baked
+normal map: the asset whose shading matches HIGH's.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bumptool import __version__
+from bumptool.bake.options import (
+    DEFAULT_AO_RAYS,
+    DEFAULT_MAPS,
+    DEFAULT_SAMPLES,
+    DEFAULT_SIZE,
+    MAX_SIZE,
+)
+from bumptool.errors import BumptoolError, UsageError
+
+LOW_GLB = "low.glb"
+MISS_WARN_SHARE = 0.0
+"""Any covered texel without a hit is reported (a warning with the share)."""
+
+
+def map_file(name: str) -> str:
+    """The file name of a map: ``normal.png``, ``object_normal.png``..."""
+    return name.replace("-", "_") + ".png"
+
+
+def _check(size, samples, max_distance, cage, padding, ao_rays, convention, unwrap, low_path):
+    from bumptool.conventions import NORMAL_CONVENTIONS
+    from bumptool.gltf import UNWRAP_MODES
+
+    if not (1 <= int(size) <= MAX_SIZE):
+        raise UsageError(f"--size must be in 1..{MAX_SIZE}, got {size}")
+    if int(samples) < 1:
+        raise UsageError(f"--samples must be >= 1, got {samples}")
+    if max_distance is not None and cage is not None:
+        raise UsageError("give --max-distance or --cage, not both")
+    if max_distance is not None and not (math.isfinite(max_distance) and max_distance > 0):
+        raise UsageError(f"--max-distance must be > 0, got {max_distance}")
+    if padding is not None and int(padding) < 0:
+        raise UsageError(f"--padding must be >= 0, got {padding}")
+    if int(ao_rays) < 1:
+        raise UsageError(f"--ao-rays must be >= 1, got {ao_rays}")
+    if convention not in NORMAL_CONVENTIONS:
+        raise UsageError(f"unknown convention {convention!r}; expected one of {', '.join(NORMAL_CONVENTIONS)}")
+    if unwrap not in UNWRAP_MODES:
+        raise UsageError(f"unknown unwrap mode {unwrap!r}; expected one of {', '.join(UNWRAP_MODES)}", low_path)
+
+
+def prepare_low(low, *, unwrap: str, size: int, path) -> tuple[Any, dict, list[str]]:
+    """The LOW as it is baked and written: UVs (unwrapped with xatlas if needed), normals, tangents.
+
+    unwrap : "auto" (only without UVs), "force", "never" (no UVs is an error).
+    Tangents follow ``bumptool gltf``'s rule (:func:`bumptool.gltf.tangent_decision`).
+    Returns (mesh, info, warnings).
+    """
+    from bumptool.gltf import tangent_decision
+    from bumptool.tangents import mesh_with_tangents, tangents_are_good
+
+    info: dict[str, Any] = {"unwrapped": False}
+    warnings: list[str] = []
+    had_tangents = low.tangents is not None
+    if unwrap == "force" or (unwrap == "auto" and low.uvs is None):
+        from bumptool.unwrap import unwrap_mesh
+
+        low, report = unwrap_mesh(low, resolution=size)
+        info["unwrapped"] = True
+        info["unwrap"] = {k: report[k] for k in ("charts", "utilisation", "stretch_l2", "flipped")}
+    elif low.uvs is None:
+        raise BumptoolError("LOW has no UVs (use --unwrap auto, or run `bumptool unwrap`)", path)
+    keep, why = tangent_decision(low, stored=had_tangents, unwrapped=info["unwrapped"], recompute=False,
+                                 check=tangents_are_good)
+    if keep:
+        info["tangents"] = "kept"
+    else:
+        if had_tangents and not info["unwrapped"]:
+            warnings.append(f"{path}: the stored tangents were recomputed: {why}")
+        low, stats = mesh_with_tangents(low)
+        info["tangents"] = "computed"
+        info["tangent_stats"] = stats
+        if stats.get("fallback_vertices"):
+            warnings.append(f"{path}: {stats['fallback_vertices']} vertices have no usable UV direction; "
+                            "their tangents (and the normal map there) are arbitrary")
+    info["tangents_reason"] = why
+    return low, info, warnings
+
+
+def _cage_corners(cage_path, low):
+    from bumptool.meshes import load_mesh
+
+    cage = load_mesh(cage_path)
+    if cage.face_count != low.face_count:
+        raise BumptoolError(f"the cage has {cage.face_count} faces, the LOW {low.face_count}; a cage is the "
+                            "LOW with its vertices moved (same faces)", cage_path)
+    return cage.positions[cage.faces]
+
+
+def bake_files(high_path, low_path, out_dir, *, maps=DEFAULT_MAPS, size: int = DEFAULT_SIZE,
+               max_distance: float | None = None, cage_path=None, samples: int = DEFAULT_SAMPLES,
+               padding: int | None = None, convention: str = "opengl", unwrap: str = "auto",
+               ao_rays: int = DEFAULT_AO_RAYS, jobs: int | None = None) -> dict[str, Any]:
+    """Bake HIGH onto LOW and write ``DIR/<map>.png`` for each map, and ``DIR/low.glb``.
+
+    Maps (16-bit PNG, raw/linear): ``normal`` (tangent space, OpenGL unless
+    ``convention='directx'``), ``height`` (h in [0, 1]; ``bumptool:depth`` = S in UV
+    units, so pack/preview read it at its true scale; ``bumptool:height_zero`` = the
+    LOW surface's h), ``object-normal`` (model space, rgb = n/2 + 1/2), ``ao``
+    (1 = open) and ``mask`` (8-bit, 255 = baked). The normal map records the same depth.
+    jobs : compiled threads (None = all cores); the maps do not depend on it.
+
+    Returns a JSON-safe dict: outputs, warnings, seconds, and the bake's stats
+    (rays, rays_per_second, texels_missed, miss_share, ...), depth, tangents.
+    Raises BumptoolError naming the file for bad meshes, UsageError for bad options.
+    """
+    import time
+
+    from bumptool.bake.core import bake_arrays
+    from bumptool.bake.maps import check_maps, encode_height
+    from bumptool.conventions import encode_normals
+    from bumptool.images import write_image
+    from bumptool.meshes import load_mesh
+
+    t_start = time.perf_counter()
+    high_path, low_path, out_dir = os.fspath(high_path), os.fspath(low_path), Path(out_dir)
+    try:
+        maps = check_maps(maps)
+    except ValueError as e:
+        raise UsageError(f"--maps: {e}") from None
+    _check(size, samples, max_distance, cage_path, padding, ao_rays, convention, unwrap, low_path)
+    planned = {(out_dir / map_file(m)).resolve() for m in maps} | {(out_dir / LOW_GLB).resolve()}
+    for p in (high_path, low_path, cage_path):
+        if p is not None and Path(p).resolve() in planned:
+            raise UsageError("the bake would overwrite this input; choose another -o", p)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BumptoolError("output exists and is not a folder", out_dir)
+    if jobs is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
+
+    seconds: dict[str, float] = {}
+    t0 = time.perf_counter()
+    high = load_mesh(high_path)
+    low_in = load_mesh(low_path)
+    seconds["read"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cage = None if cage_path is None else _cage_corners(cage_path, low_in)
+    low, info, warnings = prepare_low(low_in, unwrap=unwrap, size=int(size), path=low_path)
+    seconds["prepare"] = time.perf_counter() - t0
+    from bumptool.bake.raster import inside_share
+
+    outside = 1.0 - inside_share(low.uvs, low.faces)
+    if outside > 0:
+        warnings.append(f"{low_path}: {outside:.1%} of the faces have UVs outside [0, 1]; only their part "
+                        "inside the map is baked")
+
+    res = bake_arrays(high, low, width=int(size), height=int(size), maps=maps, max_distance=max_distance,
+                      cage_corners=cage, samples=int(samples), padding=padding, ao_rays=int(ao_rays))
+    st = res.stats
+    seconds["bake"] = st["seconds"]["total"]
+    if st["texels_missed"] > 0:
+        reach = "the cage" if cage is not None else f"--max-distance {st['max_distance']:.6g}"
+        warnings.append(f"{high_path}: HIGH does not enclose LOW within {reach}: {st['miss_share']:.2%} of the "
+                        f"baked texels ({st['texels_missed']} of {st['texels_covered']}) found no hit and took "
+                        "their nearest neighbour's value (they are 0 in the mask)")
+    if st["texels_covered"] == 0:
+        warnings.append(f"{low_path}: the UV layout covers no texel of the map")
+
+    height_info = None
+    if res.distance is not None:
+        h, height_info = encode_height(res.distance, res.baked, res.world_per_uv)
+    depth = None if height_info is None else height_info["depth"]
+    common = {"source": Path(high_path).name, "low": Path(low_path).name, "version": __version__, "baked": "true"}
+    images: list[tuple[str, np.ndarray, int, dict]] = []
+    if res.normal is not None:
+        meta = dict(common, kind="normal", convention=convention)
+        if depth is not None:
+            meta["depth"] = repr(float(depth))
+        images.append(("normal", encode_normals(res.normal, convention=convention), 16, meta))
+    if res.distance is not None:
+        images.append(("height", h, 16, dict(common, kind="height", depth=repr(float(depth)),
+                                             height_zero=repr(height_info["zero"]),
+                                             height_min=repr(height_info["min"]), height_max=repr(height_info["max"]),
+                                             world_per_uv=repr(res.world_per_uv))))
+    if res.object_normal is not None:
+        images.append(("object-normal", res.object_normal * 0.5 + 0.5, 16, dict(common, kind="object-normal")))
+    if res.ao is not None:
+        images.append(("ao", res.ao, 16, dict(common, kind="ao")))
+    if "mask" in maps:
+        images.append(("mask", res.baked.astype(np.float64), 8, dict(common, kind="mask")))
+
+    t0 = time.perf_counter()
+    made_dir = not out_dir.exists()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BumptoolError(f"cannot create the output folder: {e.strerror or e}", out_dir) from None
+    outputs: list[str] = []
+    try:
+        for name, pixels, bits, meta in images:
+            path = out_dir / map_file(name)
+            write_image(path, pixels, bits=bits, metadata=meta)
+            outputs.append(str(path))
+        from bumptool.gltf import export_gltf
+
+        glb = out_dir / LOW_GLB
+        g = export_gltf(low, glb, normal_map=str(out_dir / map_file("normal")) if res.normal is not None else None,
+                        unwrap="never")
+        outputs.extend(g["outputs"])
+        warnings.extend(w for w in g["warnings"] if "no texture uses the UVs" not in w)
+    except BaseException:
+        for p in outputs:
+            Path(p).unlink(missing_ok=True)
+        if made_dir:
+            import contextlib
+
+            with contextlib.suppress(OSError):
+                out_dir.rmdir()
+        raise
+    seconds["write"] = time.perf_counter() - t0
+    seconds["total"] = time.perf_counter() - t_start
+    return {
+        "inputs": [p for p in (high_path, low_path, cage_path) if p is not None], "outputs": outputs,
+        "warnings": warnings, "seconds": {k: round(v, 6) for k, v in seconds.items()},
+        "maps": list(maps), "convention": convention, "depth": depth,
+        "height": None if height_info is None else {k: height_info[k] for k in ("zero", "min", "max")},
+        "world_per_uv": res.world_per_uv, "high": {"faces": high.face_count, "vertices": high.vertex_count,
+                                                   "normals": high.notes.get("normals")},
+        "low": {"faces": low.face_count, "vertices": low.vertex_count, **info},
+        "bake": {k: v for k, v in st.items() if k != "seconds"}, "bake_seconds": st["seconds"],
+    }
