@@ -21,36 +21,25 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from bumptool.names import (  # noqa: F401 (re-exported)
+    ALPHA_MODES,
+    CHANNEL_CHOICES,
+    EDGE_MODES,
+    HEIGHT_TECHNIQUES,
+    KERNELS,
+    MESH_SUFFIXES,
+    NORMAL_MAP_TECHNIQUES,
+    PARALLAX_TECHNIQUES,
+    PREVIEW_MODES,
+    TECHNIQUES,
+    UNWRAP_MODES,
+    WEIGHTINGS,
+)
+from bumptool.names import NORMAL_CONVENTIONS as CONVENTIONS
 from bumptool.pipeline.diagnostics import Checker as _Checker
 from bumptool.pipeline.diagnostics import SceneError, did_you_mean, key_lines  # noqa: F401 (re-exported)
 
-TECHNIQUES = ("flat", "bump", "emboss", "normal", "parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
-"""Shading techniques a material can ask for (the preview's names, without "reference")."""
-PARALLAX_TECHNIQUES = ("parallax", "offset-limited", "steep", "relief", "pom", "pom-zink")
-"""Techniques that read a packed normal + depth texture."""
-NORMAL_MAP_TECHNIQUES = ("normal",) + PARALLAX_TECHNIQUES
-"""Techniques that shade with a tangent-space normal map (and so need tangents)."""
-HEIGHT_TECHNIQUES = ("bump", "emboss") + PARALLAX_TECHNIQUES
-"""Techniques that cannot work without a height (or depth) map."""
-PREVIEW_MODES = ("used", "all", "none")
-UNWRAP_MODES = ("auto", "force", "never")
-CONVENTIONS = ("opengl", "directx")
-ALPHA_MODES = ("depth", "height")
-EDGE_MODES = ("wrap", "clamp", "mirror")
 DEFAULT_PREVIEW_SIZE = 256
-MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
-
-def _kernels() -> tuple[str, ...]:
-    from bumptool.heightfield import KERNELS  # imports numpy: only when a scene names a kernel
-
-    return tuple(KERNELS)
-
-
-def _weightings() -> tuple[str, ...]:
-    from bumptool.tangents import WEIGHTINGS
-
-    return tuple(WEIGHTINGS)
-
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
@@ -61,13 +50,13 @@ _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
     "previews": ("previews", None),
     "preview_size": ("int+", None),
     "preview_tilt": ("float", None),
-    "kernel": ("str", _kernels),
+    "kernel": ("str", KERNELS),
     "edges": ("str", EDGE_MODES),
     "convention": ("str", CONVENTIONS),
     "alpha": ("str", ALPHA_MODES),
     "bits": ("bits", None),
     "unwrap": ("str", UNWRAP_MODES),
-    "weighting": ("str", _weightings),
+    "weighting": ("str", WEIGHTINGS),
 }
 _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "technique": ("str", TECHNIQUES),
@@ -76,10 +65,10 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "depth_scale": ("relief", None),
     "normal": ("path", None),
     "base_color": ("path", None),
-    "kernel": ("str", _kernels),
+    "kernel": ("str", KERNELS),
     "edges": ("str", EDGE_MODES),
     "invert": ("bool", None),
-    "channel": ("str", ("auto", "r", "g", "b", "a", "luma")),
+    "channel": ("str", CHANNEL_CHOICES),
     "convention": ("str", CONVENTIONS),
     "alpha": ("str", ALPHA_MODES),
     "bits": ("bits", None),
@@ -89,7 +78,7 @@ _MESH_KEYS: dict[str, tuple[str, Any]] = {
     "source": ("path", None),
     "material": ("str", None),
     "unwrap": ("str", UNWRAP_MODES),
-    "weighting": ("str", _weightings),
+    "weighting": ("str", WEIGHTINGS),
     "output": ("str", None),
 }
 _TOP_KEYS = ("defaults", "materials", "meshes")
@@ -190,7 +179,8 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
 
         value = _value(ck, root, key, value, "float+", None)
         if value is not None and value > MAX_DEPTH:
-            return ck.error(key, f"a depth scale is a fraction of the texture width, at most {MAX_DEPTH:g}; found {value!r}")
+            return ck.error(key, f"a depth scale is a fraction of the texture width, at most {MAX_DEPTH:g}; "
+                                 f"found {value!r}")
         return value
     if kind == "depth":
         if isinstance(value, str):
@@ -209,7 +199,8 @@ def _value(ck: _Checker, root: Path, key: tuple[str, ...], value: Any, kind: str
         choices = choices()
     if choices and value not in choices:
         what = "technique" if choices is TECHNIQUES else "value"
-        return ck.error(key, f"unknown {what} {value!r}; expected one of {', '.join(choices)}{did_you_mean(value, choices)}")
+        return ck.error(key, f"unknown {what} {value!r}; expected one of {', '.join(choices)}"
+                             f"{did_you_mean(value, choices)}")
     return value
 
 
@@ -285,7 +276,8 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         if isinstance(raw.get("depth"), str) and depth_map is None:
             continue  # the missing depth map was reported
         if depth_map is not None and raw.get("height") is not None:
-            ck.error(key + ("depth",), "give either height (white = high) or depth (a depth map, white = deep), not both")
+            ck.error(key + ("depth",),
+                     "give either height (white = high) or depth (a depth map, white = deep), not both")
         scale = vals.get("depth_scale") if depth_map is not None else depth_value
         if scale is None:
             scale = vals.get("depth_scale", defaults.depth)
@@ -301,9 +293,11 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
             bits=vals.get("bits", defaults.bits), previews=vals.get("previews"), line=ck.line_of(key),
         )
         if technique in HEIGHT_TECHNIQUES and m.height is None:
-            ck.error(key + ("technique",), f"technique {technique!r} needs a height map (height = \"...\") or a depth map (depth = \"...\")")
+            ck.error(key + ("technique",),
+                     f'technique {technique!r} needs a height map (height = "...") or a depth map (depth = "...")')
         elif technique == "normal" and m.height is None and m.normal is None:
-            ck.error(key + ("technique",), "technique 'normal' needs a normal map (normal = \"...\") or a height map (height = \"...\")")
+            ck.error(key + ("technique",),
+                     """technique 'normal' needs a normal map (normal = "...") or a height map (height = "...")""")
         scene.materials[name] = m
 
     raw_meshes = _table(ck, ("meshes",), data.get("meshes", {}))
@@ -380,5 +374,6 @@ def check_outputs(scene: Scene, outputs: list[tuple[str, str]], out_dir: Path) -
                          f"cycle: this input is an output of the same build ({produced[p]})")
     for mesh in scene.meshes.values():
         if mesh.source in produced:
-            ck.error(("meshes", mesh.name, "source"), f"cycle: this input is an output of the same build ({produced[mesh.source]})")
+            ck.error(("meshes", mesh.name, "source"),
+                     f"cycle: this input is an output of the same build ({produced[mesh.source]})")
     ck.raise_if_any()
