@@ -85,5 +85,8 @@ MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off") + GLTF_SUFFIXES
 MESH_OUTPUT_SUFFIXES = GLTF_SUFFIXES + (".obj", ".ply")
 """Mesh files bumptool writes."""
 
+BAKE_MAPS = ("normal", "height", "object-normal", "ao", "mask")
+"""Maps ``bumptool bake --maps`` writes, in this order (files ``<name>.png``, '-' -> '_')."""
+
 BENCH_SUBJECTS = ("normal", "io", "tangents", "unwrap", "parallax", "build")
 """Every benchmark subject, in the order ``bumptool bench`` runs them (``bumptool/bench/<subject>.py``)."""

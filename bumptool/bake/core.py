@@ -22,13 +22,8 @@ import numpy as np
 
 from bumptool.bake.frames import interpolate, to_tangent_space, viewer_frame
 from bumptool.bake.maps import ao_directions, hemisphere_pattern, world_per_uv
-from bumptool.bake.options import (
-    AO_DISTANCE_FRACTION,
-    DEFAULT_AO_RAYS,
-    DEFAULT_DISTANCE_FRACTION,
-    DEFAULT_SAMPLES,
-    MAP_NAMES,
-)
+from bumptool.bake.options import AO_DISTANCE_FRACTION, DEFAULT_AO_RAYS, DEFAULT_DISTANCE_FRACTION, DEFAULT_SAMPLES
+from bumptool.names import BAKE_MAPS
 
 SAMPLE_CHUNK = 1 << 19
 
@@ -58,7 +53,7 @@ class BakeResult:
     stats: dict = field(default_factory=dict)
 
 
-def bake_arrays(high, low, *, width: int, height: int, maps=MAP_NAMES, max_distance: float | None = None,
+def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_distance: float | None = None,
                 cage_corners: np.ndarray | None = None, samples: int = DEFAULT_SAMPLES, padding: int | None = None,
                 ao_rays: int = DEFAULT_AO_RAYS, ao_distance: float | None = None) -> BakeResult:
     """Bake ``high`` onto ``low`` (both :class:`~bumptool.meshes.Mesh`) into W x H float maps.
@@ -66,7 +61,7 @@ def bake_arrays(high, low, *, width: int, height: int, maps=MAP_NAMES, max_dista
     low : UVs (v up), unit normals and (N, 4) tangents (bitangent = cross(N, T) * w, up
         the image), e.g. from :func:`bumptool.tangents.mesh_with_tangents`.
     high : positions, faces and unit normals (interpolated at the hit).
-    maps : names from :data:`~bumptool.bake.options.MAP_NAMES` ('mask' is always made).
+    maps : names from :data:`~bumptool.names.BAKE_MAPS` ('mask' is always made).
     max_distance : search distance D in model units (default: 5% of the LOW's
         bounding-box diagonal). Ignored with ``cage_corners``: (F_low, 3, 3), the
         cage's position at each corner of each LOW face.

@@ -17,18 +17,10 @@ from typing import Any
 import numpy as np
 
 from bumptool import __version__
-from bumptool.bake.options import (
-    DEFAULT_AO_RAYS,
-    DEFAULT_MAPS,
-    DEFAULT_SAMPLES,
-    DEFAULT_SIZE,
-    MAX_SIZE,
-)
+from bumptool.bake.options import DEFAULT_AO_RAYS, DEFAULT_MAPS, DEFAULT_SAMPLES, DEFAULT_SIZE, MAX_SIZE
 from bumptool.errors import BumptoolError, UsageError
 
 LOW_GLB = "low.glb"
-MISS_WARN_SHARE = 0.0
-"""Any covered texel without a hit is reported (a warning with the share)."""
 
 
 def map_file(name: str) -> str:
@@ -37,8 +29,7 @@ def map_file(name: str) -> str:
 
 
 def _check(size, samples, max_distance, cage, padding, ao_rays, convention, unwrap, low_path):
-    from bumptool.conventions import NORMAL_CONVENTIONS
-    from bumptool.gltf import UNWRAP_MODES
+    from bumptool.names import NORMAL_CONVENTIONS, UNWRAP_MODES
 
     if not (1 <= int(size) <= MAX_SIZE):
         raise UsageError(f"--size must be in 1..{MAX_SIZE}, got {size}")

@@ -18,22 +18,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from bumptool.bake.options import MAP_NAMES
+from bumptool.names import BAKE_MAPS
 
 GOLDEN = 0.6180339887498949
 
 
 def check_maps(maps) -> tuple[str, ...]:
-    """Map names from a list or a comma-separated string, in :data:`MAP_NAMES` order; ValueError if unknown."""
+    """Map names from a list or a comma-separated string, in :data:`BAKE_MAPS` order; ValueError if unknown."""
     if isinstance(maps, str):
         maps = maps.split(",")
     names = {m.strip().lower() for m in maps if m.strip()}
-    unknown = sorted(names - set(MAP_NAMES))
+    unknown = sorted(names - set(BAKE_MAPS))
     if unknown:
-        raise ValueError(f"unknown map {unknown[0]!r}; expected some of {', '.join(MAP_NAMES)}")
+        raise ValueError(f"unknown map {unknown[0]!r}; expected some of {', '.join(BAKE_MAPS)}")
     if not names:
         raise ValueError("no map asked for")
-    return tuple(m for m in MAP_NAMES if m in names)
+    return tuple(m for m in BAKE_MAPS if m in names)
 
 
 def hemisphere_pattern(rays: int) -> np.ndarray:

@@ -1,7 +1,5 @@
-"""The bake's choice names and defaults (import-free, for the CLI's --help)."""
+"""The bake's defaults (import-free, for the CLI's --help); the map names are :data:`bumptool.names.BAKE_MAPS`."""
 
-MAP_NAMES = ("normal", "height", "object-normal", "ao", "mask")
-"""Maps ``bumptool bake --maps`` can write, in this order; file names replace '-' by '_' (``object_normal.png``)."""
 DEFAULT_MAPS = ("normal", "height", "mask")
 DEFAULT_SIZE = 1024
 DEFAULT_SAMPLES = 1

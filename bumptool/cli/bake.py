@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from bumptool.bake.options import (
-    DEFAULT_AO_RAYS,
-    DEFAULT_MAPS,
-    DEFAULT_SAMPLES,
-    DEFAULT_SIZE,
-    MAP_NAMES,
-)
+from bumptool.bake.options import DEFAULT_AO_RAYS, DEFAULT_MAPS, DEFAULT_SAMPLES, DEFAULT_SIZE
 from bumptool.cli.common import finite_float, positive_int
-from bumptool.conventions import NORMAL_CONVENTIONS
-from bumptool.gltf import UNWRAP_MODES
+from bumptool.names import BAKE_MAPS, NORMAL_CONVENTIONS, UNWRAP_MODES
 
 HELP = "bake a high-poly mesh onto a low-poly mesh: normal, height, object-normal, AO and mask maps"
 EXAMPLE = """\
@@ -29,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder: <map>.png for each map, and low.glb (LOW with its tangents and "
                              "the baked normal map)")
     parser.add_argument("--maps", default=",".join(DEFAULT_MAPS), metavar="LIST",
-                        help=f"comma-separated maps: {', '.join(MAP_NAMES)} (default {','.join(DEFAULT_MAPS)})")
+                        help=f"comma-separated maps: {', '.join(BAKE_MAPS)} (default {','.join(DEFAULT_MAPS)})")
     parser.add_argument("--size", type=positive_int, default=DEFAULT_SIZE, metavar="N",
                         help=f"map width and height in texels (default {DEFAULT_SIZE})")
     reach = parser.add_mutually_exclusive_group()
@@ -42,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=positive_int, default=DEFAULT_SAMPLES, metavar="K",
                         help=f"samples per texel, a fixed pattern (default {DEFAULT_SAMPLES}: the centre)")
     parser.add_argument("--padding", type=int, default=None, metavar="P",
-                        help="texels to dilate past the UV islands (default: the whole map, enough for every mip level)")
+                        help="texels to dilate past the UV islands (default: the whole map, enough for every mip)")
     parser.add_argument("--convention", choices=NORMAL_CONVENTIONS, default="opengl",
                         help="normal map green: opengl = up the image (default), directx = down")
     parser.add_argument("--unwrap", choices=UNWRAP_MODES, default="auto",
