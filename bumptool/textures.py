@@ -94,19 +94,36 @@ def banding_warning(image, *, depth: float, path: str) -> str | None:
             f"use a {'16-bit or ' if image.bits < 16 else ''}float height")
 
 
+def recorded_depth(image, depth: float | None) -> float:
+    """``depth`` if given, else the S that a baked height records (``bumptool:kind`` = height, written by
+    ``bumptool bake``: the relief at its true scale), else :data:`DEFAULT_DEPTH`."""
+    if depth is not None:
+        return depth
+    if image.metadata.get("kind") == "height":
+        try:
+            value = float(image.metadata.get("depth", ""))
+        except ValueError:
+            value = math.nan
+        if math.isfinite(value) and value > 0:
+            return value
+    return DEFAULT_DEPTH
+
+
 def _normal_metadata(kind, *, depth, convention, kernel, edges, invert, source):
     return {"kind": kind, "depth": repr(float(depth)), "convention": convention, "kernel": kernel,
             "edges": edges, "invert": str(bool(invert)).lower(), "source": Path(source).name,
             "version": __version__}
 
 
-def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike, *, depth: float = DEFAULT_DEPTH,
+def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
+                    depth: float | None = DEFAULT_DEPTH,
                     kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
                     convention: str = "opengl", bits: int | None = None, channel: str = "auto") -> dict[str, Any]:
     """Write the tangent-space normal map of the heightfield in ``height_path`` to ``out_path``.
 
     n = normalize(-S dh/dx, -S dh/dy, 1) (seed eq. 8; :func:`bumptool.heightfield.height_to_normal`),
-    S = ``depth`` (fraction of the texture width), encoded RGB = n * 0.5 + 0.5 with rounding,
+    S = ``depth`` (fraction of the texture width; None = :func:`recorded_depth`),
+    encoded RGB = n * 0.5 + 0.5 with rounding,
     green up (OpenGL) unless ``convention='directx'``. ``bits``: 8 / 16 / 32 (float),
     default per format (PNG 16). Metadata records depth, convention, kernel, edges.
 
@@ -116,7 +133,8 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
     from bumptool.images import output_bits, read_height, write_image
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
-    _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
+    _check_options(height_path, depth=DEFAULT_DEPTH if depth is None else depth, kernel=kernel, edges=edges,
+                   convention=convention, bits=bits)
     _check_not_input(out_path, [height_path])
     convention = check_convention(convention)
     bits_out = output_bits(out_path, bits)
@@ -124,6 +142,7 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
     warnings: list[str] = []
     with stage("read"):
         h, image = read_height(height_path, channel=channel)
+    depth = recorded_depth(image, depth)
     w = banding_warning(image, depth=depth, path=height_path)
     if w:
         warnings.append(w)
@@ -150,7 +169,8 @@ def make_normal_map(height_path: str | os.PathLike, out_path: str | os.PathLike,
 
 
 def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
-                normal_path: str | os.PathLike | None = None, depth: float = DEFAULT_DEPTH, alpha: str = "depth",
+                normal_path: str | os.PathLike | None = None, depth: float | None = DEFAULT_DEPTH,
+                alpha: str = "depth",
                 kernel: str = DEFAULT_KERNEL, edges: str = "wrap", invert: bool = False,
                 convention: str = "opengl", bits: int | None = None, channel: str = "auto",
                 resize: bool = False) -> dict[str, Any]:
@@ -171,8 +191,10 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     from bumptool.packing import fill_alpha, fill_rgb, resize_bilinear
 
     height_path, out_path = os.fspath(height_path), os.fspath(out_path)
-    _check_options(height_path, depth=depth, kernel=kernel, edges=edges, convention=convention, bits=bits)
-    if not depth > 0:  # recorded for preview/build (which need S > 0); a negative S flips RGB but not alpha
+    _check_options(height_path, depth=DEFAULT_DEPTH if depth is None else depth, kernel=kernel, edges=edges,
+                   convention=convention, bits=bits)
+    # recorded for preview/build (which need S > 0); a negative S flips RGB but not alpha
+    if depth is not None and not depth > 0:
         raise UsageError(f"--depth must be > 0 for a pack, got {depth:g} (use --invert to read the input as depth)",
                          height_path)
     _check_not_input(out_path, [height_path, normal_path])
@@ -188,6 +210,7 @@ def make_packed(height_path: str | os.PathLike, out_path: str | os.PathLike, *,
     resized = False
     with stage("read"):
         h, himage = read_height(height_path, channel=channel)
+        depth = recorded_depth(himage, depth)
         nimage = None
         if normal_path is not None:
             normal_path = os.fspath(normal_path)

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import json
 import struct
 
 import numpy as np
@@ -154,14 +155,28 @@ def test_flat_normal_matches_bumptool_normal_of_the_height(flat_bake, cli):
     d, _codes = flat_bake
     depth = float(read_image(d / "out" / "height.png").metadata["depth"])
     assert float(read_image(d / "out" / "normal.png").metadata["depth"]) == depth
-    r = cli("normal", d / "out" / "height.png", "-o", d / "ref.png", "--depth", repr(depth), "--edges", "clamp")
+    # `bumptool normal` of the baked height takes the depth it records (no --depth given)
+    r = cli("normal", d / "out" / "height.png", "-o", d / "ref.png", "--edges", "clamp", "--json")
     assert r.code == 0, r.err
+    assert json.loads(r.out)["results"]["depth"] == depth
     baked = decode_normal(read_png(d / "out" / "normal.png"))
     ref = decode_normal(read_png(d / "ref.png"))
     err = angle_deg(baked, ref)[4:-4, 4:-4]
     assert err.mean() < 0.5 and np.percentile(err, 99) < 2.0, (err.mean(), np.percentile(err, 99))
     # and the normals are tilted (the test is not flat against flat): the relief slopes by several degrees
     assert angle_deg(ref, np.array([0.0, 0.0, 1.0]))[4:-4, 4:-4].mean() > 3.0
+
+
+def test_pack_takes_the_baked_depth_as_it_is(flat_bake, cli):
+    from bumptool.images import read_image
+
+    d, _ = flat_bake
+    depth = float(read_image(d / "out" / "height.png").metadata["depth"])
+    r = cli("pack", d / "out" / "height.png", "--normal", d / "out" / "normal.png", "-o", d / "packed.png", "--json")
+    assert r.code == 0, r.err
+    rep = json.loads(r.out)
+    assert rep["results"]["depth"] == depth and rep["warnings"] == []
+    assert float(read_image(d / "packed.png").metadata["depth"]) == depth
 
 
 def test_directx_flips_green_only(flat_bake, cli, tmp_path):
@@ -308,16 +323,12 @@ def test_low_without_uvs_is_unwrapped_or_refused(tmp_path, cli):
     r = cli("bake", tmp_path / "high.ply", tmp_path / "low.obj", "-o", tmp_path / "auto", "--size", "64",
             "--max-distance", "0.1", "--json")
     assert r.code == 0, r.err
-    import json
-
     rep = json.loads(r.out)
     assert rep["results"]["low"]["unwrapped"] is True and rep["results"]["bake"]["texels_missed"] == 0
     assert read_glb(tmp_path / "auto" / "low.glb")[3].shape[1] == 2  # the unwrapped LOW, with its UVs
 
 
 def test_high_that_does_not_enclose_low_warns_with_the_miss_share(tmp_path, cli):
-    import json
-
     write_ply(bumpy_sphere(60, 120), tmp_path / "high.ply")
     low = mirrored_sphere(8, 16)
     low.positions = low.positions * np.array([1.0, 1.3, 1.0])  # poles poke out of HIGH by 0.3

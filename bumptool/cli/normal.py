@@ -18,7 +18,8 @@ bumptool normal 'samples/textures/*_height.png' -o 'out/{stem}_normal.png' -j 2 
 def add_relief_options(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``normal`` and ``pack``: how the height becomes a normal."""
     parser.add_argument("--depth", type=finite_float, default=None, metavar="S",
-                        help=f"relief depth as a fraction of the texture width (UV units), default {DEFAULT_DEPTH}")
+                        help="relief depth as a fraction of the texture width (UV units); default: the depth a height "
+                             f"from `bumptool bake` records, else {DEFAULT_DEPTH}")
     parser.add_argument("--depth-world", type=finite_float, default=None, metavar="D",
                         help="physical relief depth (any unit); with --width-world gives S = D / W")
     parser.add_argument("--width-world", type=finite_float, default=None, metavar="W",
@@ -80,13 +81,14 @@ def run(args: argparse.Namespace) -> int:
 
     from bumptool.textures import make_normal_map
 
-    depth = resolve_depth(args)
+    given = any(v is not None for v in (args.depth, args.depth_world, args.width_world))
+    depth = resolve_depth(args) if given else None  # None: a baked height's recorded depth, else the default
 
     def work(inp: str, out: str, report) -> None:
         ensure_folder(out)
         res = make_normal_map(inp, out, depth=depth, kernel=args.kernel, edges=args.edges, invert=args.invert,
                               convention=args.convention, bits=args.bits, channel=args.channel)
-        report.options["depth"] = depth
+        report.options["depth"] = res["depth"]
         report.outputs = res.pop("outputs")
         report.seconds.update(res.pop("seconds"))
         for w in res.pop("warnings"):

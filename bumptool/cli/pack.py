@@ -39,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from bumptool.errors import UsageError
     from bumptool.textures import make_packed
 
-    depth = resolve_depth(args)
+    given = any(v is not None for v in (args.depth, args.depth_world, args.width_world))
+    depth = resolve_depth(args) if given else None  # None: a baked height's recorded depth, else the default
     if args.normal is not None and is_batch(args.inputs, args.output):
         raise UsageError("--normal takes one HEIGHT, not a batch")
 
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         res = make_packed(inp, out, normal_path=args.normal, depth=depth, alpha=args.alpha, kernel=args.kernel,
                           edges=args.edges, invert=args.invert, convention=args.convention, bits=args.bits,
                           channel=args.channel, resize=args.resize)
-        report.options["depth"] = depth
+        report.options["depth"] = res["depth"]
         report.inputs = res.pop("inputs")
         report.outputs = res.pop("outputs")
         report.seconds.update(res.pop("seconds"))
