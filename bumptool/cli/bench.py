@@ -11,7 +11,7 @@ from pathlib import Path
 
 from bumptool.names import BENCH_SUBJECTS as SUBJECTS
 
-HELP = "benchmark run time against error (normal, io, tangents, unwrap, parallax, build)"
+HELP = f"benchmark run time against error ({', '.join(SUBJECTS)})"
 EXAMPLE = """
 bumptool bench --quick -o bench-out                 # CI smoke run, < 60 s
 bumptool bench -o bench-out --only normal parallax  # full sweeps of two subjects
