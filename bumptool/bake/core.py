@@ -5,7 +5,8 @@ surface point P, its viewer frame (t, b, n) (:mod:`bumptool.bake.frames`) and,
 with a cage, the cage's matching point C are interpolated. A ray is cast
 
 * without a cage: from P along +n and along -n, up to the search distance D;
-  the nearest HIGH hit in front or behind wins (:func:`bumptool.bake.rays.nearest_hits`);
+  the nearest HIGH hit in front or behind wins, ties to the front
+  (:func:`bumptool.bake._kernels.nearest_refined`);
 * with a cage: from C toward P, up to twice |P - C| (through the LOW and as far
   behind it); the first hit wins, its signed distance is |P - C| - t.
 
@@ -70,7 +71,7 @@ def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_dista
     """
     from bumptool.bake.padding import default_padding, dilate, nearest_source
     from bumptool.bake.raster import rasterise_uv
-    from bumptool.bake.rays import HighScene, nearest_hits
+    from bumptool.bake.rays import HighScene
 
     maps = tuple(maps)
     t_start = time.perf_counter()
@@ -97,10 +98,14 @@ def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_dista
     t0 = time.perf_counter()
     scene = HighScene(high.positions, high.faces, origin)
     seconds["scene"] = time.perf_counter() - t0
-    hn = np.asarray(high.normals, np.float64)
+    from bumptool.bake import _kernels as kern
+
+    hn = np.ascontiguousarray(high.normals, dtype=np.float64)
     hf = np.asarray(high.faces, np.int64)
     faces_low = np.asarray(low.faces, np.int64)
-    pos_low = lp - origin
+    pos_low = np.ascontiguousarray(lp - origin)
+    low_n = np.ascontiguousarray(low.normals, dtype=np.float64)
+    low_t = np.ascontiguousarray(low.tangents, dtype=np.float64)
     want_normal, want_height = "normal" in maps, "height" in maps
     want_obj, want_ao = "object-normal" in maps, "ao" in maps
     hits = np.zeros(n_texels)
@@ -120,13 +125,33 @@ def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_dista
         f = flat_face[ids].astype(np.int64)
         b = flat_bary[ids]
         texel = ids // k
-        p = interpolate(pos_low, faces_low, f, b)
-        t, bt, n = viewer_frame(low.normals, low.tangents, faces_low, f, b)
         if cage is None:
-            prim, d = nearest_hits(scene, p, n, max_distance)
+            # compiled: LOW frames, two Embree rays, float64 refinement and HIGH's normal
+            ns = len(f)
+            p, t, bt, n = (np.empty((ns, 3)) for _ in range(4))
+            kern.low_frames(f, np.ascontiguousarray(b), pos_low, low_n, low_t, faces_low, p, t, bt, n)
+            o32 = p.astype(np.float32)
+            d32 = n.astype(np.float32)
+            pf, tf = scene.raw_hits(o32, d32, max_distance)
+            pb, tb = scene.raw_hits(o32, -d32, max_distance)
+            prim = np.empty(ns, np.int64)
+            d = np.empty(ns)
+            point = np.zeros((ns, 3))
+            nh_all = np.zeros((ns, 3))
+            kern.nearest_refined(p, n, pf, tf, pb, tb, scene.positions, scene.faces, hn, prim, d, point, nh_all)
             hit = prim >= 0
-            point = p + np.nan_to_num(d)[:, None] * n
+            nh = nh_all[hit]
+            tx = texel[hit]
+            hits += np.bincount(tx, minlength=n_texels)
+            if want_normal:
+                v = np.empty((int(hit.sum()), 3))
+                kern.tangent_space(nh, t[hit], bt[hit], n[hit], v)
+                for axis in range(3):
+                    sum_n[:, axis] += np.bincount(tx, weights=v[:, axis], minlength=n_texels)
         else:
+            p = interpolate(pos_low, faces_low, f, b)
+            t, bt, n = viewer_frame(low.normals, low.tangents, faces_low, f, b)
+            # cage: a ray from the cage point toward LOW, first hit (numpy)
             b1, b2 = b[:, 0:1], b[:, 1:2]
             c = cage[f, 0] * (1.0 - b1 - b2) + cage[f, 1] * b1 + cage[f, 2] * b2
             ray = p - c
@@ -139,16 +164,16 @@ def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_dista
             hit = prim >= 0
             d = np.where(hit, length - tt, np.nan)
             point = c + np.where(hit, tt, 0.0)[:, None] * direction
-        hp = prim[hit]
-        hb = scene.barycentrics(hp, point[hit])
-        nh = interpolate(hn, hf, hp, hb)
-        nh = nh / np.maximum(np.linalg.norm(nh, axis=1, keepdims=True), 1e-300)
-        tx = texel[hit]
-        hits += np.bincount(tx, minlength=n_texels)
-        if want_normal:
-            v = to_tangent_space(nh, t[hit], bt[hit], n[hit])
-            for axis in range(3):
-                sum_n[:, axis] += np.bincount(tx, weights=v[:, axis], minlength=n_texels)
+            hp = prim[hit]
+            hb = scene.barycentrics(hp, point[hit])
+            nh = interpolate(hn, hf, hp, hb)
+            nh = nh / np.maximum(np.linalg.norm(nh, axis=1, keepdims=True), 1e-300)
+            tx = texel[hit]
+            hits += np.bincount(tx, minlength=n_texels)
+            if want_normal:
+                v = to_tangent_space(nh, t[hit], bt[hit], n[hit])
+                for axis in range(3):
+                    sum_n[:, axis] += np.bincount(tx, weights=v[:, axis], minlength=n_texels)
         if want_height:
             sum_d += np.bincount(tx, weights=d[hit], minlength=n_texels)
         if want_obj:

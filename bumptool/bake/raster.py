@@ -2,9 +2,9 @@
 
 Texel (row i, column j) of an H x W map covers u in [j/W, (j+1)/W] and v in
 [1 - (i+1)/H, 1 - i/H] (v up, row 0 at the top: docs/conventions.md). Its K
-samples sit at fixed offsets inside it (:func:`sample_offsets`: the centre for
-K = 1, else the first K points of the R2 low-discrepancy sequence), the same
-in every texel, so the result is deterministic.
+samples sit at fixed offsets inside it (:func:`sample_offsets`: K points of the
+R2 low-discrepancy sequence centred on the texel, the centre itself for K = 1),
+the same in every texel, so the result is deterministic.
 
 A sample belongs to the first triangle (lowest face index) whose UV triangle
 contains it; a sample that no triangle contains takes the nearest triangle
@@ -38,16 +38,14 @@ MAX_EXTRAPOLATION = 1.0
 def sample_offsets(k: int) -> np.ndarray:
     """(K, 2) sample offsets inside a texel, in [0, 1)^2 texel units (x right, y down the rows).
 
-    K = 1 is the texel centre (0.5, 0.5); K > 1 the R2 sequence
-    frac(0.5 + n * (1/g, 1/g^2)), n = 1..K, g the plastic number: well spread for
-    any K, deterministic.
+    frac(0.5 + m * (1/g, 1/g^2)) for m = -(K-1)/2 ... (K-1)/2 in steps of 1, g the plastic
+    number (the R2 low-discrepancy sequence, centred): well spread for any K and point-symmetric
+    about the texel centre, so the samples' mean is the centre (K = 1 is the centre itself).
     """
     if k < 1:
         raise ValueError(f"samples per texel must be >= 1, got {k}")
-    if k == 1:
-        return np.array([[0.5, 0.5]])
-    n = np.arange(1, k + 1, dtype=np.float64)[:, None]
-    return np.mod(0.5 + n * np.array([1.0 / PLASTIC, 1.0 / PLASTIC ** 2]), 1.0)
+    m = np.arange(k, dtype=np.float64)[:, None] - (k - 1) / 2.0
+    return np.mod(0.5 + m * np.array([1.0 / PLASTIC, 1.0 / PLASTIC ** 2]), 1.0)
 
 
 def _kernel():

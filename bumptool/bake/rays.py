@@ -40,16 +40,32 @@ class HighScene:
         self._scene = rtcore_scene.EmbreeScene(robust=True)
         self._mesh = mesh_construction.TriangleMesh(self._scene, self.positions.astype(np.float32),
                                                     self.faces.astype(np.int32))
-        # float64 face planes for the refinement
-        p = self.positions
-        f = self.faces
-        self._v0 = p[f[:, 0]]
-        self._e1 = p[f[:, 1]] - self._v0
-        self._e2 = p[f[:, 2]] - self._v0
-        self._normal = np.cross(self._e1, self._e2)
+        self._planes = None
         self.rays = 0
         self.seconds = 0.0
         self.build_seconds = time.perf_counter() - t0
+
+    def _face_planes(self):
+        """(v0, e1, e2, e1 x e2) per face, float64 (made on first use: the compiled path does not need them)."""
+        if self._planes is None:
+            p, f = self.positions, self.faces
+            v0 = p[f[:, 0]]
+            e1, e2 = p[f[:, 1]] - v0, p[f[:, 2]] - v0
+            self._planes = (v0, e1, e2, np.cross(e1, e2))
+        return self._planes
+
+    def raw_hits(self, origins, directions, tfar) -> tuple[np.ndarray, np.ndarray]:
+        """Embree's answer as it is: ``(prim (R,) int64, -1 = miss; tfar (R,) float64)``, in chunks."""
+        n = len(origins)
+        prim = np.empty(n, np.int64)
+        t = np.empty(n)
+        tfar = np.broadcast_to(np.asarray(tfar, np.float64), (n,))
+        for s in range(0, n, CHUNK):
+            e = min(s + CHUNK, n)
+            out = self._run(origins[s:e], directions[s:e], tfar[s:e])
+            prim[s:e] = out["primID"]
+            t[s:e] = out["tfar"]
+        return prim, t
 
     def _run(self, origins, directions, tfar, query="INTERSECT"):
         o = np.ascontiguousarray(origins, dtype=np.float32)
@@ -86,9 +102,10 @@ class HighScene:
             if hit.any():
                 idx = np.flatnonzero(hit) + s
                 pf = pid[hit]
-                nrm = self._normal[pf]
+                v0, _e1, _e2, normal = self._face_planes()
+                nrm = normal[pf]
                 den = np.einsum("ij,ij->i", nrm, directions[idx])
-                num = np.einsum("ij,ij->i", nrm, self._v0[pf] - origins[idx])
+                num = np.einsum("ij,ij->i", nrm, v0[pf] - origins[idx])
                 with np.errstate(divide="ignore", invalid="ignore"):
                     tt = num / den
                 # a ray grazing its triangle's plane keeps Embree's distance
@@ -111,8 +128,9 @@ class HighScene:
 
     def barycentrics(self, prim, points) -> np.ndarray:
         """(R, 2) float64 weights of corners 1 and 2 of triangle ``prim`` at ``points`` (re-centred), clamped."""
-        e1, e2 = self._e1[prim], self._e2[prim]
-        q = np.asarray(points, np.float64) - self._v0[prim]
+        v0, e1, e2, _n = self._face_planes()
+        e1, e2 = e1[prim], e2[prim]
+        q = np.asarray(points, np.float64) - v0[prim]
         d11 = np.einsum("ij,ij->i", e1, e1)
         d12 = np.einsum("ij,ij->i", e1, e2)
         d22 = np.einsum("ij,ij->i", e2, e2)
@@ -126,17 +144,3 @@ class HighScene:
         b2 = np.clip(b2, 0.0, 1.0 - b1)
         return np.stack([b1, b2], axis=1)
 
-
-def nearest_hits(scene: HighScene, origins, directions, max_distance: float):
-    """The nearest hit along +direction or -direction within ``max_distance``: ``(prim, signed_t)``.
-
-    Two rays per point. signed_t > 0 in front (along +direction), < 0 behind;
-    a tie goes to the front. prim -1 (and t nan) where neither ray hits.
-    """
-    pf, tf = scene.first_hit(origins, directions, max_distance)
-    pb, tb = scene.first_hit(origins, -np.asarray(directions), max_distance)
-    front = (pf >= 0) & ((pb < 0) | (tf <= tb))
-    back = ~front & (pb >= 0)
-    prim = np.where(front, pf, np.where(back, pb, -1))
-    t = np.where(front, tf, np.where(back, -tb, np.nan))
-    return prim, t
