@@ -419,3 +419,24 @@ def test_bad_input_is_one_line(pair, cli, case, args, code, message):
     assert r.code == code, (case, r.err)
     assert r.err.count("\n") == 1 and r.err.startswith("bumptool: error: ") and message in r.err, (case, r.err)
     assert "Traceback" not in r.err and not (pair / "out").exists()
+
+
+def test_cage_bake_agrees_with_the_normal_rays(tmp_path, cli):
+    """A cage (LOW scaled out by 8 %, same faces): rays from the cage toward LOW find the same relief."""
+    from bumptool.meshes import Mesh
+
+    write_ply(bumpy_sphere(100, 200), tmp_path / "high.ply")
+    low = mirrored_sphere(12, 24)
+    write_obj(low, tmp_path / "low.obj")
+    write_obj(Mesh(low.positions * 1.08, low.faces, low.normals, low.uvs), tmp_path / "cage.obj")
+    for name, extra in (("rays", ["--max-distance", "0.1"]), ("cage", ["--cage", str(tmp_path / "cage.obj")])):
+        r = cli("bake", tmp_path / "high.ply", tmp_path / "low.obj", "-o", tmp_path / name, "--size", "128",
+                "--maps", "normal,height,mask", *extra, "--json")
+        assert r.code == 0, r.err
+        assert json.loads(r.out)["results"]["bake"]["texels_missed"] == 0
+    mask = read_png(tmp_path / "rays" / "mask.png")[..., 0] == 255
+    a = decode_normal(read_png(tmp_path / "rays" / "normal.png"))[mask]
+    b = decode_normal(read_png(tmp_path / "cage" / "normal.png"))[mask]
+    diff = angle_deg(a, b)
+    assert diff.mean() < 0.2 and np.percentile(diff, 99) < 1.0, (diff.mean(), np.percentile(diff, 99))
+    assert angle_deg(a, np.array([0.0, 0.0, 1.0])).mean() > 3.0  # relief to agree on

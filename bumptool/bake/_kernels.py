@@ -133,9 +133,12 @@ def nearest_refined(P, N, prim_f, tfar_f, prim_b, tfar_b, hpos, hfaces, hnrm, pr
 
 
 @njit(cache=True, parallel=True)
-def tangent_space(world, T, B, N, out):
-    """The unit (x, y, z) with normalize(x t + y b + z n) = world (Cramer's rule), per sample; +Z if singular."""
+def tangent_space(world, T, B, N, prim, out):
+    """The unit (x, y, z) with normalize(x t + y b + z n) = world (Cramer's rule), per sample with prim >= 0;
+    +Z if the frame is singular."""
     for s in prange(world.shape[0]):
+        if prim[s] < 0:
+            continue
         # rows of the inverse: b x n, n x t, t x b, over det = t . (b x n)
         bcx = B[s, 1] * N[s, 2] - B[s, 2] * N[s, 1]
         bcy = B[s, 2] * N[s, 0] - B[s, 0] * N[s, 2]
@@ -159,3 +162,20 @@ def tangent_space(world, T, B, N, out):
         out[s, 0] = x / ln
         out[s, 1] = y / ln
         out[s, 2] = z / ln
+
+
+@njit(cache=True)
+def accumulate(texel, prim, dist, v, nh, hits, sum_n, sum_d, sum_o, want_n, want_d, want_o):
+    """Add each hit sample to its texel's sums, sequentially in sample order (so the sums are deterministic)."""
+    for s in range(texel.shape[0]):
+        if prim[s] < 0:
+            continue
+        t = texel[s]
+        hits[t] += 1.0
+        if want_d:
+            sum_d[t] += dist[s]
+        for k in range(3):
+            if want_n:
+                sum_n[t, k] += v[s, k]
+            if want_o:
+                sum_o[t, k] += nh[s, k]

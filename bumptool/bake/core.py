@@ -29,6 +29,15 @@ from bumptool.names import BAKE_MAPS
 SAMPLE_CHUNK = 1 << 19
 
 
+def _add(total: np.ndarray, texel: np.ndarray, weights: np.ndarray | None = None) -> None:
+    """total[texel] += weights (1 each if None), summed in sample order; ``texel`` is sorted, so only
+    the span it covers is touched."""
+    if not len(texel):
+        return
+    lo, hi = int(texel[0]), int(texel[-1]) + 1
+    total[lo:hi] += np.bincount(texel - lo, weights=weights, minlength=hi - lo)
+
+
 @dataclass
 class BakeResult:
     """Float maps of one bake, (H, W[, 3]) with row 0 the top row, and what the bake measured.
@@ -139,15 +148,15 @@ def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_dista
             point = np.zeros((ns, 3))
             nh_all = np.zeros((ns, 3))
             kern.nearest_refined(p, n, pf, tf, pb, tb, scene.positions, scene.faces, hn, prim, d, point, nh_all)
-            hit = prim >= 0
-            nh = nh_all[hit]
-            tx = texel[hit]
-            hits += np.bincount(tx, minlength=n_texels)
+            v = np.zeros((ns, 3))
             if want_normal:
-                v = np.empty((int(hit.sum()), 3))
-                kern.tangent_space(nh, t[hit], bt[hit], n[hit], v)
-                for axis in range(3):
-                    sum_n[:, axis] += np.bincount(tx, weights=v[:, axis], minlength=n_texels)
+                kern.tangent_space(nh_all, t, bt, n, prim, v)
+            kern.accumulate(texel, prim, d, v, nh_all, hits, sum_n if want_normal else v, sum_d if want_height
+                            else d, sum_o if want_obj else v, want_normal, want_height, want_obj)
+            hit = prim >= 0
+            if want_ao:
+                nh = nh_all[hit]
+                tx = texel[hit]
         else:
             p = interpolate(pos_low, faces_low, f, b)
             t, bt, n = viewer_frame(low.normals, low.tangents, faces_low, f, b)
@@ -169,21 +178,21 @@ def bake_arrays(high, low, *, width: int, height: int, maps=BAKE_MAPS, max_dista
             nh = interpolate(hn, hf, hp, hb)
             nh = nh / np.maximum(np.linalg.norm(nh, axis=1, keepdims=True), 1e-300)
             tx = texel[hit]
-            hits += np.bincount(tx, minlength=n_texels)
+            _add(hits, tx)
             if want_normal:
                 v = to_tangent_space(nh, t[hit], bt[hit], n[hit])
                 for axis in range(3):
-                    sum_n[:, axis] += np.bincount(tx, weights=v[:, axis], minlength=n_texels)
-        if want_height:
-            sum_d += np.bincount(tx, weights=d[hit], minlength=n_texels)
-        if want_obj:
-            for axis in range(3):
-                sum_o[:, axis] += np.bincount(tx, weights=nh[:, axis], minlength=n_texels)
+                    _add(sum_n[:, axis], tx, v[:, axis])
+            if want_height:
+                _add(sum_d, tx, d[hit])
+            if want_obj:
+                for axis in range(3):
+                    _add(sum_o[:, axis], tx, nh[:, axis])
         if want_ao:
             dirs = ao_directions(nh, tx, pattern).reshape(-1, 3)
             starts = np.repeat(point[hit] + offset * nh, len(pattern), axis=0)
             occ = scene.occluded(starts, dirs, ao_distance).reshape(-1, len(pattern))
-            sum_ao += np.bincount(tx, weights=1.0 - occ.mean(axis=1), minlength=n_texels)
+            _add(sum_ao, tx, 1.0 - occ.mean(axis=1))
     seconds["rays"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
