@@ -25,21 +25,13 @@ import numpy as np
 
 from bumptool import __version__
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.fileio import atomic_output
+from bumptool.fileio import atomic_output, write_bytes_atomic
 
 FIXED_DATETIME = "1970:01:01 00:00:00"
 """Stamped into every output instead of the wall clock, for byte-identical reruns."""
 
 PNG_COMPRESSION_LEVEL = 1
-"""zlib level for PNG output. Measured (docs/benchmarks.md, io): on a 4096^2 16-bit normal map
-level 1 writes 2.9-3.7x faster than level 6 for a 1.4x larger file on smooth content, and the
-same size on detailed content (16-bit low bits do not compress); level 9 took 5.6x level 6's
-time for a 0.6 % larger file."""
-
-PNG_FILTER = 32
-"""libpng row filter for PNG output (``png:filter``: 8 none, 16 sub, 32 up, 64 avg, 128 paeth,
-248 = try all per row). On 16-bit normal maps "up" was 1.6-2.4x faster than 248, with 12-17 %
-smaller files on smooth content and 1.5 % larger ones on noisy content; docs/benchmarks.md (io)."""
+"""ISA-L deflate level (0-3) for PNG output (``bumptool.png``, which says how it was chosen)."""
 
 CHANNELS = ("r", "g", "b", "a", "luma")
 REC709_LUMA = (0.2126, 0.7152, 0.0722)
@@ -275,8 +267,7 @@ def quantize(pixels: np.ndarray, bits: int) -> np.ndarray:
 
 def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None = None,
                 metadata: dict[str, object] | None = None, make_dirs: bool = False,
-                compression_level: int | None = None, png_filter: int | None = None,
-                colorspace: str = "raw") -> int:
+                compression_level: int | None = None, colorspace: str = "raw") -> int:
     """Write (H, W) or (H, W, C) pixels to ``path`` atomically as raw (linear) data.
 
     pixels : float in [0, 1] (quantised with rounding for integer formats), or
@@ -286,14 +277,21 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     metadata : values stored as ``bumptool:<key>`` attributes and as JSON in ImageDescription.
     colorspace : "raw" (default: data textures, never colour-converted) or "srgb" for
         colour textures such as base colour; only the tag changes, never the values.
-    compression_level, png_filter : PNG only; override :data:`PNG_COMPRESSION_LEVEL` / :data:`PNG_FILTER`.
+    compression_level : PNG only; ISA-L level 0-3, overrides :data:`PNG_COMPRESSION_LEVEL`.
+
+    PNG is encoded by :func:`bumptool.png.encode_png` (the project's one PNG
+    encoder) with the same chunks libpng would write for these attributes:
+    tIME, tEXt ``Software``, ``bumptool:*`` and ``Description`` (OIIO's
+    ImageDescription), and sRGB/gAMA/cHRM for ``colorspace="srgb"``. Other
+    formats go through OIIO.
 
     Returns the bits written. Raises BumptoolError if the file cannot be written.
     """
-    oiio = _oiio()
     path = os.fspath(path)
     fmt = format_for_path(path)
     bits = output_bits(path, bits)
+    if colorspace not in ("raw", "srgb"):
+        raise ValueError(f"colorspace must be 'raw' or 'srgb', got {colorspace!r}")
     if Path(path).is_dir():
         raise BumptoolError("output is a folder, not a file", path)
     px = np.asarray(pixels)
@@ -301,38 +299,32 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
         px = px[:, :, None]
     if px.ndim != 3 or px.shape[0] == 0 or px.shape[1] == 0:
         raise BumptoolError(f"cannot write an image of shape {px.shape}", path)
-    h, w, c = px.shape
+    meta = {"colorspace": colorspace, **(metadata or {})}
+    description = _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True)
+    if fmt == "png":
+        return _write_png(path, px, bits, meta, description, make_dirs=make_dirs, colorspace=colorspace,
+                          level=PNG_COMPRESSION_LEVEL if compression_level is None else compression_level)
+    oiio = _oiio()
     if fmt == "openexr" or bits == 32:
         oiio_type = oiio.HALF if (fmt == "openexr" and bits == 16) else oiio.FLOAT
         data = np.ascontiguousarray(px, dtype=np.float16 if oiio_type == oiio.HALF else np.float32)
     else:
-        want = np.uint8 if bits == 8 else np.uint16
-        if px.dtype == want:
-            data = np.ascontiguousarray(px)
-        elif px.dtype.kind in "ui":
-            raise BumptoolError(f"integer pixels of {px.dtype} cannot be written as {bits}-bit", path)
-        else:
-            data = quantize(px, bits)
+        data = _integer_codes(px, bits, path)
         oiio_type = oiio.UINT8 if bits == 8 else oiio.UINT16
+    h, w, c = px.shape
     spec = oiio.ImageSpec(w, h, c, oiio_type)
     spec.channelnames = _channel_names(c)
     if c in (2, 4):
         spec.alpha_channel = c - 1
     spec.attribute("oiio:UnassociatedAlpha", 1)
-    if colorspace not in ("raw", "srgb"):
-        raise ValueError(f"colorspace must be 'raw' or 'srgb', got {colorspace!r}")
     spec.attribute("oiio:ColorSpace", "Raw" if colorspace == "raw" else "sRGB")
     spec.attribute("DateTime", FIXED_DATETIME)
     spec.attribute("Software", f"bumptool {__version__}")
-    if fmt == "png":
-        spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL if compression_level is None else compression_level)
-        spec.attribute("png:filter", PNG_FILTER if png_filter is None else png_filter)
-    elif fmt in ("tiff", "openexr"):
+    if fmt in ("tiff", "openexr"):
         spec.attribute("compression", "zip")
-    meta = {"colorspace": colorspace, **(metadata or {})}
     for key, value in meta.items():
         spec.attribute(_META_PREFIX + key, str(value))
-    spec.attribute("ImageDescription", _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True))
+    spec.attribute("ImageDescription", description)
     with atomic_output(path, make_dirs=make_dirs) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
@@ -344,6 +336,35 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
                 raise BumptoolError(f"cannot write pixels ({_first_line(out.geterror())})", path)
         finally:
             out.close()
+    return bits
+
+
+def _integer_codes(px: np.ndarray, bits: int, path: str) -> np.ndarray:
+    """uint8/uint16 codes of ``bits`` for float pixels (rounded by :func:`quantize`) or matching integers."""
+    want = np.uint8 if bits == 8 else np.uint16
+    if px.dtype == want:
+        return np.ascontiguousarray(px)
+    if px.dtype.kind in "uib":
+        raise BumptoolError(f"integer pixels of {px.dtype} cannot be written as {bits}-bit", path)
+    return quantize(px, bits)
+
+
+def _write_png(path: str, px: np.ndarray, bits: int, meta: dict[str, object], description: str, *,
+               make_dirs: bool, colorspace: str, level: int) -> int:
+    """The PNG branch of :func:`write_image`: bumptool.png's encoder, atomic checked write."""
+    from bumptool.png import encode_png
+
+    if px.shape[2] > 4:
+        raise BumptoolError(f"PNG holds 1-4 channels, not {px.shape[2]}", path)
+    text = [("Software", f"bumptool {__version__}"),
+            *((_META_PREFIX + k, str(v)) for k, v in meta.items()),
+            ("Description", description)]
+    data = encode_png(_integer_codes(px, bits, path), bits=bits, text=text, srgb=colorspace == "srgb",
+                      datetime=FIXED_DATETIME, level=level)
+    try:
+        write_bytes_atomic(path, data, make_dirs=make_dirs)
+    except OSError as e:  # a full disk, a read-only or special folder: one error line, never exit 0
+        raise BumptoolError(f"cannot write ({e.strerror or e})", path) from None
     return bits
 
 

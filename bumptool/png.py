@@ -1,31 +1,165 @@
-"""PNG encoding: the one PNG encoder of the project (deterministic bytes)."""
+"""PNG encoding: the one PNG encoder of the project (deterministic bytes).
+
+Every PNG bumptool writes, files (``images.write_image``) and glTF-embedded
+images alike, comes from :func:`encode_png`: the "up" row filter in numpy,
+then deflate through ISA-L (``isal``) at level 1. Measured on this machine
+(docs/benchmarks.md, io): on a 4096^2 8-bit normal map ISA-L level 1 deflates
+in 0.075 s where zlib level 1 (libpng's, through OIIO) takes 1.2 s and
+libdeflate level 1 0.43 s, for the same size within 0.1 %.
+
+Why "up" for every row: over the five PNG filters, "paeth" gives 5-7 %
+smaller 8-bit normal maps but 16 % larger 16-bit ones on smooth content, and
+the usual per-row heuristic (minimum sum of absolute differences) picks paeth
+there too; "up" is the best or within 7 % everywhere and costs one subtract.
+
+Bytes are a pure function of the pixels, bits, text, colour tag and level:
+no clock, no thread count. ISA-L's output can differ between CPU families
+(its x86 code paths agree from SSE4.2 up; a build without them, or ARM, may
+pick other matches): same machine, same bytes.
+
+Deflate is one serial one-shot call. Parallel deflate of row bands was
+measured and dropped: the only python-isal interface that can end a band
+without the final-block bit (``compressobj`` + full flush) ran at 0.20-0.24 s
+for the 4096^2 8-bit normal map where the one-shot call takes 0.10-0.11 s, so
+two threads on two cores would at best tie the serial call.
+
+Chunks written: IHDR; for sRGB colour data sRGB, gAMA and cHRM (what libpng
+writes for an sRGB tag); tIME (the fixed date); one tEXt per text entry
+(iTXt, UTF-8, where a value is not ASCII); IDAT; IEND.
+"""
 
 from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Iterable
 
 import numpy as np
 
+SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
-def encode_png(pixels: np.ndarray, *, bits: int = 8) -> bytes:
-    """Encode (H, W) or (H, W, C) floats in [0, 1] (C = 1, 3 or 4) as PNG bytes (deterministic).
+LEVEL = 1
+"""ISA-L deflate level (0-3) of every PNG: level 1 measured as fast as 2 and 0.4-2x faster than 3 for
+the same size within 0.1 % on 4096^2 normal maps; level 0 is 40 % larger."""
 
-    Rounds to the nearest code; ``bits`` is 8 or 16. zlib level 6, no
-    ancillary chunks: same pixels, same bytes.
+_COLOUR_TYPE = {1: 0, 2: 4, 3: 2, 4: 6}  # channels -> PNG colour type (gray, gray+alpha, RGB, RGBA)
+
+_SRGB_CHUNKS = (  # what libpng writes for an sRGB tag: intent, gamma 1/2.2, Rec.709 primaries + D65
+    (b"sRGB", b"\x00"),
+    (b"gAMA", struct.pack(">I", 45455)),
+    (b"cHRM", struct.pack(">8I", 31270, 32900, 64000, 33000, 30000, 60000, 15000, 6000)),
+)
+
+
+def chunk(kind: bytes, data: bytes) -> bytes:
+    """One PNG chunk: length, type, data, CRC-32 of type + data."""
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
+
+
+def to_codes(pixels: np.ndarray, bits: int) -> np.ndarray:
+    """(H, W, C) unsigned codes of ``bits`` (8 or 16): integer input as it is, floats in [0, 1] rounded.
+
+    Floats are clipped to [0, 1] and rounded to the nearest code in float64.
+    Integer input must already be of the matching dtype (uint8 / uint16).
     """
-    px = np.asarray(pixels, dtype=np.float64)
+    px = np.asarray(pixels)
     if px.ndim == 2:
         px = px[:, :, None]
-    h, w, c = px.shape
-    colour_type = {1: 0, 2: 4, 3: 2, 4: 6}[c]
+    want = np.uint8 if bits == 8 else np.uint16
+    if px.dtype == want:
+        return px
+    if px.dtype.kind in "uib":
+        raise ValueError(f"integer pixels of {px.dtype} cannot be written as {bits}-bit")
     maxv = (1 << bits) - 1
-    codes = np.rint(np.clip(px, 0.0, 1.0) * maxv).astype(">u2" if bits == 16 else np.uint8)
-    rows = codes.reshape(h, w * c)
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows.view(np.uint8).reshape(h, -1)], axis=1).tobytes()
+    return np.rint(np.clip(px.astype(np.float64), 0.0, 1.0) * maxv).astype(want)
 
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
-    ihdr = struct.pack(">IIBBBBB", w, h, bits, colour_type, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+def filter_up(codes: np.ndarray) -> np.ndarray:
+    """(H, 1 + W*C*bytes) uint8: every row with filter byte 2 ("up") and its bytes minus the row above's.
+
+    16-bit samples are big-endian, as PNG stores them; row 0's prior row is zeros (PNG's rule).
+    """
+    h, w, c = codes.shape
+    if codes.dtype == np.uint8:
+        rows = np.ascontiguousarray(codes).reshape(h, w * c)
+    else:
+        rows = np.ascontiguousarray(codes, dtype=">u2").reshape(h, w * c).view(np.uint8)
+    out = np.empty((h, rows.shape[1] + 1), np.uint8)
+    out[:, 0] = 2
+    out[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=out[1:, 1:])
+    return out
+
+
+def deflate(filtered: np.ndarray, *, level: int = LEVEL) -> bytes:
+    """zlib stream of ``filtered`` (any C-contiguous uint8 array), one-shot ISA-L deflate at ``level``."""
+    from isal import isal_zlib
+
+    return isal_zlib.compress(filtered, level)
+
+
+def text_chunk(key: str, value: str) -> bytes:
+    """tEXt for an ASCII value, iTXt (UTF-8, uncompressed) for any other.
+
+    Not Latin-1 tEXt for non-ASCII: libpng/OIIO hand tEXt bytes on as UTF-8, so
+    a Latin-1 "é" would come back as an undecodable byte. The key must be 1-79
+    printable ASCII characters; NULs are not allowed in either.
+    """
+    kb = key.encode("ascii", "replace")
+    if not 1 <= len(kb) <= 79 or not all(32 <= ch <= 126 for ch in kb) or kb != key.encode("ascii", "ignore"):
+        raise ValueError(f"PNG text key must be 1-79 printable ASCII characters, got {key!r}")
+    if "\x00" in value:
+        raise ValueError(f"PNG text value for {key!r} contains a NUL")
+    if value.isascii():
+        return chunk(b"tEXt", kb + b"\x00" + value.encode("ascii"))
+    return chunk(b"iTXt", kb + b"\x00\x00\x00\x00\x00" + value.encode("utf-8"))
+
+
+def time_chunk(datetime: str) -> bytes:
+    """tIME from an EXIF-style ``YYYY:MM:DD HH:MM:SS`` string (UTC)."""
+    date, clock = datetime.split(" ")
+    y, mo, d = (int(x) for x in date.split(":"))
+    hh, mm, ss = (int(x) for x in clock.split(":"))
+    return chunk(b"tIME", struct.pack(">HBBBBB", y, mo, d, hh, mm, ss))
+
+
+def encode_png(pixels: np.ndarray, *, bits: int = 8, text: Iterable[tuple[str, str]] = (),
+               srgb: bool = False, datetime: str | None = None, level: int = LEVEL) -> bytes:
+    """Encode (H, W) or (H, W, C) pixels (C = 1-4: gray, gray+alpha, RGB, RGBA) as PNG bytes.
+
+    pixels : floats in [0, 1] (clipped, rounded to the nearest code) or codes of
+        the matching dtype (uint8 for 8 bits, uint16 for 16), written as they are.
+    bits : 8 or 16 per channel.
+    text : (key, value) pairs written in order as tEXt / iTXt chunks.
+    srgb : tag the data as sRGB (sRGB, gAMA, cHRM chunks); untagged otherwise (raw data).
+    datetime : ``YYYY:MM:DD HH:MM:SS`` for a tIME chunk, or None for none.
+    level : ISA-L deflate level, 0-3.
+
+    Deterministic: the same arguments give the same bytes (see the module docstring).
+    """
+    if bits not in (8, 16):
+        raise ValueError(f"PNG bits must be 8 or 16, got {bits}")
+    codes = to_codes(pixels, bits)
+    if codes.ndim != 3 or codes.shape[2] not in _COLOUR_TYPE or codes.shape[0] == 0 or codes.shape[1] == 0:
+        raise ValueError(f"cannot encode an image of shape {np.shape(pixels)} as PNG")
+    h, w, c = codes.shape
+    if h >= 1 << 31 or w >= 1 << 31:
+        raise ValueError(f"image of {w}x{h} is too large for PNG")
+    parts = [SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, _COLOUR_TYPE[c], 0, 0, 0))]
+    if srgb:
+        parts += [chunk(kind, data) for kind, data in _SRGB_CHUNKS]
+    if datetime is not None:
+        parts.append(time_chunk(datetime))
+    parts += [text_chunk(k, v) for k, v in text]
+    if not 0 <= level <= 3:
+        raise ValueError(f"ISA-L deflate level must be 0-3, got {level}")
+    data = deflate(filter_up(codes), level=level)
+    parts += [struct.pack(">I", len(data)) + b"IDAT", data, struct.pack(">I", _crc32(data, zlib.crc32(b"IDAT"))),
+              chunk(b"IEND", b"")]
+    return b"".join(parts)
+
+
+def _crc32(data: bytes, start: int) -> int:
+    from isal import isal_zlib  # 15x zlib's crc32 here: 2 ms instead of 28 for 42 MB
+
+    return isal_zlib.crc32(data, start)

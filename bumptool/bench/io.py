@@ -55,8 +55,6 @@ def detailed_height(n: int, *, seed: int = 11) -> np.ndarray:
     return np.clip(h, 0, 1).astype(np.float32)
 
 
-FILTERS = {"up": 32, "adaptive": 248}
-
 FORMATS = (("PNG 8", "png", 8), ("PNG 16", "png", 16), ("TIFF 16", "tif", 16), ("TIFF float", "tif", 32),
            ("EXR half", "exr", 16), ("EXR float", "exr", 32))
 """(label, suffix, bits) of the format rows; bits 32 = float, EXR 16 = half."""
@@ -133,7 +131,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     from bumptool.textures import make_normal_map
 
     n = 1024 if quick else 4096
-    levels = (1, 6) if quick else (1, 3, 6)  # 9: measured 5x slower than 6, same size
+    levels = (1, 3) if quick else (0, 1, 2, 3)  # ISA-L's levels
     rows = []
     heights = contents(n)
     with tempfile.TemporaryDirectory() as tmp:
@@ -144,23 +142,22 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
         del fh
         for cname, h in heights.items():
             codes = height_to_normal_codes(h, bits=16)
-            for fname, filt in FILTERS.items():
-                for level in levels:
-                    out = tmp / f"n{level}.png"
-                    t0 = time.perf_counter()
-                    write_image(out, codes, bits=16, compression_level=level, png_filter=filt)
-                    seconds = time.perf_counter() - t0
-                    t0 = time.perf_counter()
-                    read_image(out)
-                    read_seconds = time.perf_counter() - t0
-                    size = out.stat().st_size
-                    rows.append({"series": f"{cname}, filter {fname}", "setting": f"level {level}, {n}^2 16-bit RGB",
-                                 "seconds": seconds, "error": size / (n * n), "error_unit": "bytes/px",
-                                 "level": level, "filter": filt, "content": cname, "mb": size / 2**20,
-                                 "read_seconds": read_seconds, "mpix_per_s": n * n / seconds / 1e6, "size": n})
-                    out.unlink()
-                    if progress:
-                        progress()
+            for level in levels:
+                out = tmp / f"n{level}.png"
+                t0 = time.perf_counter()
+                write_image(out, codes, bits=16, compression_level=level)
+                seconds = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                read_image(out)
+                read_seconds = time.perf_counter() - t0
+                size = out.stat().st_size
+                rows.append({"series": f"{cname}, ISA-L", "setting": f"level {level}, {n}^2 16-bit RGB",
+                             "seconds": seconds, "error": size / (n * n), "error_unit": "bytes/px",
+                             "level": level, "filter": "up", "content": cname, "mb": size / 2**20,
+                             "read_seconds": read_seconds, "mpix_per_s": n * n / seconds / 1e6, "size": n})
+                out.unlink()
+                if progress:
+                    progress()
             del codes
 
         h = heights["detailed"]
@@ -189,7 +186,7 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
             diff = int(np.abs(np.rint(got * 65535).astype(np.int64) - want).max())
             rows.append({"series": "end to end", "setting": f"{cname} {n}^2 16-bit PNG -> 16-bit PNG",
                          "seconds": seconds, "error": float(diff), "error_unit": "codes",
-                         "png_level": images.PNG_COMPRESSION_LEVEL, "png_filter": images.PNG_FILTER, "content": cname,
+                         "png_level": images.PNG_COMPRESSION_LEVEL, "png_filter": "up", "content": cname,
                          **{f"{k}_seconds": v for k, v in res["seconds"].items()},
                          "mb_out": dst.stat().st_size / 2**20, "size": n})
             if progress:
