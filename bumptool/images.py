@@ -26,6 +26,7 @@ import numpy as np
 from bumptool import __version__
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.fileio import atomic_output, write_bytes_atomic
+from bumptool.names import CHANNELS
 
 FIXED_DATETIME = "1970:01:01 00:00:00"
 """Stamped into every output instead of the wall clock, for byte-identical reruns."""
@@ -33,7 +34,6 @@ FIXED_DATETIME = "1970:01:01 00:00:00"
 PNG_COMPRESSION_LEVEL = 1
 """ISA-L deflate level (0-3) for PNG output (``bumptool.png``, which says how it was chosen)."""
 
-CHANNELS = ("r", "g", "b", "a", "luma")
 REC709_LUMA = (0.2126, 0.7152, 0.0722)
 
 _FORMAT_BITS = {  # format -> (allowed bits, default bits)
