@@ -22,10 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bumptool.names import ALPHA_MODES, NORMAL_CONVENTIONS
-
-DEFAULT_DEPTH = 0.05
-"""Default relief depth, a fraction of the texture width (UV units)."""
+from bumptool.names import ALPHA_MODES, DEFAULT_DEPTH, NORMAL_CONVENTIONS  # noqa: F401 - DEFAULT_DEPTH re-exported
 
 # Metadata keys recorded in packed/normal textures (PNG tEXt, TIFF/EXR attributes).
 META_DEPTH = "bumptool:depth"

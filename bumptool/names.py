@@ -87,3 +87,7 @@ MESH_OUTPUT_SUFFIXES = GLTF_SUFFIXES + (".obj", ".ply")
 
 BENCH_SUBJECTS = ("normal", "io", "tangents", "unwrap", "parallax", "build")
 """Every benchmark subject, in the order ``bumptool bench`` runs them (``bumptool/bench/<subject>.py``)."""
+
+DEFAULT_DEPTH = 0.05
+"""Default relief depth, a fraction of the texture width (UV units). Here, not in ``conventions``,
+so the CLI's option defaults are read without numpy."""

@@ -25,6 +25,20 @@ Rows:
   same size (read, compute, write at the chosen level); ``seconds`` total,
   per-stage seconds, ``error`` = max code difference against the in-memory
   core on the same height (0 = the file path adds nothing).
+* series ``encoder``: the 4096^2 8-bit normal map of each content (1024^2
+  in quick mode) encoded by ``bumptool.png.encode_png`` (numpy "up" filter +
+  ISA-L level 1) and, in the same run, by its peers on the same filtered
+  rows: stdlib zlib level 1, libdeflate level 1 (the ``deflate`` package,
+  when installed) and OIIO/libpng level 1 with libpng's "up" filter (what
+  ``write_image`` used before); ``seconds`` = median of 3, ``error`` = bytes/px.
+* series ``command``: whole processes (``python -m bumptool``, start-up
+  included; median of 3): a 4096^2 16-bit height -> 8-bit normal PNG,
+  20 x 512^2 heights in one call at -j 1 and at the default -j,
+  ``bumptool --help``, and ``bumptool normal`` on one 512^2 file (quick mode:
+  the last two, once). Each is timed against ``texconv -nmap`` in the same run when
+  a ``texconv`` binary is on PATH (``texconv_seconds``, ``time_ratio``,
+  ``size_ratio``); otherwise the row carries bumptool's figures and a note.
+  ``error`` = output MB (0 for --help); ``target`` = the issue's bound.
 * series ``png check``: the PNG structure/CRC walk that ``read_image`` does
   before OIIO, in seconds, ``error`` = its share of the read time.
 """
@@ -195,6 +209,9 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
         rows.append(memory_row(tmp / "detailed.png", tmp / "m.png", n))
         if progress:
             progress()
+        rows += encoder_rows(heights, progress=progress)
+        del heights
+        rows += command_rows(tmp, quick=quick, progress=progress)
     return rows
 
 
@@ -238,7 +255,7 @@ def memory_row(src: Path, dst: Path, n: int) -> dict:
 
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, str(src), str(dst)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"memory probe failed: {proc.stderr.strip().splitlines()[-1:]}")
     out = proc.stdout
@@ -248,3 +265,171 @@ def memory_row(src: Path, dst: Path, n: int) -> dict:
     return {"series": "memory", "setting": f"{n}^2 16-bit PNG -> PNG, peak RSS growth", "seconds": seconds,
             "error": copies, "error_unit": "float32 image copies", "peak_mib": m["peak_kib"] / 1024,
             "base_mib": m["base_kib"] / 1024, "size": n}
+
+
+def _median_time(fn, repeats: int) -> float:
+    """Median wall seconds of ``repeats`` calls (the machine is shared: one slow run is not the code)."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def encoder_rows(heights: dict[str, np.ndarray], *, repeats: int = 3, progress=None) -> list[dict]:
+    """bumptool.png.encode_png against zlib, libdeflate and OIIO/libpng on each content's 8-bit normal map."""
+    from bumptool.heightfield import height_to_normal_codes
+
+    rows = []
+    for cname, h in heights.items():
+        rows += _encoder_rows_for(cname, height_to_normal_codes(h, bits=8), repeats, progress)
+    return rows
+
+
+def _encoder_rows_for(cname: str, codes: np.ndarray, repeats: int, progress) -> list[dict]:
+    import zlib
+
+    from bumptool.png import LEVEL, encode_png, filter_up
+
+    n = codes.shape[0]
+    filtered = filter_up(codes)
+    peers = [("bumptool (numpy up + ISA-L 1)", lambda: encode_png(codes, bits=8, level=LEVEL), None),
+             ("zlib 1 (deflate only)", lambda: zlib.compress(filtered, 1), None)]
+    try:
+        import deflate as libdeflate
+    except ImportError:
+        peers.append(("libdeflate 1 (deflate only)", None, "the deflate package is not installed"))
+    else:
+        peers.append(("libdeflate 1 (deflate only)", lambda: libdeflate.zlib_compress(filtered.tobytes(), 1), None))
+    peers.append(("OIIO/libpng 1, up filter", lambda: _oiio_png(codes), None))
+    rows = []
+    for label, fn, note in peers:
+        row = {"series": "encoder", "setting": f"{label}, {cname} {n}^2 8-bit RGB", "error_unit": "bytes/px",
+               "encoder": label, "content": cname, "size": n}
+        if fn is None:
+            rows.append({**row, "seconds": 0.0, "error": 0.0, "note": f"skipped: {note}"})
+            continue
+        size = len(fn())
+        seconds = _median_time(fn, repeats)
+        rows.append({**row, "seconds": seconds, "error": size / (n * n), "mb": size / 2**20,
+                     "ratio": size / codes.nbytes, "mb_per_s": codes.nbytes / 2**20 / seconds})
+        if progress:
+            progress()
+    return rows
+
+
+def _oiio_png(codes: np.ndarray) -> bytes:
+    """The previous writer, as a peer: OIIO/libpng, zlib level 1, libpng's "up" filter; returns the file's bytes."""
+    import OpenImageIO as oiio
+
+    h, w, c = codes.shape
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / "o.png")
+        spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
+        spec.attribute("png:compressionLevel", 1)
+        spec.attribute("png:filter", 32)
+        out = oiio.ImageOutput.create(path)
+        if out is None or not out.open(path, spec) or not out.write_image(codes):
+            raise RuntimeError(f"OIIO could not write the peer PNG: {oiio.geterror()}")
+        out.close()
+        return Path(path).read_bytes()
+
+
+TARGETS = {"4096^2 end to end": "<= 0.6x texconv's time, file <= 1/4 of texconv's",
+           "20 x 512^2 batch": "<= 2x texconv's time", "--help": "< 0.3 s", "one 512^2 file": "<= 0.6 s"}
+"""The issue's bounds for the ``command`` rows (issue 10, "Done when")."""
+
+
+def _bumptool_cmd(*args: str) -> list[str]:
+    import sys
+
+    return [sys.executable, "-m", "bumptool", *args]
+
+
+def _run(cmd: list[str], cwd: Path) -> None:
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[2:])} failed: {(proc.stderr.strip().splitlines() or ['?'])[-1]}")
+
+
+def _texconv_cmd(src: Path, outdir: Path) -> list[str] | None:
+    """texconv -nmap (DirectXTex): height luminance -> 8-bit RGBA normal map PNG, or None if not on PATH."""
+    import shutil
+
+    exe = shutil.which("texconv")
+    if exe is None:
+        return None
+    return [exe, "-nologo", "-y", "-nmap", "l", "-nmapamp", "4", "-f", "R8G8B8A8_UNORM", "-ft", "png",
+            "-o", str(outdir), str(src)]
+
+
+TEXCONV_NOTE = ("texconv not on PATH (no registry offers a Linux DirectXTex build: apt, PyPI and npm "
+                "were searched); bumptool's figures only")
+
+
+def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
+    """Whole ``bumptool`` processes, each against texconv in the same run when it is on PATH."""
+    import glob
+
+    from bumptool.images import write_image
+
+    repeats = 1 if quick else 3
+    big = 256 if quick else 4096
+    small = 64 if quick else 512
+    work = tmp / "commands"
+    (work / "batch").mkdir(parents=True)
+    (work / "out").mkdir()
+    (work / "tex").mkdir()
+    write_image(work / "big.png", detailed_height(big), bits=16)
+    write_image(work / "one.png", detailed_height(512, seed=3), bits=16)
+    for i in range(20):
+        write_image(work / "batch" / f"h{i:02d}.png", detailed_height(small, seed=100 + i), bits=16)
+    cases = [
+        ("4096^2 end to end", f"{big}^2 16-bit height -> 8-bit normal PNG",
+         _bumptool_cmd("normal", "big.png", "-o", "out/big_n.png", "--bits", "8"), "out/big_n.png",
+         [work / "big.png"]),
+        ("20 x 512^2 batch", f"20 x {small}^2, one call, default -j",
+         _bumptool_cmd("normal", "batch/*.png", "-o", "out/{stem}_n.png", "--bits", "8"), "out/h00_n.png",
+         sorted(Path(p) for p in glob.glob(str(work / "batch" / "*.png")))),
+        ("20 x 512^2 batch", f"20 x {small}^2, one call, -j 1",
+         _bumptool_cmd("normal", "batch/*.png", "-o", "out/{stem}_n.png", "--bits", "8", "-j", "1"),
+         "out/h00_n.png", None),
+        ("--help", "bumptool --help", _bumptool_cmd("--help"), None, None),
+        ("one 512^2 file", "bumptool normal, one 512^2 16-bit height -> 8-bit PNG",
+         _bumptool_cmd("normal", "one.png", "-o", "out/one_n.png", "--bits", "8"), "out/one_n.png",
+         [work / "one.png"]),
+    ]
+    # numba's cache filled, the inputs in the page cache:
+    _run(_bumptool_cmd("normal", "one.png", "-o", "out/warm.png"), work)
+    if quick:  # the CI smoke run: start-up and one small file only (the 10 s budget)
+        cases = [c for c in cases if c[0] in ("--help", "one 512^2 file")]
+    rows = []
+    for case, setting, cmd, out, tex_inputs in cases:
+        seconds = _median_time(lambda cmd=cmd: _run(cmd, work), repeats)
+        mb = (work / out).stat().st_size / 2**20 if out else 0.0
+        size = {"4096^2 end to end": big, "20 x 512^2 batch": small, "one 512^2 file": 512}.get(case, 0)
+        row = {"series": "command", "setting": setting, "seconds": seconds, "error": mb, "error_unit": "MB out",
+               "case": case, "target": TARGETS[case], "repeats": repeats, "size": size}
+        if case.startswith("20 x"):
+            row["mb_out_total"] = sum(p.stat().st_size for p in (work / "out").glob("h*_n.png")) / 2**20
+        tex_cmds = None
+        if tex_inputs:
+            tex_cmds = [_texconv_cmd(p, work / "tex") for p in tex_inputs]
+            if any(c is None for c in tex_cmds):
+                tex_cmds = None
+        if tex_cmds:
+            tex = _median_time(lambda cmds=tex_cmds: [_run(c, work) for c in cmds], repeats)
+            tex_mb = (work / "tex" / (tex_inputs[0].stem + ".png")).stat().st_size / 2**20
+            row.update({"texconv_seconds": tex, "time_ratio": seconds / tex, "texconv_mb": tex_mb,
+                        "size_ratio": mb / tex_mb if tex_mb else None})
+        elif tex_inputs is not None or case != "--help":
+            row["note"] = TEXCONV_NOTE if tex_inputs is not None else "texconv: compared on the default -j row"
+        rows.append(row)
+        if progress:
+            progress()
+    return rows

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import finite_float, positive_int
-from bumptool.unwrap import DEFAULT_MAX_COST, DEFAULT_PADDING, DEFAULT_RESOLUTION
 
 
 def add_load_options(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +30,8 @@ def add_tangent_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
+    from bumptool.unwrap import DEFAULT_MAX_COST, DEFAULT_PADDING, DEFAULT_RESOLUTION  # numpy: not at --help
+
     parser.add_argument("--resolution", type=positive_int, default=DEFAULT_RESOLUTION, metavar="PX",
                         help=f"atlas size in texels (default {DEFAULT_RESOLUTION})")
     parser.add_argument("--padding", type=int, default=DEFAULT_PADDING, metavar="PX",

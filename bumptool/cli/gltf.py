@@ -12,8 +12,7 @@ from bumptool.cli._mesh_options import (
     unwrap_options,
 )
 from bumptool.cli.common import add_batch_options, finite_float, run_files
-from bumptool.conventions import DEFAULT_DEPTH
-from bumptool.names import ALPHA_MODES, CHANNEL_CHOICES, UNWRAP_MODES
+from bumptool.names import ALPHA_MODES, CHANNEL_CHOICES, DEFAULT_DEPTH, UNWRAP_MODES
 from bumptool.names import HEIGHT_TECHNIQUES as TECHNIQUES
 
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"

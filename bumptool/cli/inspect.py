@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import finite_float
-from bumptool.conventions import DEFAULT_DEPTH
-from bumptool.names import NORMAL_CONVENTIONS
+from bumptool.names import DEFAULT_DEPTH, NORMAL_CONVENTIONS
 
 HELP = "report what a texture holds; for normal maps, unit length, green convention and tiling"
 EXAMPLE = """\

@@ -26,7 +26,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"bumptool: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``command``, only that subcommand's options are added (start-up time).
+
+    Every subcommand is listed with its help line either way; ``command=None``
+    adds every subcommand's options (the full parser, for docs and tests).
+    """
     parser = _Parser(
         prog="bumptool",
         description="Prepare assets for bump, normal and parallax mapping.",
@@ -48,10 +53,19 @@ def build_parser() -> argparse.ArgumentParser:
             epilog="example:\n  " + module.EXAMPLE.strip().replace("\n", "\n  "),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        module.add_arguments(p)
-        add_common_options(p)
+        if command is None or command == name:
+            module.add_arguments(p)
+            add_common_options(p)
         p.set_defaults(func=module.run)
     return parser
+
+
+def _command_of(argv: list[str]) -> str:
+    """The subcommand named in ``argv`` (its first word that is not an option), or "" for none."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word
+    return ""
 
 
 class Terminated(BaseException):
@@ -85,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command_of(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse: --help, --version, usage errors

@@ -5,9 +5,16 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import add_batch_options, finite_float, run_files
-from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import UsageError
-from bumptool.names import CHANNEL_CHOICES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, NORMAL_CONVENTIONS, OUTPUT_BITS
+from bumptool.names import (
+    CHANNEL_CHOICES,
+    DEFAULT_DEPTH,
+    DEFAULT_KERNEL,
+    EDGE_MODES,
+    KERNELS,
+    NORMAL_CONVENTIONS,
+    OUTPUT_BITS,
+)
 
 HELP = "make a tangent-space normal map from a height map"
 EXAMPLE = """\
