@@ -4,7 +4,10 @@ Every read and write sets ``oiio:UnassociatedAlpha = 1`` (OIIO would otherwise
 premultiply PNG alpha on read and divide by it on write, destroying packed
 normal+depth texels where alpha is small), tags pixels as raw data (no sRGB
 transfer), fixes ``DateTime`` so the same pixels give the same bytes, and
-writes atomically (temp file + rename).
+writes atomically (temp file + rename). PNG is written by ``bumptool.png``
+(the project's one encoder) and plain PNGs are read by its decoder, so a PNG
+command does not import OIIO; every other format, and PNGs the fast decoder
+leaves aside (palette, interlaced, avg/paeth filters...), go through OIIO.
 
 Pixels in memory are ``(H, W, C)`` float32, row 0 = top of the image.
 Integer files are scaled to [0, 1] (value / (2**bits - 1)).
@@ -125,7 +128,6 @@ def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Ima
     Raises BumptoolError naming the file if it is missing, empty, not an image,
     truncated, has no pixels, or (unless ``allow_nonfinite``) holds NaN/inf.
     """
-    oiio = _oiio()
     path = os.fspath(path)
     p = Path(path)
     if not p.exists():
@@ -135,6 +137,10 @@ def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Ima
     if p.stat().st_size == 0:
         raise BumptoolError("file is empty", path)
     _check_png_structure(path)
+    fast = _read_png_fast(path)
+    if fast is not None:
+        return fast
+    oiio = _oiio()
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)
     inp = oiio.ImageInput.open(path, config)
@@ -372,17 +378,43 @@ def _channel_names(c: int) -> list[str]:
     return {1: ["Y"], 2: ["Y", "A"], 3: ["R", "G", "B"], 4: ["R", "G", "B", "A"]}.get(c, [f"c{i}" for i in range(c)])
 
 
+def _read_png_fast(path: str) -> Image | None:
+    """A plain PNG decoded by :func:`bumptool.png.decode_png` (no OIIO import), or None for libpng's path.
+
+    Same pixels, bits, channel names and metadata as the OIIO path (tests/test_png.py checks both).
+    """
+    from bumptool.png import decode_png
+
+    with open(path, "rb") as f:
+        if f.read(len(_PNG_SIGNATURE)) != _PNG_SIGNATURE:
+            return None
+        decoded = decode_png(_PNG_SIGNATURE + f.read())
+    if decoded is None:
+        return None
+    codes, bits, text = decoded
+    scale = np.float32(1.0 / (255.0 if bits == 8 else 65535.0))
+    pixels = np.multiply(codes, scale, dtype=np.float32)
+    attrs = {("ImageDescription" if k == "Description" else k): v for k, v in text.items()}
+    return Image(pixels=pixels, bits=bits, is_float=False, channel_names=tuple(_channel_names(codes.shape[2])),
+                 format="png", path=path, metadata=_metadata_from(attrs.get("ImageDescription", ""), attrs.items()))
+
+
 def _read_metadata(spec) -> dict[str, str]:
+    return _metadata_from(spec.get_string_attribute("ImageDescription", ""),
+                          ((attr.name, attr.value) for attr in spec.extra_attribs))
+
+
+def _metadata_from(desc: str, attrs) -> dict[str, str]:
+    """bumptool metadata from an ImageDescription and (name, value) attributes (the bumptool:* ones win)."""
     meta: dict[str, str] = {}
-    desc = spec.get_string_attribute("ImageDescription", "")
     if desc.startswith(_DESC_PREFIX):
         try:
             meta.update({str(k): str(v) for k, v in json.loads(desc[len(_DESC_PREFIX):]).items()})
         except (ValueError, AttributeError):
             pass
-    for attr in spec.extra_attribs:
-        if attr.name.startswith(_META_PREFIX):
-            meta[attr.name[len(_META_PREFIX):]] = str(attr.value)
+    for name, value in attrs:
+        if name.startswith(_META_PREFIX):
+            meta[name[len(_META_PREFIX):]] = str(value)
     return meta
 
 

@@ -1,4 +1,4 @@
-"""PNG encoding: the one PNG encoder of the project (deterministic bytes).
+"""PNG encoding (the one PNG encoder of the project, deterministic bytes) and a fast plain-PNG decoder.
 
 Every PNG bumptool writes, files (``images.write_image``) and glTF-embedded
 images alike, comes from :func:`encode_png`: the "up" row filter in numpy,
@@ -22,6 +22,10 @@ measured and dropped: the only python-isal interface that can end a band
 without the final-block bit (``compressobj`` + full flush) ran at 0.20-0.24 s
 for the 4096^2 8-bit normal map where the one-shot call takes 0.10-0.11 s, so
 two threads on two cores would at best tie the serial call.
+
+:func:`decode_png` reads what this module writes (and other plain 8/16-bit
+files with the none/sub/up filters) without OIIO: ISA-L inflate, then the
+filters undone row by row in numpy; anything else is left to libpng.
 
 Chunks written: IHDR; for sRGB colour data sRGB, gAMA and cHRM (what libpng
 writes for an sRGB tag); tIME (the fixed date); one tEXt per text entry
@@ -163,3 +167,107 @@ def _crc32(data: bytes, start: int) -> int:
     from isal import isal_zlib  # 15x zlib's crc32 here: 2 ms instead of 28 for 42 MB
 
     return isal_zlib.crc32(data, start)
+
+
+_CHANNELS = {0: 1, 4: 2, 2: 3, 6: 4}  # PNG colour type -> channels (gray, gray+alpha, RGB, RGBA)
+_FAST_SKIP = {b"PLTE", b"tRNS", b"sBIT"}  # chunks whose meaning the fast decoder leaves to libpng
+
+
+def decode_png(data: bytes) -> tuple[np.ndarray, int, dict[str, str]] | None:
+    """Decode a plain PNG: ``(codes, bits, text)`` or None when libpng should decode it instead.
+
+    codes : (H, W, C) uint8, or big-endian uint16 (``>u2``) for 16-bit files.
+    text : tEXt / zTXt / iTXt keyword -> value (tEXt and zTXt bytes read as
+        UTF-8 with surrogate escapes, as libpng hands them to OIIO).
+
+    The fast path covers what this module writes and most simple files:
+    8/16-bit gray, gray+alpha, RGB, RGBA, not interlaced, row filters none,
+    sub and up. Anything else (palette, 1-4 bit, Adam7, tRNS, sBIT, the avg
+    and paeth filters, a damaged stream) returns None, so the caller's libpng
+    path decodes it and reports its errors.
+    """
+    from isal import isal_zlib
+
+    if data[:8] != SIGNATURE:
+        return None
+    pos, idat, text, header = 8, [], {}, None
+    while pos + 8 <= len(data):
+        length, kind = struct.unpack_from(">I4s", data, pos)
+        body = data[pos + 8:pos + 8 + length]
+        pos += 12 + length
+        if kind == b"IHDR":
+            header = struct.unpack(">IIBBBBB", body[:13]) if length >= 13 else None
+        elif kind == b"IDAT":
+            idat.append(body)
+        elif kind == b"IEND":
+            break
+        elif kind in _FAST_SKIP:
+            return None
+        elif kind in (b"tEXt", b"zTXt", b"iTXt"):
+            entry = _text_entry(kind, body)
+            if entry is None:
+                return None
+            text.setdefault(*entry)
+    if header is None or not idat:
+        return None
+    w, h, bits, colour, compression, filter_method, interlace = header
+    if bits not in (8, 16) or colour not in _CHANNELS or compression or filter_method or interlace:
+        return None
+    c = _CHANNELS[colour]
+    bpp = c * bits // 8
+    row_bytes = w * bpp
+    try:
+        raw = isal_zlib.decompress(b"".join(idat))
+    except Exception:  # noqa: BLE001 - isal's error type; libpng will name the damage
+        return None
+    if len(raw) != h * (row_bytes + 1):
+        return None
+    rows = np.frombuffer(raw, np.uint8).reshape(h, row_bytes + 1)
+    recon = _unfilter(rows, bpp)
+    if recon is None:
+        return None
+    codes = recon.reshape(h, w, c) if bits == 8 else recon.view(">u2").reshape(h, w, c)
+    return codes, bits, text
+
+
+def _unfilter(rows: np.ndarray, bpp: int) -> np.ndarray | None:
+    """Undo the row filters none (0), sub (1) and up (2) of (H, 1 + N) filtered rows; None for avg/paeth."""
+    kinds = rows[:, 0]
+    if kinds.size and int(kinds.max()) > 2:
+        return None
+    body = rows[:, 1:]
+    out = np.empty_like(body)  # row by row: np.cumsum down axis 0 measured 14x slower than this loop
+    prev = np.zeros(body.shape[1], np.uint8)
+    for y in range(body.shape[0]):
+        k = kinds[y]
+        if k == 0:
+            out[y] = body[y]
+        elif k == 2:
+            np.add(body[y], prev, out=out[y])
+        else:  # sub: running sums over each byte position of the pixel, mod 256
+            out[y] = np.cumsum(body[y].reshape(-1, bpp), axis=0, dtype=np.uint8).reshape(-1)
+        prev = out[y]
+    return out
+
+
+def _text_entry(kind: bytes, body: bytes) -> tuple[str, str] | None:
+    """(keyword, value) of a tEXt, zTXt or iTXt chunk body, or None if it is malformed."""
+    import zlib
+
+    key, sep, rest = body.partition(b"\x00")
+    if not sep:
+        return None
+    try:
+        if kind == b"tEXt":
+            value = rest
+        elif kind == b"zTXt":
+            value = zlib.decompress(rest[1:])
+        else:
+            flag, _method, rest = rest[0], rest[1], rest[2:]
+            _lang, _, rest = rest.partition(b"\x00")
+            _translated, _, value = rest.partition(b"\x00")
+            if flag:
+                value = zlib.decompress(value)
+        return key.decode("latin-1"), value.decode("utf-8", "surrogateescape")
+    except (IndexError, zlib.error, UnicodeDecodeError):
+        return None

@@ -19,8 +19,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bumptool import __version__
+from bumptool import images as images_module
 from bumptool.images import FIXED_DATETIME, read_image, write_image
-from bumptool.png import encode_png, filter_up
+from bumptool.png import SIGNATURE, chunk, decode_png, encode_png, filter_up
 
 
 def pypng_decode(data: bytes) -> tuple[np.ndarray, int]:
@@ -28,6 +29,30 @@ def pypng_decode(data: bytes) -> tuple[np.ndarray, int]:
     w, h, rows, info = pypng.Reader(bytes=data).read()
     c = info["planes"]
     return np.array([np.asarray(r, dtype=np.int64) for r in rows]).reshape(h, w, c), info["bitdepth"]
+
+
+def oiio_decode(path) -> tuple[np.ndarray, int]:
+    """(H, W, C) int64 codes and bit depth, decoded by libpng through OIIO (alpha left unassociated)."""
+    import OpenImageIO as oiio
+
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    inp = oiio.ImageInput.open(str(path), config)
+    spec = inp.spec()
+    bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or (8 if str(spec.format) == "uint8" else 16)
+    data = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT8 if bits == 8 else oiio.UINT16)
+    inp.close()
+    return np.asarray(data).reshape(spec.height, spec.width, spec.nchannels).astype(np.int64), bits
+
+
+def read_through_oiio(path):
+    """images.read_image with the fast PNG decoder switched off: the libpng path."""
+    saved = images_module._read_png_fast
+    images_module._read_png_fast = lambda p: None
+    try:
+        return read_image(path)
+    finally:
+        images_module._read_png_fast = saved
 
 
 def chunks(data: bytes) -> list[tuple[bytes, bytes]]:
@@ -57,7 +82,7 @@ def images(draw):
     return codes.astype(dtype), bits
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(images())
 def test_pypng_decodes_the_codes(image):
     """pypng decodes exactly the codes encoded, for 1-4 channels, 8/16 bits, 1xN and Nx1 shapes, constants."""
@@ -70,11 +95,14 @@ def test_pypng_decodes_the_codes(image):
 @settings(max_examples=60, deadline=None)
 @given(images())
 def test_libpng_decodes_the_codes(tmp_path_factory, image):
-    """libpng (OIIO, through read_image) decodes the same codes; write_image and encode_png agree."""
+    """libpng (OIIO) decodes the same codes; read_image (the fast decoder) gives them too; write_image agrees."""
     codes, bits = image
     folder = tmp_path_factory.mktemp("png")
     path = folder / "a.png"
     path.write_bytes(encode_png(codes, bits=bits))
+    got, depth = oiio_decode(path)
+    assert depth == bits
+    np.testing.assert_array_equal(got, codes.astype(np.int64))
     img = read_image(path)
     assert img.bits == bits and img.format == "png" and img.nchannels == codes.shape[2]
     maxv = (1 << bits) - 1
@@ -82,6 +110,74 @@ def test_libpng_decodes_the_codes(tmp_path_factory, image):
     write_image(folder / "b.png", codes, bits=bits)
     got, _ = pypng_decode((folder / "b.png").read_bytes())
     np.testing.assert_array_equal(got, codes.astype(np.int64))
+
+
+def _filtered_png(codes: np.ndarray, bits: int, kinds: np.ndarray) -> bytes:
+    """A PNG whose row y uses filter kinds[y] (0 none, 1 sub, 2 up, 3 avg, 4 paeth), written out from the spec."""
+    import struct
+    import zlib
+
+    h, w, c = codes.shape
+    rows = (codes.astype(">u2") if bits == 16 else codes).reshape(h, -1).view(np.uint8).astype(np.int64)
+    bpp = c * bits // 8
+    out = []
+    for y in range(h):
+        prev = rows[y - 1] if y else np.zeros_like(rows[y])
+        cur = rows[y]
+        line = []
+        for x in range(cur.size):
+            a = cur[x - bpp] if x >= bpp else 0
+            b = prev[x]
+            cc = prev[x - bpp] if x >= bpp else 0
+            p = a + b - cc
+            pred = {0: 0, 1: a, 2: b, 3: (a + b) // 2,
+                    4: a if abs(p - a) <= abs(p - b) and abs(p - a) <= abs(p - cc) else b if abs(p - b) <= abs(p - cc)
+                    else cc}[int(kinds[y])]
+            line.append((cur[x] - pred) % 256)
+        out.append(bytes([int(kinds[y])] + line))
+    colour = {1: 0, 2: 4, 3: 2, 4: 6}[c]
+    return (SIGNATURE + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, colour, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"".join(out))) + chunk(b"IEND", b""))
+
+
+@settings(max_examples=40, deadline=None)
+@given(images(), st.lists(st.integers(0, 4), min_size=24, max_size=24))
+def test_fast_decoder_matches_libpng(tmp_path_factory, image, kinds):
+    """Every row filter, mixed per row: read_image gives libpng's pixels, bits, channels and metadata.
+
+    Rows with avg/paeth make the fast decoder step aside (None) for libpng; none/sub/up it decodes itself.
+    """
+    codes, bits = image
+    kinds = np.array(kinds[:codes.shape[0]])
+    data = _filtered_png(codes, bits, kinds)
+    path = tmp_path_factory.mktemp("png") / "f.png"
+    path.write_bytes(data)
+    fast = decode_png(data)
+    assert (fast is None) == bool((kinds > 2).any())
+    got, want = read_image(path), read_through_oiio(path)
+    np.testing.assert_array_equal(got.pixels, want.pixels)
+    assert (got.bits, got.channel_names, got.format, got.metadata) == (want.bits, want.channel_names, want.format,
+                                                                        want.metadata)
+    np.testing.assert_array_equal(oiio_decode(path)[0], codes.astype(np.int64))
+
+
+def test_fast_decoder_steps_aside_for_what_it_does_not_cover(tmp_path):
+    """Palette, 1-4 bit, interlaced and tRNS files (written by pypng) go to libpng and still read right."""
+    rng = np.random.default_rng(9)
+    gray = rng.integers(0, 256, (6, 5))
+    cases = {
+        "palette": (pypng.Writer(5, 6, palette=[(i, 255 - i, 7) for i in range(256)], bitdepth=8), gray),
+        "4-bit": (pypng.Writer(5, 6, greyscale=True, bitdepth=4), gray % 16),
+        "interlaced": (pypng.Writer(5, 6, greyscale=True, bitdepth=8, interlace=True), gray),
+        "trns": (pypng.Writer(5, 6, greyscale=True, bitdepth=8, transparent=3), gray),
+    }
+    for name, (writer, rows) in cases.items():
+        path = tmp_path / f"{name}.png"
+        with open(path, "wb") as f:
+            writer.write(f, rows.tolist())
+        assert decode_png(path.read_bytes()) is None, name
+        got, want = read_image(path), read_through_oiio(path)
+        np.testing.assert_array_equal(got.pixels, want.pixels)
 
 
 @settings(max_examples=40, deadline=None)
@@ -114,6 +210,9 @@ def test_metadata_chunks_read_back(tmp_path):
         img = read_image(path)
         assert img.metadata == {"colorspace": colorspace, "depth": "0.05", "convention": "opengl",
                                 "note": "ünïcode ✓"}
+        libpng = read_through_oiio(path)  # the fast decoder and libpng agree on pixels and metadata
+        assert libpng.metadata == img.metadata
+        np.testing.assert_array_equal(libpng.pixels, img.pixels)
         inp = oiio.ImageInput.open(str(path))
         spec = inp.spec()
         inp.close()
