@@ -1,4 +1,4 @@
-"""Benchmark subject ``io``: file formats, PNG zlib level trade-off, and end-to-end 16-bit PNG height -> PNG normal.
+"""Benchmark subject ``io``: file formats, PNG deflate levels and encoders, end to end, whole commands.
 
 Rows:
 
@@ -6,7 +6,7 @@ Rows:
   channel; 1024^2 in quick mode) and its normal map (3 channels, RGB in
   [0, 1] as ``bumptool normal`` writes them) stored as 8-bit PNG, 16-bit PNG,
   16-bit TIFF, float TIFF, half EXR and float EXR (:data:`FORMATS`; PNG at the
-  default zlib level 1 / "up" filter, TIFF and EXR with ``write_image``'s zip
+  ``bumptool.png``'s default, ISA-L level 1 / "up" filter, TIFF and EXR with ``write_image``'s zip
   compression) through ``bumptool.images.write_image`` and read back through
   ``read_image``. ``seconds`` per write or read, ``mb_per_s`` = decoded pixel
   MB (W x H x C x bytes per sample; MB = 2^20 bytes throughout) per second, ``mb`` file size,
@@ -16,10 +16,10 @@ Rows:
   float, and at most ``bound`` = 2^-12, half of half's spacing in [0.5, 1],
   for half).
 
-* series ``<content>, filter <up|adaptive>``: a 4096^2 16-bit RGB normal map
-  (1024^2 in quick mode) of a smooth or a detailed height, written through
-  ``bumptool.images.write_image`` at each zlib level with libpng's "up" row
-  filter or its adaptive choice; ``seconds`` = encode + write, ``error`` =
+* series ``<content>, ISA-L``: a 4096^2 16-bit RGB normal map (1024^2 in
+  quick mode) of a smooth or a detailed height, written through
+  ``bumptool.images.write_image`` at each ISA-L level (0-3; 1 and 3 in quick
+  mode) with the "up" row filter; ``seconds`` = encode + write, ``error`` =
   bytes per pixel (the cost of the setting), plus ``mb`` and ``read_seconds``.
 * series ``end to end``: ``make_normal_map`` on a 16-bit PNG height of the
   same size (read, compute, write at the chosen level); ``seconds`` total,
@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 
 SUBJECT = "io"
-PLOTS = [{"name": "zlib", "x": "level", "y": "seconds", "xlabel": "zlib level", "ylabel": "encode + write (s)",
+PLOTS = [{"name": "zlib", "x": "level", "y": "seconds", "xlabel": "ISA-L deflate level", "ylabel": "encode + write (s)",
           "aggregate": None, "pareto": False, "logy": False, "logx": False}]
 
 
@@ -137,8 +137,8 @@ def contents(n: int) -> dict[str, np.ndarray]:
 
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """File formats x heights/normals, zlib levels x row filters x content, the PNG check, and the end-to-end
-    conversion."""
+    """File formats x heights/normals, ISA-L levels x content, the PNG check, the end-to-end conversion,
+    encoders against their peers and whole commands."""
     from bumptool import images
     from bumptool.conventions import encode_normals
     from bumptool.heightfield import height_to_normal, height_to_normal_codes
@@ -347,14 +347,29 @@ def _bumptool_cmd(*args: str) -> list[str]:
     return [sys.executable, "-m", "bumptool", *args]
 
 
-def _run(cmd: list[str], cwd: Path) -> None:
+def _run(cmd: list[str], cwd: Path) -> float:
+    """Run a command to completion (RuntimeError if it fails); return its CPU seconds (user + system)."""
     import os
+    import resource
     import subprocess
 
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600, check=False)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd[2:])} failed: {(proc.stderr.strip().splitlines() or ['?'])[-1]}")
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _median_command(cmds: list[list[str]], cwd: Path, repeats: int) -> tuple[float, float]:
+    """Median wall seconds and median CPU seconds of running ``cmds`` one after the other, ``repeats`` times."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cpus.append(sum(_run(c, cwd) for c in cmds))
+        walls.append(time.perf_counter() - t0)
+    return float(np.median(walls)), float(np.median(cpus))
 
 
 def _texconv_cmd(src: Path, outdir: Path) -> list[str] | None:
@@ -410,11 +425,11 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
         cases = [c for c in cases if c[0] in ("--help", "one 512^2 file")]
     rows = []
     for case, setting, cmd, out, tex_inputs in cases:
-        seconds = _median_time(lambda cmd=cmd: _run(cmd, work), repeats)
+        seconds, cpu = _median_command([cmd], work, repeats)
         mb = (work / out).stat().st_size / 2**20 if out else 0.0
         size = {"4096^2 end to end": big, "20 x 512^2 batch": small, "one 512^2 file": 512}.get(case, 0)
         row = {"series": "command", "setting": setting, "seconds": seconds, "error": mb, "error_unit": "MB out",
-               "case": case, "target": TARGETS[case], "repeats": repeats, "size": size}
+               "case": case, "target": TARGETS[case], "repeats": repeats, "size": size, "cpu_seconds": cpu}
         if case.startswith("20 x"):
             row["mb_out_total"] = sum(p.stat().st_size for p in (work / "out").glob("h*_n.png")) / 2**20
         tex_cmds = None
@@ -423,9 +438,10 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
             if any(c is None for c in tex_cmds):
                 tex_cmds = None
         if tex_cmds:
-            tex = _median_time(lambda cmds=tex_cmds: [_run(c, work) for c in cmds], repeats)
+            tex, tex_cpu = _median_command(tex_cmds, work, repeats)
             tex_mb = (work / "tex" / (tex_inputs[0].stem + ".png")).stat().st_size / 2**20
-            row.update({"texconv_seconds": tex, "time_ratio": seconds / tex, "texconv_mb": tex_mb,
+            row.update({"texconv_seconds": tex, "texconv_cpu_seconds": tex_cpu, "time_ratio": seconds / tex,
+                        "texconv_mb": tex_mb,
                         "size_ratio": mb / tex_mb if tex_mb else None})
         elif tex_inputs is not None or case != "--help":
             row["note"] = TEXCONV_NOTE if tex_inputs is not None else "texconv: compared on the default -j row"
