@@ -20,9 +20,9 @@ custom attributes (TIFF, TGA), as JSON in ``ImageDescription``.
 from __future__ import annotations
 
 import json
-import struct
 import os
 import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
