@@ -7,8 +7,6 @@ are imported lazily by the modules that need them.
 
 __version__ = "0.1.0"
 
-# The one statement here that is not a re-export: numba's on-disk cache must be placed before any
-# kernel module imports numba, and every kernel module is inside this package (bumptool.numba_cache).
-from bumptool.numba_cache import configure as _configure_numba_cache  # noqa: E402
-
-_configure_numba_cache()
+# numba's on-disk cache is placed when this import runs (bumptool.numba_cache), before any kernel
+# module of the package imports numba.
+from bumptool import numba_cache as _numba_cache  # noqa: E402, F401

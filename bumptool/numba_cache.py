@@ -3,7 +3,7 @@
 numba (``cache=True``) writes next to each source file (``__pycache__``),
 then under ``~/.cache/numba``; where neither is writable it raises at import
 ("no locator available"), so bumptool would not start. :func:`configure`
-runs when ``bumptool`` is imported (before any kernel module imports numba,
+runs when this module is imported, which ``bumptool/__init__.py`` does (before any kernel module imports numba,
 and without importing numba itself) and, only when the package folder is not
 writable and ``NUMBA_CACHE_DIR`` is unset, points ``NUMBA_CACHE_DIR`` to the
 first writable of ``$XDG_CACHE_HOME/bumptool/numba``, ``~/.cache/bumptool/numba``
@@ -74,3 +74,6 @@ def configure() -> str | None:
             os.environ["NUMBA_CACHE_DIR"] = str(folder)
             return str(folder)
     return None
+
+
+configure()
