@@ -28,6 +28,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print the plan (each step, why, cached or not); write nothing")
     parser.add_argument("--cache", metavar="DIR",
                         help="cache folder, may be shared or read-only (default: DIR/.bumptool-cache)")
+    parser.add_argument("--verify", action="store_true",
+                        help="re-hash every previous output instead of trusting its size and mtime "
+                             "(cost: docs/scene.md)")
+    parser.add_argument("--prune", action="store_true",
+                        help="remove outputs of steps no longer in the scene "
+                             "(only files that still hold the build's bytes)")
     parser.add_argument("--previews", choices=PREVIEW_MODES, default=None,
                         help="previews of the techniques in use (default), of all techniques, or none")
 
@@ -63,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         report = build_scene(args.scene, out_dir=args.output, jobs=args.jobs, dask=args.dask, dry_run=args.dry_run,
-                             cache_dir=args.cache, previews=args.previews, events=events)
+                             cache_dir=args.cache, previews=args.previews, verify=args.verify,
+                             prune=args.prune, events=events)
     except SceneError as e:
         if args.verbose and len(getattr(e, "all_errors", [])) > 1:  # the one-line error names the first
             for line in e.all_errors[1:]:

@@ -6,20 +6,22 @@ import argparse
 
 from bumptool.cli._mesh_options import (
     add_load_options,
+    add_material_option,
     add_tangent_options,
     add_unwrap_options,
     fill_report,
+    read_options,
     unwrap_options,
 )
 from bumptool.cli.common import add_batch_options, finite_float, run_files
-from bumptool.conventions import DEFAULT_DEPTH
-from bumptool.names import ALPHA_MODES, CHANNEL_CHOICES, UNWRAP_MODES
+from bumptool.names import ALPHA_MODES, CHANNEL_CHOICES, DEFAULT_DEPTH, UNWRAP_MODES
 from bumptool.names import HEIGHT_TECHNIQUES as TECHNIQUES
 
 HELP = "write glTF 2.0 (GLB or .gltf + .bin) with normal map, tangents and parallax height"
 EXAMPLE = """\
 bumptool gltf samples/meshes/wall.obj -o wall.glb --height bricks_height.png --base-color bricks_color.png
-bumptool gltf asset.glb -o fixed.glb          # fix my asset: bad tangents recomputed, good ones and textures kept"""
+bumptool gltf asset.glb -o fixed.glb          # fix my asset: tangents where a normal texture is, nothing else changed
+bumptool gltf asset.glb -o new.glb --normal-map n.png --material Body   # one material's normal texture replaced"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "without deriving a normal texture")
     parser.add_argument("--unwrap", choices=UNWRAP_MODES, default="auto",
                         help="auto: only when a texture needs UVs and there are none (default); force; never")
+    add_material_option(parser)
     add_tangent_options(parser)
     add_unwrap_options(parser)
     add_load_options(parser)
@@ -64,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
                               technique=args.technique, unwrap=args.unwrap, weighting=args.weighting,
                               bitangents=args.bitangents, clean=args.clean, crease_angle=args.crease_angle,
                               unwrap_options=options, recompute_tangents=args.recompute_tangents,
-                              invert=args.invert, channel=args.channel)
+                              invert=args.invert, channel=args.channel, materials=args.materials,
+                              **read_options(args))
         fill_report(report, res)
 
     return run_files(args, "gltf", args.inputs, args.output, work,

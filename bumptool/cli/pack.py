@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import add_batch_options, run_files
-from bumptool.cli.normal import add_relief_options, ensure_folder, resolve_depth
+from bumptool.cli.normal import add_relief_options, resolve_depth
 from bumptool.names import ALPHA_MODES, OUTPUT_BITS
 
 HELP = "pack a normal map and depth (or height) into one RGBA texture"
@@ -39,16 +39,16 @@ def run(args: argparse.Namespace) -> int:
     from bumptool.errors import UsageError
     from bumptool.textures import make_packed
 
-    depth = resolve_depth(args)
+    given = any(v is not None for v in (args.depth, args.depth_world, args.width_world))
+    depth = resolve_depth(args) if given else None  # None: a baked height's recorded depth, else the default
     if args.normal is not None and is_batch(args.inputs, args.output):
         raise UsageError("--normal takes one HEIGHT, not a batch")
 
     def work(inp: str, out: str, report) -> None:
-        ensure_folder(out)
         res = make_packed(inp, out, normal_path=args.normal, depth=depth, alpha=args.alpha, kernel=args.kernel,
                           edges=args.edges, invert=args.invert, convention=args.convention, bits=args.bits,
-                          channel=args.channel, resize=args.resize)
-        report.options["depth"] = depth
+                          channel=args.channel, resize=args.resize, make_dirs=True)
+        report.options["depth"] = res["depth"]
         report.inputs = res.pop("inputs")
         report.outputs = res.pop("outputs")
         report.seconds.update(res.pop("seconds"))
