@@ -139,7 +139,7 @@ def test_user_file_with_a_temp_like_name_survives(tmp_path, fake_cli):
     (tmp_path / "tex" / "bricks_h.png").write_bytes(b"bricks_h v2")  # the previews of bricks are rebuilt
     before = snapshot(tmp_path)
     r = fake_cli("build", scene, "-j", "1")
-    assert r.code == 0 and len(error_lines(r.err)) == 1 and "4 ran, 4 up-to-date" in r.err
+    assert r.code == 0 and not error_lines(r.err) and "4 ran, 4 up-to-date" in r.out  # the summary is on stdout
     assert not (out / WORK_NAME / "w-dead").exists() and (out / WORK_NAME / "w-user").is_dir()
     for i, p in enumerate(user):
         assert p.read_text() == f"user file {i}"
