@@ -452,7 +452,7 @@ def test_sigkill_of_main_process_leaves_no_process(tmp_path):
     assert_outputs_complete(tmp_path / "out")
     r = subprocess.run([sys.executable, "-m", "build_fakes", "build", str(scene), "-j", "1"], capture_output=True,
                        text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(REPO)])}, cwd=TESTS)
-    assert r.returncode == 0 and len(error_lines(r.stderr)) == 1
+    assert r.returncode == 0 and not error_lines(r.stderr) and r.stdout.startswith("build: ")  # summary on stdout
     assert not list((tmp_path / "out" / WORK_NAME).glob("w-*"))
 
 
