@@ -36,21 +36,20 @@ from bumptool.names import DEFAULT_UNWRAP_QUALITY, UNWRAP_QUALITIES
 DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
 QUALITY: dict[str, dict] = dict(zip(UNWRAP_QUALITIES, (
-    {"chart_area_fraction": 1.0 / 32.0, "max_costs": (2.0,), "brute_force": False},  # fast
-    {"chart_area_fraction": 0.0, "max_costs": (2.0,), "brute_force": False},  # balanced
-    {"chart_area_fraction": 0.0, "max_costs": (2.0, 4.0), "brute_force": False},  # max
+    {"chart_area_fraction": 1.0 / 32.0, "candidates": ((2.0, 1),), "brute_force": False},  # fast
+    {"chart_area_fraction": 0.0, "candidates": ((2.0, 1),), "brute_force": False},  # balanced
+    {"chart_area_fraction": 0.0, "candidates": ((2.0, 1), (2.0, 2)), "brute_force": False},  # max
 ), strict=True))
 """Chart and pack settings per ``--quality``, chosen by the unwrap benchmark (docs/tangents.md, "Unwrap").
 
 ``chart_area_fraction``: xatlas ``max_chart_area`` = this x the mesh's surface
-area (0 = unlimited, xatlas's default). ``max_costs``: xatlas ``max_cost``
-values tried; with more than one, each is charted and packed and the layout
-that covers most of the square is kept (ties: the first). ``brute_force``:
-xatlas's exhaustive packing search. All presets use ``max_iterations`` 1,
+area (0 = unlimited, xatlas's default). ``candidates``: (``max_cost``,
+``max_iterations``) pairs; with more than one, each is charted and packed and
+the layout that covers most of the square is kept (ties: the first).
+``brute_force``: xatlas's exhaustive packing search. Every preset uses
 ``fix_winding`` and no chart rotation (rotation mirrored charts in every
 benchmark run, even with ``fix_winding``)."""
 DEFAULT_QUALITY = DEFAULT_UNWRAP_QUALITY
-DEFAULT_MAX_ITERATIONS = 1
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14
 
@@ -235,8 +234,9 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     if quality not in QUALITY:
         raise BumptoolError(f"unknown unwrap quality {quality!r}; expected one of {', '.join(QUALITY)}")
     preset = QUALITY[quality]
-    costs = tuple(preset["max_costs"]) if max_cost is None else (float(max_cost),)
-    max_iterations = DEFAULT_MAX_ITERATIONS if max_iterations is None else max_iterations
+    candidates = list(dict.fromkeys(  # user values override every candidate's; duplicates run once
+        (float(c if max_cost is None else max_cost), int(i if max_iterations is None else max_iterations))
+        for c, i in preset["candidates"]))
     t0 = time.perf_counter()
     pos = np.asarray(mesh.positions, dtype=np.float64)
     if not len(mesh.faces):
@@ -264,7 +264,7 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     po.texels_per_unit = float(texels_per_unit) * scale
     t1 = time.perf_counter()
     best = None
-    for cost in costs:
+    for cost, iterations in candidates:
         cand = xatlas.Atlas()
         for _, _, p, f, nrm in local:
             cand.add_mesh(p, f, nrm)
@@ -272,18 +272,18 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         co.fix_winding = True
         co.max_chart_area = float(max_chart_area) / scale**2
         co.max_cost = float(cost)
-        co.max_iterations = int(max_iterations)
+        co.max_iterations = iterations
         cand.generate(co, po)
         if int(cand.chart_count) == 0 or int(cand.atlas_count) == 0:
             continue
-        cover = _atlas_coverage(cand, len(local)) if len(costs) > 1 else 0.0
+        cover = _atlas_coverage(cand, len(local)) if len(candidates) > 1 else 0.0
         if best is None or cover > best[0]:
-            best = (cover, cost, cand)
+            best = (cover, (cost, iterations), cand)
     t_gen = time.perf_counter() - t1
     if best is None:
         raise BumptoolError(f"xatlas made no charts from the {len(mesh.faces)} faces "
                             "(are they all degenerate or slivers?); nothing was unwrapped", mesh.source or None)
-    _, max_cost, atlas = best
+    _, (max_cost, max_iterations), atlas = best
     w, h = int(atlas.width), int(atlas.height)
     side = float(max(w, h, 1))
     new_src, new_uv, new_faces = [], [], np.empty((len(mesh.faces), 3), np.int64)

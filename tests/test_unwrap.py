@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from bumptool.errors import BumptoolError
 from bumptool.meshes import Mesh, load_mesh
-from bumptool.unwrap import unwrap_mesh, uv_coverage, uv_stats
+from bumptool.unwrap import QUALITY, unwrap_mesh, uv_coverage, uv_stats
 from bumptool.vertex_normals import vertex_normals
 
 
@@ -234,6 +234,8 @@ def test_quality_presets():
         _sound(out, r, m)
         got[q] = r
     assert got["max"]["coverage"] >= got["balanced"]["coverage"]
+    singles = [unwrap_mesh(m, max_cost=c, max_iterations=i)[1]["coverage"] for c, i in QUALITY["max"]["candidates"]]
+    assert got["max"]["coverage"] == max(singles)  # max keeps the best of its candidates, each as run alone
     assert got["fast"]["options"]["max_chart_area"] > 0 and got["balanced"]["options"]["max_chart_area"] == 0
     with pytest.raises(BumptoolError, match="unknown unwrap quality"):
         unwrap_mesh(m, quality="ultra")
