@@ -43,7 +43,7 @@ SUBJECT = "unwrap"
 PLOTS = [
     {"name": "stretch", "x": "seconds", "y": "stretch_l2", "xlabel": "seconds", "ylabel": "L2 stretch",
      "aggregate": None, "pareto": True, "logx": True, "logy": False},
-    {"name": "coverage", "x": "seconds", "y": "error", "xlabel": "seconds (log)",
+    {"name": "coverage", "x": "seconds", "y": "error", "xlabel": "seconds",
      "ylabel": "1 - coverage of the UV square", "title": "unwrap: Pareto fronts of coverage against time",
      "aggregate": None, "pareto": True, "logx": True, "logy": False},
 ]
