@@ -9,8 +9,9 @@
 * each primitive's attributes and morph-target attributes expanded per
   triangle corner (per index for points/lines), its ``indices`` dropped, so
   re-indexing, vertex splits and buffer re-layout compare equal;
-* compressed (Draco) primitives decoded first, and the compression
-  extension dropped (decoding it is a layout change, not a content change);
+* compressed primitives decoded first (Draco; meshopt views read decoded),
+  and the compression extensions dropped from the primitives and from
+  extensionsUsed/Required (decoding is a layout change, not a content change);
 * each image replaced by the SHA-256 of its bytes (plus its name/extras);
   ``uri``/``bufferView``/``mimeType`` dropped;
 * ``buffers``, ``bufferViews``, ``accessors`` and ``asset.generator`` dropped;
@@ -24,6 +25,7 @@ output primitives that did not have them.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import math
 
@@ -64,12 +66,18 @@ def _image_hash(doc: Document, i: int) -> str:
 
 def canonical_document(doc: Document) -> dict:
     """The canonical form (module doc) of an already read document (not modified)."""
-    doc = Document(copy.deepcopy(doc.json), list(doc.buffers), doc.source, list(doc.warnings), doc.allow_outside)
+    doc = dataclasses.replace(doc, json=copy.deepcopy(doc.json), buffers=list(doc.buffers),
+                              warnings=list(doc.warnings), decoded_views=dict(doc.decoded_views))
     _decode_compressed_all(doc)
     src = doc.json
     out = copy.deepcopy(src)
     for key in ("buffers", "bufferViews", "accessors"):
         out.pop(key, None)
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if key in out:
+            out[key] = [e for e in out[key] if e not in COMPRESSION_EXTENSIONS]
+            if not out[key]:
+                del out[key]
     out.get("asset", {}).pop("generator", None)
     for m, mesh in enumerate(out.get("meshes") or []):
         for p, prim in enumerate(mesh.get("primitives") or []):
@@ -91,7 +99,7 @@ def canonical_document(doc: Document) -> dict:
                 prim["targets"] = [{k: expand(v) for k, v in t.items()} for t in sprim["targets"]]
             prim.pop("indices", None)
             _strip(prim, "primitive")
-    for s, skin in enumerate(out.get("skins") or []):
+    for skin in out.get("skins") or []:
         if "inverseBindMatrices" in skin:
             skin["inverseBindMatrices"] = _values(doc, skin["inverseBindMatrices"])
     for anim in out.get("animations") or []:
@@ -161,7 +169,7 @@ def _first_difference(a, b, where: str = "") -> str | None:
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return f"{where}: {len(a)} items in the input, {len(b)} in the output"
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=False)):
             d = _first_difference(x, y, f"{where}/{i}")
             if d:
                 return d
@@ -181,8 +189,8 @@ def assert_lossless(in_path, out_path, *, added_attributes=("TANGENT",), read_op
     read_options = read_options or {}
     a = canonical(in_path, **read_options)
     b = canonical(out_path, **read_options)
-    for mesh_a, mesh_b in zip(a.get("meshes") or [], b.get("meshes") or []):
-        for pa, pb in zip(mesh_a.get("primitives") or [], mesh_b.get("primitives") or []):
+    for mesh_a, mesh_b in zip(a.get("meshes") or [], b.get("meshes") or [], strict=False):
+        for pa, pb in zip(mesh_a.get("primitives") or [], mesh_b.get("primitives") or [], strict=False):
             for name in added_attributes:
                 if name not in pa.get("attributes", {}):
                     pb.get("attributes", {}).pop(name, None)

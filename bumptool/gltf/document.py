@@ -68,6 +68,9 @@ class Document:
         image URIs resolve against its folder.
     warnings : what reading (or decoding) found or changed, one line each.
     allow_outside : URIs may point outside the asset folder (``--allow-outside``).
+    decoded_views : bufferView index -> its decoded bytes, for EXT_meshopt_compression
+        views (decoded on read with the ``meshopt`` package; the compressed
+        data is what is written back).
     """
 
     json: dict
@@ -75,6 +78,7 @@ class Document:
     source: Path | None = None
     warnings: list = field(default_factory=list)
     allow_outside: bool = False
+    decoded_views: dict = field(default_factory=dict)
 
     # -- reading ------------------------------------------------------------------------------------------
     def accessor(self, index: int) -> np.ndarray:
@@ -87,8 +91,8 @@ class Document:
         Raises BumptoolError naming the file and ``accessors[index]``.
         """
         with _about(self.source):
-            _refuse_meshopt(self.json, index)
-            return acc_mod.decode_accessor(self.json, self.buffers, index)
+            _refuse_meshopt(self.json, index, self.decoded_views)
+            return acc_mod.decode_accessor(self.json, self.buffers, index, self.decoded_views)
 
     def image_bytes(self, index: int) -> bytes:
         """The bytes of image ``index`` (its bufferView, data: URI or file, resolved inside the asset folder)."""
@@ -98,7 +102,8 @@ class Document:
                 raise BumptoolError(f"image {index!r} does not exist (the file has {len(images)})")
             image = images[index]
             if "bufferView" in image:
-                return bytes(acc_mod.view_bytes(self.json, self.buffers, image["bufferView"], f"image {index}"))
+                return bytes(acc_mod.view_bytes(self.json, self.buffers, image["bufferView"], f"image {index}",
+                                                self.decoded_views))
             uri = image.get("uri")
             if not isinstance(uri, str):
                 raise BumptoolError(f"image {index} has neither a bufferView nor a uri")
@@ -187,7 +192,8 @@ def _about(path):
         raise
 
 
-def _refuse_meshopt(json_doc: dict, index: int) -> None:
+def _refuse_meshopt(json_doc: dict, index: int, decoded: dict) -> None:
+    """BumptoolError when accessor ``index`` reads a meshopt view that could not be decoded (no decoder)."""
     accessors = json_doc.get("accessors") or []
     if not isinstance(index, int) or not 0 <= index < len(accessors):
         return
@@ -197,13 +203,31 @@ def _refuse_meshopt(json_doc: dict, index: int) -> None:
     sparse = acc.get("sparse") or {}
     refs += [(sparse.get("indices") or {}).get("bufferView"), (sparse.get("values") or {}).get("bufferView")]
     for v in refs:
-        if isinstance(v, int) and 0 <= v < len(views) and MESHOPT in ((views[v] or {}).get("extensions") or {}):
-            raise BumptoolError(f"accessors[{index}] is EXT_meshopt_compression-compressed (bufferViews[{v}]); "
-                                "bumptool cannot decode meshopt data")
+        if (isinstance(v, int) and 0 <= v < len(views) and v not in decoded
+                and MESHOPT in ((views[v] or {}).get("extensions") or {})):
+            from bumptool.gltf.compression import INSTALL_MESHOPT
+
+            raise BumptoolError(f"accessors[{index}] reads EXT_meshopt_compression data (bufferViews[{v}]) and "
+                                f"the meshopt decoder is not installed: {INSTALL_MESHOPT}")
 
 
 # ------------------------------------------------------------------------------------------------------------
 # reading
+
+MAX_JSON_DEPTH = 200
+"""Deeper JSON (glTF itself needs about 10 levels; extras may nest) is refused at read, so that copying and
+writing it can never exhaust Python's recursion limit."""
+
+
+def _check_depth(doc, what: str) -> None:
+    stack = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_JSON_DEPTH:
+            raise BumptoolError(f"{what} nests JSON deeper than {MAX_JSON_DEPTH} levels")
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+
 
 def _parse_json(raw: bytes, what: str) -> dict:
     def no_constant(name):
@@ -218,6 +242,9 @@ def _parse_json(raw: bytes, what: str) -> dict:
         doc = json.loads(text, parse_constant=no_constant)
     except ValueError as e:
         raise BumptoolError(f"{what} is not valid JSON: {str(e).splitlines()[0]}") from None
+    except RecursionError:
+        raise BumptoolError(f"{what} nests JSON deeper than {MAX_JSON_DEPTH} levels") from None
+    _check_depth(doc, what)
     if not isinstance(doc, dict):
         raise BumptoolError(f"{what} is not a JSON object")
     return doc
@@ -256,7 +283,6 @@ def _parse_glb(data: bytes) -> tuple[dict, bytes | None]:
         elif ctype in (CHUNK_JSON, CHUNK_BIN):
             raise BumptoolError(f"bad GLB: chunk {index} is a second {'JSON' if ctype == CHUNK_JSON else 'BIN'} chunk")
         pos += 8 + clen
-        pos += (-pos) % 4 if pos < length else 0
         index += 1
     if json_doc is None:
         raise BumptoolError("bad GLB: no JSON chunk")
@@ -311,16 +337,85 @@ def _check_views(json_doc: dict, buffers: list[bytes]) -> None:
         acc_mod.view_bytes(json_doc, buffers, j, f"bufferViews[{j}]")
 
 
-def _check_accessors(json_doc: dict, buffers: list[bytes]) -> None:
+def _check_accessors(json_doc: dict, buffers: list[bytes], decoded: dict) -> None:
     accessors = json_doc.get("accessors", [])
     if not isinstance(accessors, list):
         raise BumptoolError("accessors is not an array")
-    for i in range(len(accessors)):
+    for i, acc in enumerate(accessors):
         try:
-            _refuse_meshopt(json_doc, i)
+            _refuse_meshopt(json_doc, i, decoded)
         except BumptoolError:
             continue  # carried verbatim; decoding it is refused where it is needed
-        acc_mod.decode_accessor(json_doc, buffers, i)
+        if isinstance(acc, dict) and "bufferView" not in acc and "sparse" not in acc:
+            acc_mod.decode_accessor(json_doc, buffers, i, decoded, header_only=True)  # zeros (e.g. Draco)
+        else:
+            acc_mod.decode_accessor(json_doc, buffers, i, decoded)
+
+
+_ARRAYS = ("accessors", "animations", "bufferViews", "buffers", "cameras", "images", "materials", "meshes", "nodes",
+           "samplers", "scenes", "skins", "textures")
+"""The glTF 2.0 top-level arrays of objects."""
+
+
+def _index(value, what: str, n: int, of: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < n:
+        raise BumptoolError(f"{what} names {of} {value!r}, the file has {n}")
+
+
+def _check_structure(json_doc: dict) -> None:
+    """The arrays are arrays of objects, and the references the reader follows point at existing objects."""
+    for key in _ARRAYS:
+        arr = json_doc.get(key, [])
+        if not isinstance(arr, list):
+            raise BumptoolError(f"{key} is not an array")
+        for i, obj in enumerate(arr):
+            if not isinstance(obj, dict):
+                raise BumptoolError(f"{key}[{i}] is not an object")
+    n = {key: len(json_doc.get(key, [])) for key in _ARRAYS}
+    for m, mesh in enumerate(json_doc.get("meshes", [])):
+        prims = mesh.get("primitives")
+        if not isinstance(prims, list) or not all(isinstance(p, dict) for p in prims):
+            raise BumptoolError(f"meshes[{m}].primitives is not an array of objects")
+        for p, prim in enumerate(prims):
+            where = f"meshes[{m}].primitives[{p}]"
+            attrs = prim.get("attributes")
+            if not isinstance(attrs, dict):
+                raise BumptoolError(f"{where}.attributes is not an object")
+            targets = prim.get("targets", [])
+            if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
+                raise BumptoolError(f"{where}.targets is not an array of objects")
+            for label, group in [("attributes", attrs)] + [(f"targets[{k}]", t) for k, t in enumerate(targets)]:
+                for name, a in group.items():
+                    _index(a, f"{where}.{label}.{name}", n["accessors"], "accessor")
+            if "indices" in prim:
+                _index(prim["indices"], f"{where}.indices", n["accessors"], "accessor")
+            if "material" in prim:
+                _index(prim["material"], f"{where}.material", n["materials"], "material")
+    for i, node in enumerate(json_doc.get("nodes", [])):
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise BumptoolError(f"nodes[{i}].children is not an array")
+        for c in children:
+            _index(c, f"nodes[{i}].children", n["nodes"], "node")
+        for key, of in (("mesh", "meshes"), ("camera", "cameras"), ("skin", "skins")):
+            if key in node:
+                _index(node[key], f"nodes[{i}].{key}", n[of], key)
+        for key, size in (("matrix", 16), ("translation", 3), ("rotation", 4), ("scale", 3)):
+            v = node.get(key)
+            if v is not None and (not isinstance(v, list) or len(v) != size
+                                  or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+                raise BumptoolError(f"nodes[{i}].{key} must be {size} numbers")
+    for s, scene in enumerate(json_doc.get("scenes", [])):
+        nodes = scene.get("nodes", [])
+        if not isinstance(nodes, list):
+            raise BumptoolError(f"scenes[{s}].nodes is not an array")
+        for c in nodes:
+            _index(c, f"scenes[{s}].nodes", n["nodes"], "node")
+    if "scene" in json_doc:
+        _index(json_doc["scene"], "scene", n["scenes"], "scene")
+    for i, tex in enumerate(json_doc.get("textures", [])):
+        if "source" in tex:
+            _index(tex["source"], f"textures[{i}].source", n["images"], "image")
 
 
 def _check_images(doc: Document, keep_broken: bool) -> None:
@@ -367,10 +462,14 @@ def read_document(path, *, allow_outside: bool = False, keep_broken_images: bool
         version = asset.get("version") if isinstance(asset, dict) else None
         if not isinstance(version, str) or not version.startswith("2."):
             raise BumptoolError(f"not a glTF 2.0 asset (asset.version is {version!r})")
+        _check_structure(json_doc)
         buffers = _load_buffers(json_doc, bin_chunk, path.parent, allow_outside)
         _check_views(json_doc, buffers)
-        _check_accessors(json_doc, buffers)
-        doc = Document(json_doc, buffers, path, [], allow_outside)
+        from bumptool.gltf.compression import decode_meshopt_views
+
+        decoded = decode_meshopt_views(json_doc, buffers)
+        _check_accessors(json_doc, buffers, decoded)
+        doc = Document(json_doc, buffers, path, [], allow_outside, decoded)
         _check_images(doc, keep_broken_images)
     return doc
 
@@ -530,10 +629,14 @@ def layout(doc: Document, *, glb: bool, bin_uri: str | None, out_dir: Path) -> t
             start = append(src)
             view = copy.deepcopy(view)
             view["extensions"][MESHOPT] = _with_members(ext, {"buffer": 0, "byteOffset": start}, after="buffer")
-            meshopt_fallback += (-meshopt_fallback) % 4
-            vstart = meshopt_fallback
-            meshopt_fallback += view["byteLength"]
-            new = _with_members(view, {"buffer": 1, "byteOffset": vstart}, after="buffer")
+            if len(doc.buffers[view["buffer"]]):  # a real fallback (readers without meshopt use it): kept
+                vstart = append(acc_mod.view_bytes(doc.json, doc.buffers, j, f"bufferViews[{j}]"))
+                new = _with_members(view, {"buffer": 0, "byteOffset": vstart}, after="buffer")
+            else:  # the fallback buffer holds no data: a placeholder buffer 1 (EXT_meshopt_compression fallback)
+                meshopt_fallback += (-meshopt_fallback) % 4
+                vstart = meshopt_fallback
+                meshopt_fallback += view["byteLength"]
+                new = _with_members(view, {"buffer": 1, "byteOffset": vstart}, after="buffer")
         else:
             data = acc_mod.view_bytes(doc.json, doc.buffers, j, f"bufferViews[{j}]")
             start = append(data)
@@ -570,7 +673,19 @@ def layout(doc: Document, *, glb: bool, bin_uri: str | None, out_dir: Path) -> t
     else:
         out.pop("buffers", None)
         out.pop("bufferViews", None)
+    if not any(MESHOPT in (v.get("extensions") or {}) for v in new_views):
+        _drop_extension_name(out, MESHOPT)  # no compressed view left (e.g. its primitives were decoded)
     return out, bytes(blob), copies
+
+
+def _drop_extension_name(json_doc: dict, name: str) -> None:
+    """Remove ``name`` from extensionsUsed / extensionsRequired (and drop a list left empty)."""
+    for key in ("extensionsUsed", "extensionsRequired"):
+        lst = json_doc.get(key)
+        if isinstance(lst, list) and name in lst:
+            lst.remove(name)
+            if not lst:
+                del json_doc[key]
 
 
 def _json_bytes(json_doc: dict, *, indent: int | None) -> bytes:
@@ -582,7 +697,7 @@ def _json_bytes(json_doc: dict, *, indent: int | None) -> bytes:
     return text.encode("utf-8")
 
 
-def glb_bytes(json_doc: dict, blob: bytes) -> bytes:
+def _glb_bytes(json_doc: dict, blob: bytes) -> bytes:
     """A GLB file: JSON chunk (padded with spaces) + BIN chunk (padded with zeros) when ``blob`` is non-empty."""
     j = _json_bytes(json_doc, indent=None)
     j += b" " * ((-len(j)) % 4)
@@ -619,7 +734,7 @@ def write_document(doc: Document, out_path) -> list[str]:
                                         out_dir=out.parent if str(out.parent) else Path("."))
         files: list[tuple[Path, bytes]] = []
         if glb:
-            files.append((out, glb_bytes(json_out, blob)))
+            files.append((out, _glb_bytes(json_out, blob)))
         else:
             files.append((out, _json_bytes(json_out, indent=2) + b"\n"))
             if blob:
