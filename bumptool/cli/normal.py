@@ -5,9 +5,16 @@ from __future__ import annotations
 import argparse
 
 from bumptool.cli.common import add_batch_options, finite_float, run_files
-from bumptool.conventions import DEFAULT_DEPTH
 from bumptool.errors import UsageError
-from bumptool.names import CHANNEL_CHOICES, DEFAULT_KERNEL, EDGE_MODES, KERNELS, NORMAL_CONVENTIONS, OUTPUT_BITS
+from bumptool.names import (
+    CHANNEL_CHOICES,
+    DEFAULT_DEPTH,
+    DEFAULT_KERNEL,
+    EDGE_MODES,
+    KERNELS,
+    NORMAL_CONVENTIONS,
+    OUTPUT_BITS,
+)
 
 HELP = "make a tangent-space normal map from a height map"
 EXAMPLE = """\
@@ -18,7 +25,8 @@ bumptool normal 'samples/textures/*_height.png' -o 'out/{stem}_normal.png' -j 2 
 def add_relief_options(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``normal`` and ``pack``: how the height becomes a normal."""
     parser.add_argument("--depth", type=finite_float, default=None, metavar="S",
-                        help=f"relief depth as a fraction of the texture width (UV units), default {DEFAULT_DEPTH}")
+                        help="relief depth as a fraction of the texture width (UV units); default: the depth a height "
+                             f"from `bumptool bake` records, else {DEFAULT_DEPTH}")
     parser.add_argument("--depth-world", type=finite_float, default=None, metavar="D",
                         help="physical relief depth (any unit); with --width-world gives S = D / W")
     parser.add_argument("--width-world", type=finite_float, default=None, metavar="W",
@@ -48,20 +56,6 @@ def resolve_depth(args: argparse.Namespace) -> float:
     return DEFAULT_DEPTH if args.depth is None else args.depth
 
 
-def ensure_folder(output: str) -> None:
-    """Create the output's folder if it is missing (templates such as 'out/{stem}_n.png' need it)."""
-    from pathlib import Path
-
-    from bumptool.errors import BumptoolError
-
-    folder = Path(output).parent
-    if str(folder) and not folder.exists():
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise BumptoolError(f"cannot create the output folder {folder}: {e.strerror or e}", output) from None
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """HEIGHT..., -o, --bits, the relief options and -j."""
     parser.add_argument("inputs", nargs="+", metavar="HEIGHT", help="height map(s); globs allowed")
@@ -80,13 +74,14 @@ def run(args: argparse.Namespace) -> int:
 
     from bumptool.textures import make_normal_map
 
-    depth = resolve_depth(args)
+    given = any(v is not None for v in (args.depth, args.depth_world, args.width_world))
+    depth = resolve_depth(args) if given else None  # None: a baked height's recorded depth, else the default
 
     def work(inp: str, out: str, report) -> None:
-        ensure_folder(out)
         res = make_normal_map(inp, out, depth=depth, kernel=args.kernel, edges=args.edges, invert=args.invert,
-                              convention=args.convention, bits=args.bits, channel=args.channel)
-        report.options["depth"] = depth
+                              convention=args.convention, bits=args.bits, channel=args.channel,
+                              make_dirs=True)  # a missing folder is made at write time, removed if that fails
+        report.options["depth"] = res["depth"]
         report.outputs = res.pop("outputs")
         report.seconds.update(res.pop("seconds"))
         for w in res.pop("warnings"):
