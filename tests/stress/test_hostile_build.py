@@ -148,7 +148,7 @@ def test_user_file_with_a_temp_like_name_survives(tmp_path, fake_cli):
     assert r.code == 0 and all(p.is_file() for p in user)
 
 
-@pytest.mark.parametrize("output", ["props/.x.tmp-keep.glb", f".wall.glb{TEMP_MARK}00ff00ff.glb",
+@pytest.mark.parametrize("output", [f"props/.x{TEMP_MARK}keep.glb", f".wall.glb{TEMP_MARK}00ff00ff.glb",
                                     "meshes/.bumptool-tmp/w.glb"])
 def test_temp_pattern_output_is_refused_at_its_line(tmp_path, fake_cli, output):
     """An output named like a temp (or inside the build's own files) is refused at its scene line."""
