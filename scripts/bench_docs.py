@@ -47,6 +47,7 @@ PLACES = {
         "unwrap": "## Unwrap",
         "parallax": "## Preview techniques",
         "build": "## Scene build",
+        "bake": "## Bake",
     },
     "accuracy.md": {
         "normal": "## Height to normal",
@@ -57,7 +58,7 @@ PLACES = {
 """document -> subject -> heading (prefix) of the section the generated block belongs in."""
 
 TITLES = {"normal": "Height to normal", "io": "Image I/O", "tangents": "Tangents", "unwrap": "Unwrap",
-          "parallax": "Preview techniques", "build": "Scene build"}
+          "parallax": "Preview techniques", "build": "Scene build", "bake": "Bake"}
 """Title of each subject's page, ``docs/bench/<subject>.md``."""
 
 FULL_TABLE_MAX_ROWS = 40
