@@ -246,13 +246,13 @@ def test_vertex_attribute_views_get_a_4_byte_stride(tmp_path):
 def test_bounds_errors_name_the_accessor(tmp_path):
     fx = F.box(tmp_path, "gltf")
     j = json.loads(fx.path.read_text())
-    j["accessors"][1]["count"] += 1
+    j["accessors"][2]["count"] += 1  # the indices: 37 uint16 in a 72-byte view
     fx.path.write_text(json.dumps(j))
     with pytest.raises(BumptoolError) as e:
         read_document(fx)
     msg = str(e.value)
-    assert msg.startswith(str(fx.path) + ": accessors[1]") and "past the end" in msg and "\n" not in msg
-    j["accessors"][1]["count"] -= 1
+    assert msg.startswith(str(fx.path) + ": accessors[2]") and "past the end" in msg and "\n" not in msg
+    j["accessors"][2]["count"] -= 1
     j["bufferViews"][0]["byteLength"] += 10 ** 6
     fx.path.write_text(json.dumps(j))
     with pytest.raises(BumptoolError, match=r"bufferViews\[0\].*reaches past the end of buffers\[0\]"):
@@ -262,9 +262,11 @@ def test_bounds_errors_name_the_accessor(tmp_path):
 def test_sparse_index_out_of_range(tmp_path):
     fx = F.sparse(tmp_path, "gltf")
     j = json.loads(fx.path.read_text())
-    j["accessors"][0]["count"] = 5
-    fx.path.write_text(json.dumps(j))
-    with pytest.raises(BumptoolError, match=r"accessors\[0\]\.sparse\.indices holds index 7"):
+    view = j["bufferViews"][j["accessors"][0]["sparse"]["indices"]["bufferView"]]
+    data = bytearray((tmp_path / "sparse.bin").read_bytes())
+    struct.pack_into("<H", data, view.get("byteOffset", 0) + 4, 99)  # the third sparse index: 7 -> 99
+    (tmp_path / "sparse.bin").write_bytes(bytes(data))
+    with pytest.raises(BumptoolError, match=r"accessors\[0\]\.sparse\.indices holds index 99, the accessor has 9"):
         read_document(fx)
 
 

@@ -384,9 +384,15 @@ def _check_structure(json_doc: dict) -> None:
             targets = prim.get("targets", [])
             if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
                 raise BumptoolError(f"{where}.targets is not an array of objects")
+            counts = {}
             for label, group in [("attributes", attrs)] + [(f"targets[{k}]", t) for k, t in enumerate(targets)]:
                 for name, a in group.items():
                     _index(a, f"{where}.{label}.{name}", n["accessors"], "accessor")
+                    counts[f"{label}.{name}"] = json_doc["accessors"][a].get("count")
+            if len(set(counts.values())) > 1:  # glTF 2.0 §3.7.2.1: every attribute has the same count
+                (k0, c0), (k1, c1) = next(iter(counts.items())), next((k, c) for k, c in counts.items()
+                                                                      if c != next(iter(counts.values())))
+                raise BumptoolError(f"{where}.{k1} has {c1} elements, {k0} has {c0} (they must be equal)")
             if "indices" in prim:
                 _index(prim["indices"], f"{where}.indices", n["accessors"], "accessor")
             if "material" in prim:
@@ -709,15 +715,29 @@ def _glb_bytes(json_doc: dict, blob: bytes) -> bytes:
     return struct.pack("<4sII", GLB_MAGIC, 2, 12 + len(body)) + body
 
 
+def _write_new(tmp: Path, data: bytes, write_all) -> None:
+    """Write ``data`` to the new temp file ``tmp``; an OSError carries ``tmp`` as its filename."""
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        write_all(fd, data)
+    except OSError as e:
+        e.filename = os.fspath(tmp)
+        raise
+    finally:
+        os.close(fd)
+
+
 def write_document(doc: Document, out_path) -> list[str]:
     """Write ``doc`` as .glb, or .gltf + ``<stem>.bin`` beside it; return the paths written.
 
     Buffers are laid out anew (see the module doc); every other JSON member
     is written as it is. Deterministic bytes. Nothing is renamed into place
-    until every file is complete; an output path (or the .bin beside a .gltf)
-    that is a folder is an error before anything is written.
+    until every file is complete (:func:`bumptool.fileio.atomic_outputs`:
+    fsync, rename, a full disk is ``no space left on device (needed ~N MB)``);
+    an output path (or the .bin beside a .gltf) that is a folder is an error
+    before anything is written.
     """
-    from bumptool.fileio import atomic_output
+    from bumptool.fileio import atomic_outputs, write_all
 
     out = Path(out_path)
     ext = out.suffix.lower()
@@ -743,16 +763,14 @@ def write_document(doc: Document, out_path) -> list[str]:
                 if target.is_dir():
                     raise BumptoolError(f"the image copy {target} is a folder")
                 files.append((target, data))
-    written: list[str] = []
-    with contextlib.ExitStack() as stack:  # renamed in reverse order on success: images, .bin, then the glTF
-        for target, data in files:
-            tmp = stack.enter_context(atomic_output(target, make_dirs=target not in (out, bin_path)))
-            try:
-                with open(tmp, "wb") as f:
-                    f.write(data)
-                    f.flush()
-                    os.fsync(f.fileno())
-            except OSError as e:
-                raise BumptoolError(f"cannot write: {e.strerror or e}", target) from None
-            written.append(os.fspath(target))
+    main, copies = files[:2] if not glb else files[:1], files[2:] if not glb else []
+    with atomic_outputs([p for p, _ in main], expected_bytes=[len(d) for _, d in main]) as temps:
+        if copies:  # renamed first (their folders made as needed), then the .gltf and its .bin together
+            with atomic_outputs([p for p, _ in copies], make_dirs=True,
+                                expected_bytes=[len(d) for _, d in copies]) as copy_temps:
+                for tmp, (_, data) in zip(copy_temps, copies, strict=True):
+                    _write_new(tmp, data, write_all)
+        for tmp, (_, data) in zip(temps, main, strict=True):
+            _write_new(tmp, data, write_all)
+    written = [os.fspath(p) for p, _ in main + copies]
     return written

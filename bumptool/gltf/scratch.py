@@ -38,7 +38,7 @@ import numpy as np
 from bumptool import __version__
 from bumptool.conventions import uv_to_gltf
 from bumptool.errors import BumptoolError
-from bumptool.fileio import atomic_output
+from bumptool.fileio import atomic_output, atomic_outputs
 from bumptool.names import GLTF_SUFFIXES as GLTF_EXTENSIONS
 
 ARRAY_BUFFER = 34962
@@ -281,9 +281,8 @@ def save_gltf(out_path: str | os.PathLike, doc: dict, blob: bytes) -> list[str]:
         return [os.fspath(out)]
     bin_path = out.with_suffix(".bin")
     doc = dict(doc, buffers=[{"byteLength": len(blob), "uri": bin_path.name}])
-    with atomic_output(bin_path) as tmp:
-        tmp.write_bytes(blob)
-    with atomic_output(out) as tmp:
+    with atomic_outputs([out, bin_path], expected_bytes=[None, len(blob)]) as (tmp, tmp_bin):  # both or neither
+        tmp_bin.write_bytes(blob)
         tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return [os.fspath(out), os.fspath(bin_path)]
 

@@ -9,6 +9,7 @@ ones of tests/gltf_fixtures.py, broken here byte by byte.
 from __future__ import annotations
 
 import json
+import os
 import struct
 import sys
 
@@ -98,7 +99,7 @@ def _bad_total_length(data):
 
 def _accessor_past_buffer(asset):
     fx = F.box(asset, "gltf")
-    _edit_json(fx.path, lambda j: j["accessors"][1].__setitem__("count", j["accessors"][1]["count"] + 1))
+    _edit_json(fx.path, lambda j: j["accessors"][2].__setitem__("count", j["accessors"][2]["count"] + 1))
     return fx.path
 
 
@@ -165,9 +166,25 @@ def _box_edit(fn):
     return make
 
 
-def _huge_zero_accessor(j):
-    j["accessors"].append({"componentType": 5126, "count": 10 ** 12, "type": "VEC3"})
-    j["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = len(j["accessors"]) - 1
+def _huge_zero_accessors(asset):
+    """A normal-mapped cube whose vertex attributes are bufferView-less accessors of 10**12 zeros each."""
+    fx = F.textured_box(asset, "gltf")
+
+    def edit(j):
+        attrs = j["meshes"][0]["primitives"][0]["attributes"]
+        for name, typ in (("POSITION", "VEC3"), ("NORMAL", "VEC3"), ("TEXCOORD_0", "VEC2")):
+            acc = {"componentType": 5126, "count": 10 ** 12, "type": typ}
+            if name == "POSITION":
+                acc.update({"min": [0, 0, 0], "max": [0, 0, 0]})
+            j["accessors"].append(acc)
+            attrs[name] = len(j["accessors"]) - 1
+
+    _edit_json(fx.path, edit)
+    return fx.path
+
+
+def _unequal_counts(j):
+    j["accessors"][1]["count"] -= 1
 
 
 def _deep_extras(j):
@@ -192,7 +209,7 @@ BAD = {
     "glb_bad_total_length": (_glb_bytes_edit(_bad_total_length), "truncated GLB: the header says"),
     "glb_bad_magic": (_glb_bytes_edit(lambda d: b"gLTF" + d[4:]), "not a GLB file (no 'glTF' magic)"),
     "glb_version_1": (_glb_bytes_edit(lambda d: d[:4] + struct.pack("<I", 1) + d[8:]), "GLB version 1"),
-    "accessor_past_buffer": (_accessor_past_buffer, "accessors[1] (count 25"),
+    "accessor_past_buffer": (_accessor_past_buffer, "accessors[2] (count 37"),
     "bufferview_past_buffer": (_view_past_buffer, "bufferViews[2] (bytes 1000000"),
     "bin_shorter_than_bytelength": (_short_bin, "buffers[0] holds 100 bytes"),
     "missing_bin": (_missing_bin, "buffer 0 uri 'box.bin': no such file"),
@@ -200,7 +217,9 @@ BAD = {
     "index_out_of_range": (_index_out_of_range, "holds index 999, the primitive has 24 vertices"),
     "not_json": (_not_json, "is not valid JSON"),
     "node_cycle": (_node_cycle, "is its own ancestor"),
-    "huge_zero_accessor": (_box_edit(_huge_zero_accessor), "has no bufferView and count 1000000000000"),
+    "huge_zero_accessor": (_huge_zero_accessors, "has no bufferView and count 1000000000000"),
+    "unequal_attribute_counts": (_box_edit(_unequal_counts), "meshes[0].primitives[0].attributes.NORMAL has 23 "
+                                                             "elements, attributes.POSITION has 24"),
     "deep_json": (_box_edit(_deep_extras), "nests JSON deeper than 200 levels"),
     "mesh_not_an_object": (_box_edit(lambda j: j["meshes"].__setitem__(0, 7)), "meshes[0] is not an object"),
     "node_names_missing_mesh": (_box_edit(lambda j: j["nodes"][0].__setitem__("mesh", 5)),
@@ -248,10 +267,38 @@ def _broken_image(asset, data):
     return fx.path
 
 
-@pytest.mark.parametrize("garbage", [b"\x00garbage", b"\x89PNG\r\n\x1a\n" + b"\x00" * 30])
-def test_broken_embedded_image(tmp_path, garbage):
-    """Garbage or a corrupt PNG in an embedded image: an error naming the image, a warning when kept."""
-    src = _broken_image(tmp_path, garbage)
+GARBAGE = {"garbage": b"\x00garbage", "corrupt_png": b"\x89PNG\r\n\x1a\n" + b"\x00" * 30}
+
+
+@pytest.mark.parametrize("garbage", list(GARBAGE))
+@pytest.mark.parametrize("command", ["gltf", "tangents", "unwrap"])
+def test_broken_embedded_image(tmp_path, cli, garbage, command):
+    """Garbage or a corrupt PNG as an embedded texture: one line naming the image index (issue 14.3)."""
+    src = _broken_image(tmp_path / "asset", GARBAGE[garbage])
+    out = tmp_path / "out"
+    out.mkdir()
+    r = cli(command, src, "-o", out / "o.glb")
+    _assert_one_line_error(r, src, "image 1 (embedded) ", out)
+    assert "--keep-broken-images" in r.err
+
+
+@pytest.mark.parametrize("garbage", list(GARBAGE))
+def test_keep_broken_images_warns_and_carries(tmp_path, cli, garbage):
+    """--keep-broken-images: exit 0, one warning naming the image, its bytes carried as they are."""
+    src = _broken_image(tmp_path / "asset", GARBAGE[garbage])
+    out = tmp_path / "out"
+    out.mkdir()
+    r = cli("gltf", src, "--keep-broken-images", "-o", out / "o.glb")
+    assert r.code == 0, r.err
+    warnings = [line for line in r.err.splitlines() if "image 1" in line]
+    assert len(warnings) == 1 and warnings[0].startswith(f"bumptool: warning: {src}: image 1 (embedded) ")
+    kept = read_document(out / "o.glb", keep_broken_images=True)
+    assert kept.image_bytes(1) == read_document(src, keep_broken_images=True).image_bytes(1)
+
+
+def test_broken_embedded_image_library(tmp_path):
+    """The reader itself: an error naming the image, or exactly one warning with keep_broken_images."""
+    src = _broken_image(tmp_path, GARBAGE["garbage"])
     with pytest.raises(BumptoolError) as e:
         read_document(src)
     assert str(e.value).startswith(f"{src}: image 1 (embedded) ") and "\n" not in str(e.value)
@@ -304,8 +351,33 @@ def test_draco_decoded_for_real(tmp_path, cli):
     np.testing.assert_allclose(np.sort(got, axis=0), np.sort(pos[idx], axis=0), atol=2.0 / 2 ** 16)
 
 
-def test_output_is_a_folder_touches_nothing(tmp_path):
+OBJ_TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+
+
+@pytest.mark.parametrize("source", ["glb", "obj"])
+@pytest.mark.parametrize("command", ["gltf", "tangents"])
+def test_output_is_a_folder_touches_nothing(tmp_path, cli, source, command):
     """``-o o.gltf`` where o.gltf is a folder: one line, and an existing o.bin is not touched (issue 14.6)."""
+    if source == "glb":
+        src = F.box(tmp_path / "in", "glb").path
+    else:
+        src = tmp_path / "in" / "t.obj"
+        src.parent.mkdir()
+        src.write_text(OBJ_TRIANGLE)
+    out = tmp_path / "out"
+    (out / "o.gltf").mkdir(parents=True)
+    (out / "o.bin").write_bytes(b"keep me")
+    args = [command, src, "-o", out / "o.gltf"] + (["--unwrap"] if command == "tangents" and source == "obj" else [])
+    r = cli(*args)
+    assert r.code == 1, r.err
+    lines = r.err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"bumptool: error: {out / 'o.gltf'}: ") and "folder" in lines[0]
+    assert (out / "o.bin").read_bytes() == b"keep me"
+    assert sorted(p.name for p in out.iterdir()) == ["o.bin", "o.gltf"]
+    assert list((out / "o.gltf").iterdir()) == []
+
+
+def test_output_is_a_folder_library(tmp_path):
     doc = read_document(F.box(tmp_path / "in", "glb"))
     out = tmp_path / "out"
     (out / "o.gltf").mkdir(parents=True)
@@ -313,46 +385,36 @@ def test_output_is_a_folder_touches_nothing(tmp_path):
     with pytest.raises(BumptoolError) as e:
         write_document(doc, out / "o.gltf")
     assert str(e.value) == f"{out / 'o.gltf'}: is a folder; give a file name for the glTF output"
-    assert (out / "o.bin").read_bytes() == b"keep me"
-    assert sorted(p.name for p in out.iterdir()) == ["o.bin", "o.gltf"]
     (out / "p.bin").mkdir()
     with pytest.raises(BumptoolError, match="the buffer file beside it, p.bin, is a folder"):
         write_document(doc, out / "p.gltf")
     assert sorted(p.name for p in out.iterdir()) == ["o.bin", "o.gltf", "p.bin"]
+    assert (out / "o.bin").read_bytes() == b"keep me"
 
 
-def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
-    """A write that fails half way (ENOSPC simulated on the .bin) leaves neither file nor temp behind."""
-    import builtins
+def test_full_disk_on_the_bin_leaves_nothing(tmp_path, monkeypatch):
+    """ENOSPC (simulated) while writing the .bin: one line naming it with the size needed; neither the .gltf
+    nor the .bin appears, an existing .bin is untouched, no temp is left."""
     import errno
+
+    from bumptool import fileio
 
     doc = read_document(F.box(tmp_path / "in", "glb"))
     out = tmp_path / "out"
     out.mkdir()
     (out / "o.bin").write_bytes(b"old")
-    real_open = builtins.open
+    real = fileio.write_all
 
-    class Full:
-        def __init__(self, f):
-            self.f = f
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *a):
-            self.f.close()
-
-        def write(self, data):
+    def full_on_bin(fd, data):
+        if os.readlink(f"/proc/self/fd/{fd}").endswith(".bin"):
             raise OSError(errno.ENOSPC, "No space left on device")
+        real(fd, data)
 
-    def fake_open(path, mode="r", *a, **k):
-        f = real_open(path, mode, *a, **k)
-        return Full(f) if "w" in mode and str(path).endswith(".bin") else f
-
-    monkeypatch.setattr(builtins, "open", fake_open)
-    with pytest.raises(BumptoolError, match="No space left on device"):
+    monkeypatch.setattr(fileio, "write_all", full_on_bin)
+    with pytest.raises(BumptoolError) as e:
         write_document(doc, out / "o.gltf")
     monkeypatch.undo()
+    assert str(e.value).startswith(f"{out / 'o.bin'}: no space left on device (needed ~")
     assert sorted(p.name for p in out.iterdir()) == ["o.bin"]
     assert (out / "o.bin").read_bytes() == b"old"
 
