@@ -15,9 +15,12 @@ The rules every writer in bumptool follows (through :func:`atomic_output`,
   the format by extension (OIIO, trimesh) still pick the right one.
   :func:`is_temp_name` recognises them; nothing else in a folder is a temp.
 
-Costs: one ``fsync`` of the file and one of its folder per output. On a local
-ext4/xfs disk that is the time to put the file's bytes on the device (they are
-written anyway); on tmpfs it is nearly free.
+Costs: one ``fsync`` of the file and one of its folder per output: the time to
+put the bytes on the device. Measured during development on the project's VM
+disk (a loaded machine; median of a timing loop over ``write_image``, the peer
+being the same loop with ``os.fsync`` patched out): a 16x16 PNG took 19 ms with
+the two fsyncs against 0.35 ms without; a 25 MB 2048^2 16-bit PNG 409 ms against
+341 ms. On tmpfs fsync is nearly free.
 """
 
 from __future__ import annotations

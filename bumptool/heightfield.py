@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from bumptool.conventions import DEFAULT_DEPTH, check_convention
+from bumptool.errors import UsageError
 from bumptool.names import DEFAULT_KERNEL, EDGE_MODES, KERNELS
 
 # name (one of names.KERNELS, in its order) -> (difference taps, smoothing taps); normalised below so
@@ -125,11 +126,15 @@ def depth_limit(width: int, kernel: str, height_range: tuple[float, float]) -> f
     return min(by_slope, MAX_SCALE / w)
 
 
+class DepthError(UsageError, ValueError):
+    """A depth past :func:`depth_limit`: a ValueError for library callers, one usage-error line (exit 2) in the CLI."""
+
+
 def check_depth(depth: float, width: int, kernel: str, height_range: tuple[float, float]) -> None:
-    """ValueError if ``depth`` is past :func:`depth_limit` (the normals would be zero or NaN)."""
+    """:class:`DepthError` if ``depth`` is past :func:`depth_limit` (the normals would be zero or NaN)."""
     limit = depth_limit(width, kernel, height_range)
     if abs(depth) > limit:
-        raise ValueError(f"depth {depth:g} is too large for this height: on a {width}-texel width its steepest "
+        raise DepthError(f"depth {depth:g} is too large for this height: on a {width}-texel width its steepest "
                          f"slope overflows float32 normals (largest usable depth {limit:.3g})")
 
 

@@ -385,6 +385,19 @@ def test_float_height_with_huge_values_is_refused(tmp_path):
     assert_nothing_left(tmp_path, tmp_path / "n.png")
 
 
+def test_unrepresentable_depth_in_gltf(tmp_path):
+    """gltf computing normals from --height at --depth 1e30: the same refusal, one line, exit 2, never an
+    internal ValueError, no output."""
+    images.write_image(tmp_path / "h.png", np.tile(np.linspace(0, 1, 16, dtype=np.float32), (16, 1)), bits=16)
+    r = run("gltf", str(ROOT / "samples" / "meshes" / "pillar.obj"), "--height", "h.png", "--depth", "1e30",
+            "-o", "o.glb", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bumptool: error: ") and "too large" in lines[0], r.stderr
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr
+    assert_nothing_left(tmp_path, tmp_path / "o.glb")
+
+
 def test_largest_usable_depth_gives_unit_normals(tmp_path):
     """Just under the limit the output is written and every normal is unit length (decoded by pypng)."""
     from bumptool.heightfield import DEFAULT_KERNEL, depth_limit
