@@ -47,6 +47,7 @@ PLACES = {
         "unwrap": "## Unwrap",
         "parallax": "## Preview techniques",
         "build": "## Scene build",
+        "bake": "## Bake",
     },
     "accuracy.md": {
         "normal": "## Height to normal",
