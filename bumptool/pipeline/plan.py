@@ -14,6 +14,10 @@ Rules (docs/scene.md):
   textured material sits on a mesh without UVs, and tangents only when the
   material has a normal map and the mesh lacks good tangents (its own good
   ones are kept);
+* a bake (``baked/<mesh>/low.glb``, ``normal.png``, ``height.png``) for a mesh with
+  ``high = "..."``; its glTF is then made from the baked ``low.glb``, which carries the
+  baked normal map and the tangents it was baked in (the material's normal map, if any,
+  is not used on that mesh);
 * nothing for a file that no material uses (the plan only reads what the scene names).
 
 Steps are listed in dependency order (a step's dependencies come before it).
@@ -36,7 +40,9 @@ from bumptool.pipeline.scene import (
     check_outputs,
 )
 
-STEP_KINDS = ("normal", "pack", "preview", "gltf")
+STEP_KINDS = ("normal", "pack", "preview", "gltf", "bake")
+BAKE_MAPS_BUILT = ("normal", "height")
+"""What a bake step writes besides ``low.glb`` (``baked/<mesh>/``); the glTF takes the normal map."""
 
 
 @dataclass
@@ -204,7 +210,32 @@ def _preview_options(plan: Plan, m: Material, techniques, *, packed: bool) -> di
     return options
 
 
+def _plan_bake(plan: Plan, mesh, m: Material, owners: list[tuple[str, str]]) -> None:
+    """A mesh with ``high``: bake HIGH onto it, then its glTF from the baked low.glb (UVs, tangents, normal map)."""
+    owner = f"meshes.{mesh.name}"
+    folder = f"baked/{mesh.name}"
+    outputs = [f"{folder}/low.glb"] + [f"{folder}/{x}.png" for x in BAKE_MAPS_BUILT]
+    plan.steps.append(Step(
+        id=f"bake:{mesh.name}", kind="bake", owner=owner, inputs={"high": str(mesh.high), "low": str(mesh.source)},
+        outputs=outputs, options={"maps": list(BAKE_MAPS_BUILT), "size": plan.scene.defaults.bake_size,
+                                  "unwrap": mesh.unwrap},
+        why=f"mesh {mesh.name!r} has high = {mesh.high.name}: its normal map is baked from it"))
+    owners.extend((rel, owner) for rel in outputs)
+    inputs = {} if m.base_color is None else {"base_color": str(m.base_color)}
+    step = Step(id=f"gltf:{mesh.name}", kind="gltf", owner=owner, inputs=inputs, deps={"mesh": f"bake:{mesh.name}"},
+                outputs=[mesh.output], options={"unwrap": "never"},
+                why=f"mesh {mesh.name!r} with material {m.name!r} and the normal map baked from {mesh.high.name}",
+                notes={"unwrap": "in the bake: low.glb has the UVs the maps were baked in",
+                       "tangents": "kept: low.glb's, the frame the normal map was baked in"})
+    plan.skip(f"unwrap of mesh {mesh.name!r}", "done by the bake if needed (low.glb has UVs)")
+    owners.append((mesh.output, owner))
+    plan.steps.append(step)
+
+
 def _plan_mesh(plan: Plan, mesh, m: Material, probe, owners: list[tuple[str, str]]) -> None:
+    if mesh.high is not None:
+        _plan_bake(plan, mesh, m, owners)
+        return
     owner = f"meshes.{mesh.name}"
     steps = plan.by_id()
     inputs = {"mesh": str(mesh.source)}

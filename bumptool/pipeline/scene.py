@@ -72,6 +72,7 @@ _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
     "bits": ("bits", None),
     "unwrap": ("str", UNWRAP_MODES),
     "weighting": ("str", WEIGHTINGS),
+    "bake_size": ("int+", None),
 }
 _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "technique": ("str", TECHNIQUES),
@@ -91,6 +92,7 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
 }
 _MESH_KEYS: dict[str, tuple[str, Any]] = {
     "source": ("path", None),
+    "high": ("path", None),
     "material": ("str", None),
     "unwrap": ("str", UNWRAP_MODES),
     "weighting": ("str", WEIGHTINGS),
@@ -114,6 +116,8 @@ class Defaults:
     bits: int | None = None
     unwrap: str = "auto"
     weighting: str = "angle"
+    bake_size: int = 1024
+    """Size of the maps baked for meshes with ``high``."""
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,8 @@ class MeshEntry:
     output: str
     unwrap: str = "auto"
     weighting: str = "angle"
+    high: Path | None = None
+    """A high-poly mesh whose detail is baked into this mesh's normal map (``bumptool bake``)."""
     line: int = 0
 
 
@@ -345,6 +351,10 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         if source is not None and source.suffix.lower() not in MESH_SUFFIXES:
             ck.error(key + ("source",), f"not a mesh format bumptool reads ({source.suffix or 'no extension'}); "
                      f"expected one of {', '.join(MESH_SUFFIXES)}")
+        high = vals.get("high")
+        if high is not None and high.suffix.lower() not in MESH_SUFFIXES:
+            ck.error(key + ("high",), f"not a mesh format bumptool reads ({high.suffix or 'no extension'}); "
+                     f"expected one of {', '.join(MESH_SUFFIXES)}")
         output = vals.get("output", f"meshes/{name}.glb")
         if "output" in raw and output is not None:
             output = _check_output(ck, key + ("output",), output)
@@ -353,7 +363,7 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         scene.meshes[name] = MeshEntry(
             name=name, source=source, material=material, output=output,
             unwrap=vals.get("unwrap", defaults.unwrap), weighting=vals.get("weighting", defaults.weighting),
-            line=ck.line_of(key),
+            high=high, line=ck.line_of(key),
         )
     if not raw_materials and not raw_meshes:
         ck.error(("materials",), "the scene defines no materials and no meshes")

@@ -16,6 +16,7 @@ Every step writes into its own work folder (``spec["outputs"]`` and
 ``spec["folder"]`` point there); the runner checks each file and only then
 gives it its final name (:mod:`bumptool.pipeline.runner`).
 * gltf    -> :func:`bumptool.gltf.export_gltf` (unwrap and tangents inside, as planned)
+* bake    -> :func:`bumptool.bake.files.bake_files` into ``baked/<mesh>/``
 
 :data:`ALGORITHMS` holds a version per kind; bump one when a step's output
 changes for the same inputs and options, and every cached result of that kind
@@ -28,7 +29,7 @@ import shutil
 from pathlib import Path
 
 # gltf 2: stored tangents kept when good; 3: bump/emboss heights; preview 2: W:H surface, sheet cells fit labels
-ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 3}
+ALGORITHMS = {"normal": 1, "pack": 1, "preview": 2, "gltf": 3, "bake": 1}
 """Per-kind algorithm versions; part of every step key."""
 
 PREVIEW_DROPPED = ("report.json",)
@@ -141,5 +142,18 @@ def gltf_step(spec: dict) -> dict:
     return export_gltf(inp["mesh"], spec["outputs"][0], **kw)
 
 
-STEP_FUNCTIONS = {"normal": normal_step, "pack": pack_step, "preview": preview_step, "gltf": gltf_step}
+def bake_step(spec: dict) -> dict:
+    """Write ``baked/<mesh>/low.glb`` and its maps: HIGH baked onto the mesh (``bumptool bake``)."""
+    from bumptool.bake.files import bake_files
+
+    o = spec["options"]
+    inp = spec["inputs"]
+    folder = Path(spec["outputs"][0]).parent
+    res = bake_files(inp["high"], inp["low"], folder, maps=tuple(o["maps"]), size=o["size"], unwrap=o["unwrap"])
+    res["outputs"] = sorted(res["outputs"])
+    return res
+
+
+STEP_FUNCTIONS = {"normal": normal_step, "pack": pack_step, "preview": preview_step, "gltf": gltf_step,
+                  "bake": bake_step}
 """kind -> step function; the runner's default."""
