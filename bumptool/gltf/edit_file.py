@@ -38,7 +38,8 @@ def _input_files(doc) -> list[Path]:
 
 def check_structure(doc) -> None:
     """BumptoolError (naming the file) for what a document edit would otherwise carry into its output: a node
-    tree that is not a forest (a child with two parents, a cycle, a child index out of range) and triangle
+    tree that is not a forest (a child with two parents, a cycle, a child index out of range), a primitive
+    attribute or morph target that does not decode or whose count differs from POSITION's, and triangle
     indices past their primitive's vertices (compressed primitives are checked when they are decoded)."""
     from bumptool.gltf.compression import is_compressed
     from bumptool.gltf.document import primitive_triangles
@@ -62,10 +63,21 @@ def check_structure(doc) -> None:
                 j = parent[j]
     except BumptoolError as e:
         raise BumptoolError(e.message, doc.source) from None
-    for mesh in doc.json.get("meshes") or []:
-        for prim in mesh.get("primitives") or []:
-            if prim.get("mode", 4) in (4, 5, 6) and not is_compressed(doc, prim):  # decoded only when needed
+    for m, mesh in enumerate(doc.json.get("meshes") or []):
+        for p, prim in enumerate(mesh.get("primitives") or []):
+            if is_compressed(doc, prim):  # checked when (and if) it is decoded
+                continue
+            if prim.get("mode", 4) in (4, 5, 6):
                 primitive_triangles(doc, prim)
+            slots = [(f"attributes.{k}", a) for k, a in (prim.get("attributes") or {}).items()]
+            slots += [(f"targets[{t}].{k}", a) for t, target in enumerate(prim.get("targets") or [])
+                      for k, a in target.items()]
+            counts = {name: len(doc.accessor(a)) for name, a in slots}  # every one decodes (reader's checks)
+            n = counts.get("attributes.POSITION")
+            for name, count in counts.items():
+                if n is not None and count != n:
+                    raise BumptoolError(f"meshes[{m}].primitives[{p}].{name} has {count} elements, its POSITION "
+                                        f"{n}", doc.source)
 
 
 def check_output_not_input(in_path, out_path, doc=None) -> None:
