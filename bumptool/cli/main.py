@@ -19,7 +19,7 @@ from bumptool import __version__
 from bumptool.cli.common import add_common_options
 from bumptool.errors import BumptoolError
 
-COMMANDS = ("normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview", "build", "bench")
+COMMANDS = ("normal", "pack", "inspect", "unwrap", "tangents", "gltf", "preview", "bake", "build", "bench")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -109,8 +109,11 @@ def _main(argv: list[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    from bumptool.cli.common import common_settings
+
     try:
-        return int(args.func(args) or 0)
+        with common_settings(args):
+            return int(args.func(args) or 0)
     except BumptoolError as e:
         if args.verbose:
             traceback.print_exc()
