@@ -1,5 +1,7 @@
 """Where numba keeps its on-disk cache of compiled kernels, so a read-only install still caches.
 
+Importing this module (``bumptool/__init__.py`` does) runs :func:`configure` once.
+
 numba (``cache=True``) writes next to each source file (``__pycache__``),
 then under ``~/.cache/numba``; where neither is writable it raises at import
 ("no locator available"), so bumptool would not start. :func:`configure`
