@@ -4,7 +4,10 @@ Every read and write sets ``oiio:UnassociatedAlpha = 1`` (OIIO would otherwise
 premultiply PNG alpha on read and divide by it on write, destroying packed
 normal+depth texels where alpha is small), tags pixels as raw data (no sRGB
 transfer), fixes ``DateTime`` so the same pixels give the same bytes, and
-writes atomically (temp file + rename).
+writes atomically (temp file + rename). PNG is written by ``bumptool.png``
+(the project's one encoder) and plain PNGs are read by its decoder, so a PNG
+command does not import OIIO; every other format, and PNGs the fast decoder
+leaves aside (palette, interlaced, avg/paeth filters...), go through OIIO.
 
 Pixels in memory are ``(H, W, C)`` float32, row 0 = top of the image.
 Integer files are scaled to [0, 1] (value / (2**bits - 1)).
@@ -18,6 +21,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,22 +30,14 @@ import numpy as np
 
 from bumptool import __version__
 from bumptool.errors import BumptoolError, UsageError
-from bumptool.fileio import atomic_output
+from bumptool.fileio import atomic_output, write_bytes_atomic
 from bumptool.names import CHANNELS
 
 FIXED_DATETIME = "1970:01:01 00:00:00"
 """Stamped into every output instead of the wall clock, for byte-identical reruns."""
 
 PNG_COMPRESSION_LEVEL = 1
-"""zlib level for PNG output. Measured (docs/benchmarks.md, io): on a 4096^2 16-bit normal map
-level 1 writes 2.9-3.7x faster than level 6 for a 1.4x larger file on smooth content, and the
-same size on detailed content (16-bit low bits do not compress); level 9 took 5.6x level 6's
-time for a 0.6 % larger file."""
-
-PNG_FILTER = 32
-"""libpng row filter for PNG output (``png:filter``: 8 none, 16 sub, 32 up, 64 avg, 128 paeth,
-248 = try all per row). On 16-bit normal maps "up" was 1.6-2.4x faster than 248, with 12-17 %
-smaller files on smooth content and 1.5 % larger ones on noisy content; docs/benchmarks.md (io)."""
+"""ISA-L deflate level (0-3) for PNG output (``bumptool.png``, which says how it was chosen)."""
 
 REC709_LUMA = (0.2126, 0.7152, 0.0722)
 
@@ -127,76 +124,206 @@ def output_bits(path: str | os.PathLike, bits: int | None) -> int:
     return bits
 
 
+def check_input_file(path: str | os.PathLike) -> os.stat_result:
+    """Stat an input file; BumptoolError naming it if it is missing, a folder, a symlink loop,
+    not a regular file (a FIFO would block the reader) or empty."""
+    import errno
+    import stat
+
+    path = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if os.path.islink(path):
+            raise BumptoolError(f"broken symbolic link (to {os.readlink(path)})", path) from None
+        raise BumptoolError("file not found", path) from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise BumptoolError("symbolic link loop", path) from None
+        if e.errno == errno.ENOTDIR:
+            raise BumptoolError("file not found (a parent is not a folder)", path) from None
+        raise BumptoolError(f"cannot read: {e.strerror or e}", path) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise BumptoolError("is a folder, not a file", path)
+    if not stat.S_ISREG(st.st_mode):
+        raise BumptoolError("not a regular file", path)
+    if st.st_size == 0:
+        raise BumptoolError("file is empty", path)
+    if not os.access(path, os.R_OK):
+        raise BumptoolError("cannot read: permission denied", path)
+    return st
+
+
+MAX_PIXELS_ENV = "BUMPTOOL_MAX_PIXELS"
+"""Environment variable holding ``--max-pixels`` (so worker processes see the same limit)."""
+
+
+def memory_limit_bytes() -> int:
+    """The default decode limit: a quarter of this machine's memory (or of the cgroup's limit, if lower)."""
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    for f in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(f).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit() and 0 < int(text) < total:
+            total = int(text)
+    return total // 4
+
+
+def decoded_bytes(width: int, height: int, nchannels: int, file_bytes_per_sample: int) -> int:
+    """Memory ``read_image`` needs for an image: the decoded buffer plus its float32 copy."""
+    return int(width) * int(height) * int(nchannels) * (int(file_bytes_per_sample) + 4)
+
+
+def check_size_limit(path: str, width: int, height: int, nchannels: int, file_bytes_per_sample: int) -> None:
+    """Refuse, before any allocation, an image whose decode would pass the limit.
+
+    The limit is ``--max-pixels`` (:data:`MAX_PIXELS_ENV`) in pixels if set, else
+    :func:`memory_limit_bytes` of decoded memory. BumptoolError naming the file and the size.
+    """
+    from bumptool.fileio import format_megabytes
+
+    pixels = int(width) * int(height)
+    need = decoded_bytes(width, height, nchannels, file_bytes_per_sample)
+    size = f"{width}x{height} ({pixels / 1e6:.3g} Mpixel, {nchannels} channel{'s' if nchannels != 1 else ''})"
+    limit = os.environ.get(MAX_PIXELS_ENV)
+    if limit:
+        if pixels > int(limit):
+            raise BumptoolError(f"image is {size}, over --max-pixels {int(limit)}; decoding needs "
+                                f"~{format_megabytes(need)} MB", path)
+        return
+    cap = memory_limit_bytes()
+    if need > cap:
+        raise BumptoolError(f"image is {size}: decoding needs ~{format_megabytes(need)} MB, over the limit of "
+                            f"{format_megabytes(cap)} MB (a quarter of this machine's memory; --max-pixels "
+                            "changes it)", path)
+
+
 def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Image:
     """Read any OIIO-readable image (PNG, TIFF, TGA, JPEG, EXR, ...) as float32 (H, W, C).
 
-    Raises BumptoolError naming the file if it is missing, empty, not an image,
-    truncated, has no pixels, or (unless ``allow_nonfinite``) holds NaN/inf.
+    Raises BumptoolError naming the file if it is missing, a folder, a symlink loop,
+    empty, not an image, truncated or corrupt, has no pixels, would pass the
+    decode limit (:func:`check_size_limit`, checked from the header before any
+    allocation), or (unless ``allow_nonfinite``) holds NaN/inf. C libraries'
+    own messages become part of that one error (:mod:`bumptool.quiet`).
     """
-    oiio = _oiio()
+    from bumptool.quiet import c_messages
+
     path = os.fspath(path)
-    p = Path(path)
-    if not p.exists():
-        raise BumptoolError("file not found", path)
-    if p.is_dir():
-        raise BumptoolError("is a folder, not an image", path)
-    if p.stat().st_size == 0:
-        raise BumptoolError("file is empty", path)
+    check_input_file(path)
     _check_png_structure(path)
+    fast = _read_png_fast(path)
+    if fast is not None:
+        return fast
+    oiio = _oiio()
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)
-    inp = oiio.ImageInput.open(path, config)
-    if inp is None:
-        raise BumptoolError(f"not a readable image ({_first_line(oiio.geterror())})", path)
-    try:
-        spec = inp.spec()
-        if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
-            raise BumptoolError(f"image has no pixels ({spec.width}x{spec.height})", path)
-        fmt_name = inp.format_name()
-        base = str(spec.format)
-        is_float = base in ("half", "float", "double")
-        if is_float:
-            bits = 16 if base == "half" else 32
-            data = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
-        else:
-            bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or (8 if base in ("uint8", "int8") else 16)
-            read_type = oiio.UINT8 if bits <= 8 else oiio.UINT16
-            data = inp.read_image(0, 0, 0, spec.nchannels, read_type)
-        if data is None:
-            raise BumptoolError(f"cannot decode pixels ({_first_line(inp.geterror() or oiio.geterror())})", path)
-        err = inp.geterror()
-        if err:
-            raise BumptoolError(f"cannot decode pixels ({_first_line(err)})", path)
-        metadata = _read_metadata(spec)
-        names = tuple(spec.channelnames)
-    finally:
-        inp.close()
+    with c_messages() as lines:
+        inp = oiio.ImageInput.open(path, config)
+        if inp is None:
+            raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+        try:
+            spec = inp.spec()
+            if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
+                raise BumptoolError(f"image has no pixels ({spec.width}x{spec.height})", path)
+            fmt_name = inp.format_name()
+            base = str(spec.format)
+            is_float = base in ("half", "float", "double")
+            if is_float:
+                bits = 16 if base == "half" else 32
+                read_type, sample_bytes = oiio.FLOAT, 4
+            else:
+                bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or (8 if base in ("uint8", "int8") else 16)
+                read_type, sample_bytes = (oiio.UINT8, 1) if bits <= 8 else (oiio.UINT16, 2)
+            check_size_limit(path, spec.width, spec.height, spec.nchannels, sample_bytes)
+            try:
+                data = inp.read_image(0, 0, 0, spec.nchannels, read_type)
+            except MemoryError:
+                raise _out_of_memory(path, spec, sample_bytes) from None
+            if data is None:
+                raise BumptoolError(f"cannot decode pixels ({_error_text(inp.geterror() or oiio.geterror(), lines)})",
+                                    path)
+            err = inp.geterror()
+            if err:
+                raise BumptoolError(f"cannot decode pixels ({_error_text(err, lines)})", path)
+            metadata = _read_metadata(spec)
+            names = tuple(spec.channelnames)
+        finally:
+            inp.close()
     data = np.asarray(data)
     if data.ndim == 2:
         data = data[:, :, None]
-    if is_float:
-        pixels = np.ascontiguousarray(data, dtype=np.float32)
-        if not allow_nonfinite:
-            bad = int(np.count_nonzero(~np.isfinite(pixels)))
-            if bad:
-                raise BumptoolError(f"float data contains {bad} NaN/inf values", path)
-    else:
-        scale = np.float32(1.0 / (255.0 if data.dtype == np.uint8 else 65535.0))
-        pixels = np.multiply(data, scale, dtype=np.float32)  # one float32 allocation, not two
+    try:
+        if is_float:
+            pixels = np.ascontiguousarray(data, dtype=np.float32)
+            if not allow_nonfinite:
+                bad = int(np.count_nonzero(~np.isfinite(pixels)))
+                if bad:
+                    raise BumptoolError(f"float data contains {bad} NaN/inf values", path)
+        else:
+            scale = np.float32(1.0 / (255.0 if data.dtype == np.uint8 else 65535.0))
+            pixels = np.multiply(data, scale, dtype=np.float32)  # one float32 allocation, not two
+    except MemoryError:
+        raise _out_of_memory(path, spec, sample_bytes) from None
     return Image(pixels=pixels, bits=bits, is_float=is_float, channel_names=names,
                  format=fmt_name, path=path, metadata=metadata)
 
 
+def read_header(path: str | os.PathLike) -> dict:
+    """What an image's header says, without decoding pixels: width, height, nchannels, format, metadata.
+
+    BumptoolError naming the file if it is missing or not an image (one line, C libraries' own lines included).
+    """
+    from bumptool.quiet import c_messages
+
+    oiio = _oiio()
+    path = os.fspath(path)
+    check_input_file(path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    with c_messages() as lines:
+        inp = oiio.ImageInput.open(path, config)
+        if inp is None:
+            raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+        try:
+            spec = inp.spec()
+            out = {"width": int(spec.width), "height": int(spec.height), "nchannels": int(spec.nchannels),
+                   "format": inp.format_name(), "metadata": _read_metadata(spec)}
+        finally:
+            inp.close()
+    return out
+
+
+def _out_of_memory(path: str, spec, sample_bytes: int) -> BumptoolError:
+    from bumptool.fileio import format_megabytes
+
+    need = decoded_bytes(spec.width, spec.height, spec.nchannels, sample_bytes)
+    return BumptoolError(f"not enough memory to decode a {spec.width}x{spec.height} image "
+                         f"(needs ~{format_megabytes(need)} MB; --max-pixels refuses such files early)", path)
+
+
+def _error_text(message: str, lines: list[str]) -> str:
+    """OIIO's error text, else the captured C library lines, as one short clause."""
+    from bumptool.quiet import library_detail
+
+    first = _first_line(message) if (message or "").strip() else ""
+    return first or library_detail(lines) or "unknown error"
+
+
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_DEPTHS = {0: (1, 2, 4, 8, 16), 2: (8, 16), 3: (1, 2, 4, 8), 4: (8, 16), 6: (8, 16)}
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}
 
 
 def _check_png_structure(path: str) -> None:
-    """Walk a PNG's chunks (lengths, CRCs, IHDR size, IEND); BumptoolError naming the file if damaged.
+    """Walk a PNG's chunks (lengths, CRCs, IHDR fields and size, IDAT present, IEND); BumptoolError if damaged.
 
-    Done before OIIO sees the file because OIIO's libpng error handler returns
-    instead of jumping, so libpng then prints its own "libpng error: ..." line
-    on stderr, breaking the one-line error contract. Files that do not start
-    with the PNG signature are left to OIIO. Costs one read + CRC of the file.
+    Done before OIIO sees the file, for clear messages (libpng's own lines are
+    captured anyway, :mod:`bumptool.quiet`), and so that the decode limit is
+    checked from IHDR before libpng allocates. Files that do not start with the
+    PNG signature are left to OIIO. Costs one read + CRC of the file.
     """
     import struct
     import zlib
@@ -205,6 +332,7 @@ def _check_png_structure(path: str) -> None:
         if f.read(8) != _PNG_SIGNATURE:
             return
         first = True
+        seen_idat = False
         while True:
             head = f.read(8)
             if len(head) < 8:
@@ -212,18 +340,34 @@ def _check_png_structure(path: str) -> None:
             length, kind = struct.unpack(">I4s", head)
             data = f.read(length)
             crc = f.read(4)
+            name = kind.decode("latin-1")
             if len(data) < length or len(crc) < 4:
-                raise BumptoolError(f"truncated PNG (in chunk {kind.decode('latin-1')})", path)
+                raise BumptoolError(f"truncated PNG (in chunk {name})", path)
             if zlib.crc32(data, zlib.crc32(kind)) != struct.unpack(">I", crc)[0]:
-                raise BumptoolError(f"corrupt PNG (CRC error in chunk {kind.decode('latin-1')})", path)
+                raise BumptoolError(f"corrupt PNG (CRC error in chunk {name})", path)
             if first:
-                if kind != b"IHDR" or length < 8:
+                if kind != b"IHDR" or length != 13:
                     raise BumptoolError("corrupt PNG (no IHDR header)", path)
-                width, height = struct.unpack(">II", data[:8])
+                width, height, depth, colour, compression, filtering, interlace = struct.unpack(">IIBBBBB", data)
                 if width == 0 or height == 0:
                     raise BumptoolError(f"image has no pixels ({width}x{height})", path)
+                if width > 2**31 - 1 or height > 2**31 - 1:
+                    raise BumptoolError(f"corrupt PNG (IHDR size {width}x{height} is out of range)", path)
+                if colour not in _PNG_DEPTHS:
+                    raise BumptoolError(f"corrupt PNG (IHDR colour type {colour} does not exist)", path)
+                if depth not in _PNG_DEPTHS[colour]:
+                    raise BumptoolError(f"corrupt PNG (IHDR bit depth {depth} is not allowed for colour type "
+                                        f"{colour})", path)
+                if compression != 0 or filtering != 0 or interlace not in (0, 1):
+                    raise BumptoolError(f"corrupt PNG (IHDR compression {compression}, filter {filtering}, "
+                                        f"interlace {interlace}: only 0, 0 and 0 or 1 exist)", path)
+                check_size_limit(path, width, height, _PNG_CHANNELS[colour], 1 if depth <= 8 else 2)
                 first = False
+            elif kind == b"IDAT":
+                seen_idat = True
             if kind == b"IEND":
+                if not seen_idat:
+                    raise BumptoolError("corrupt PNG (no IDAT chunk: no pixel data)", path)
                 return
 
 
@@ -275,8 +419,7 @@ def quantize(pixels: np.ndarray, bits: int) -> np.ndarray:
 
 def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None = None,
                 metadata: dict[str, object] | None = None, make_dirs: bool = False,
-                compression_level: int | None = None, png_filter: int | None = None,
-                colorspace: str = "raw") -> int:
+                compression_level: int | None = None, colorspace: str = "raw") -> int:
     """Write (H, W) or (H, W, C) pixels to ``path`` atomically as raw (linear) data.
 
     pixels : float in [0, 1] (quantised with rounding for integer formats), or
@@ -286,14 +429,21 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
     metadata : values stored as ``bumptool:<key>`` attributes and as JSON in ImageDescription.
     colorspace : "raw" (default: data textures, never colour-converted) or "srgb" for
         colour textures such as base colour; only the tag changes, never the values.
-    compression_level, png_filter : PNG only; override :data:`PNG_COMPRESSION_LEVEL` / :data:`PNG_FILTER`.
+    compression_level : PNG only; ISA-L level 0-3, overrides :data:`PNG_COMPRESSION_LEVEL`.
+
+    PNG is encoded by :func:`bumptool.png.encode_png` (the project's one PNG
+    encoder) with the same chunks libpng would write for these attributes:
+    tIME, tEXt ``Software``, ``bumptool:*`` and ``Description`` (OIIO's
+    ImageDescription), and sRGB/gAMA/cHRM for ``colorspace="srgb"``. Other
+    formats go through OIIO.
 
     Returns the bits written. Raises BumptoolError if the file cannot be written.
     """
-    oiio = _oiio()
     path = os.fspath(path)
     fmt = format_for_path(path)
     bits = output_bits(path, bits)
+    if colorspace not in ("raw", "srgb"):
+        raise ValueError(f"colorspace must be 'raw' or 'srgb', got {colorspace!r}")
     if Path(path).is_dir():
         raise BumptoolError("output is a folder, not a file", path)
     px = np.asarray(pixels)
@@ -301,50 +451,101 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, bits: int | None
         px = px[:, :, None]
     if px.ndim != 3 or px.shape[0] == 0 or px.shape[1] == 0:
         raise BumptoolError(f"cannot write an image of shape {px.shape}", path)
-    h, w, c = px.shape
+    meta = {"colorspace": colorspace, **(metadata or {})}
+    description = _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True)
+    if fmt == "png":
+        return _write_png(path, px, bits, meta, description, make_dirs=make_dirs, colorspace=colorspace,
+                          level=PNG_COMPRESSION_LEVEL if compression_level is None else compression_level)
+    oiio = _oiio()
     if fmt == "openexr" or bits == 32:
         oiio_type = oiio.HALF if (fmt == "openexr" and bits == 16) else oiio.FLOAT
         data = np.ascontiguousarray(px, dtype=np.float16 if oiio_type == oiio.HALF else np.float32)
     else:
-        want = np.uint8 if bits == 8 else np.uint16
-        if px.dtype == want:
-            data = np.ascontiguousarray(px)
-        elif px.dtype.kind in "ui":
-            raise BumptoolError(f"integer pixels of {px.dtype} cannot be written as {bits}-bit", path)
-        else:
-            data = quantize(px, bits)
+        data = _integer_codes(px, bits, path)
         oiio_type = oiio.UINT8 if bits == 8 else oiio.UINT16
+    h, w, c = px.shape
     spec = oiio.ImageSpec(w, h, c, oiio_type)
     spec.channelnames = _channel_names(c)
     if c in (2, 4):
         spec.alpha_channel = c - 1
     spec.attribute("oiio:UnassociatedAlpha", 1)
-    if colorspace not in ("raw", "srgb"):
-        raise ValueError(f"colorspace must be 'raw' or 'srgb', got {colorspace!r}")
     spec.attribute("oiio:ColorSpace", "Raw" if colorspace == "raw" else "sRGB")
     spec.attribute("DateTime", FIXED_DATETIME)
     spec.attribute("Software", f"bumptool {__version__}")
-    if fmt == "png":
-        level = PNG_COMPRESSION_LEVEL if compression_level is None else compression_level
-        spec.attribute("png:compressionLevel", level)
-        spec.attribute("png:filter", PNG_FILTER if png_filter is None else png_filter)
-    elif fmt in ("tiff", "openexr"):
+    if fmt in ("tiff", "openexr"):
         spec.attribute("compression", "zip")
-    meta = {"colorspace": colorspace, **(metadata or {})}
     for key, value in meta.items():
         spec.attribute(_META_PREFIX + key, str(value))
-    spec.attribute("ImageDescription", _DESC_PREFIX + json.dumps({k: str(v) for k, v in meta.items()}, sort_keys=True))
-    with atomic_output(path, make_dirs=make_dirs) as tmp:
+    spec.attribute("ImageDescription", description)
+    with atomic_output(path, make_dirs=make_dirs, expected_bytes=data.nbytes) as tmp:
+        _write_oiio(path, tmp, spec, data)
+    return bits
+
+
+def _write_oiio(path: str, tmp, spec, data: np.ndarray) -> None:
+    """Write ``data`` to ``tmp`` with OIIO, checking the return value and error state of every call.
+
+    OIIO's PNG writer returns True on a short write and only records the error,
+    so ``geterror()`` is checked after the write and after the close. A failure
+    becomes one BumptoolError naming ``path`` (the full-disk line when the disk is full).
+    """
+    from bumptool.fileio import writer_failed
+    from bumptool.quiet import c_messages
+
+    oiio = _oiio()
+    with c_messages() as lines:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
-            raise BumptoolError(f"cannot create writer ({_first_line(oiio.geterror())})", path)
+            raise BumptoolError(f"cannot create writer ({_error_text(oiio.geterror(), lines)})", path)
+        detail = ""
         try:
             if not out.open(str(tmp), spec):
-                raise BumptoolError(f"cannot open for writing ({_first_line(out.geterror())})", path)
-            if not out.write_image(data):
-                raise BumptoolError(f"cannot write pixels ({_first_line(out.geterror())})", path)
+                detail = out.geterror() or "open failed"
+            elif not out.write_image(data):
+                detail = out.geterror() or "write failed"
+            else:
+                detail = out.geterror()
         finally:
-            out.close()
+            closed = out.close()
+            after = out.geterror()
+            if not closed:
+                detail = detail or after or "close failed"
+            elif after and not _BENIGN_CLOSE.search(after):
+                detail = detail or after
+    if detail:
+        raise writer_failed(path, tmp, _first_line(detail), data.nbytes)
+
+
+_BENIGN_CLOSE = re.compile(r"TIFFWriteCustomDirectory\(\) of the Exif data")
+"""OIIO 3.2's TIFF writer reports this on every close (the file is complete and reads back); not a failure."""
+
+
+def _integer_codes(px: np.ndarray, bits: int, path: str) -> np.ndarray:
+    """uint8/uint16 codes of ``bits`` for float pixels (rounded by :func:`quantize`) or matching integers."""
+    want = np.uint8 if bits == 8 else np.uint16
+    if px.dtype == want:
+        return np.ascontiguousarray(px)
+    if px.dtype.kind in "uib":
+        raise BumptoolError(f"integer pixels of {px.dtype} cannot be written as {bits}-bit", path)
+    return quantize(px, bits)
+
+
+def _write_png(path: str, px: np.ndarray, bits: int, meta: dict[str, object], description: str, *,
+               make_dirs: bool, colorspace: str, level: int) -> int:
+    """The PNG branch of :func:`write_image`: bumptool.png's encoder, atomic checked write."""
+    from bumptool.png import encode_png
+
+    if px.shape[2] > 4:
+        raise BumptoolError(f"PNG holds 1-4 channels, not {px.shape[2]}", path)
+    text = [("Software", f"bumptool {__version__}"),
+            *((_META_PREFIX + k, str(v)) for k, v in meta.items()),
+            ("Description", description)]
+    data = encode_png(_integer_codes(px, bits, path), bits=bits, text=text, srgb=colorspace == "srgb",
+                      datetime=FIXED_DATETIME, level=level)
+    try:
+        write_bytes_atomic(path, data, make_dirs=make_dirs)
+    except OSError as e:  # a full disk, a read-only or special folder: one error line, never exit 0
+        raise BumptoolError(f"cannot write ({e.strerror or e})", path) from None
     return bits
 
 
@@ -352,17 +553,48 @@ def _channel_names(c: int) -> list[str]:
     return {1: ["Y"], 2: ["Y", "A"], 3: ["R", "G", "B"], 4: ["R", "G", "B", "A"]}.get(c, [f"c{i}" for i in range(c)])
 
 
+def _read_png_fast(path: str) -> Image | None:
+    """A plain PNG decoded by :func:`bumptool.png.decode_png` (no OIIO import), or None for libpng's path.
+
+    Same pixels, bits, channel names and metadata as the OIIO path (tests/test_png.py checks both).
+    """
+    from bumptool.png import decode_png
+
+    with open(path, "rb") as f:
+        if f.read(len(_PNG_SIGNATURE)) != _PNG_SIGNATURE:
+            return None
+        data = _PNG_SIGNATURE + f.read()
+    if len(data) >= 33 and data[12:16] == b"IHDR":  # the decode limit, from the header, before any allocation
+        width, height, depth, colour = struct.unpack(">IIBB", data[16:26])
+        channels = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}.get(colour, 4)
+        check_size_limit(path, width, height, channels, 1 if depth <= 8 else 2)
+    decoded = decode_png(data)
+    if decoded is None:
+        return None
+    codes, bits, text = decoded
+    scale = np.float32(1.0 / (255.0 if bits == 8 else 65535.0))
+    pixels = np.multiply(codes, scale, dtype=np.float32)
+    attrs = {("ImageDescription" if k == "Description" else k): v for k, v in text.items()}
+    return Image(pixels=pixels, bits=bits, is_float=False, channel_names=tuple(_channel_names(codes.shape[2])),
+                 format="png", path=path, metadata=_metadata_from(attrs.get("ImageDescription", ""), attrs.items()))
+
+
 def _read_metadata(spec) -> dict[str, str]:
+    return _metadata_from(spec.get_string_attribute("ImageDescription", ""),
+                          ((attr.name, attr.value) for attr in spec.extra_attribs))
+
+
+def _metadata_from(desc: str, attrs) -> dict[str, str]:
+    """bumptool metadata from an ImageDescription and (name, value) attributes (the bumptool:* ones win)."""
     meta: dict[str, str] = {}
-    desc = spec.get_string_attribute("ImageDescription", "")
     if desc.startswith(_DESC_PREFIX):
         try:
             meta.update({str(k): str(v) for k, v in json.loads(desc[len(_DESC_PREFIX):]).items()})
         except (ValueError, AttributeError):
             pass
-    for attr in spec.extra_attribs:
-        if attr.name.startswith(_META_PREFIX):
-            meta[attr.name[len(_META_PREFIX):]] = str(attr.value)
+    for name, value in attrs:
+        if name.startswith(_META_PREFIX):
+            meta[name[len(_META_PREFIX):]] = str(value)
     return meta
 
 
