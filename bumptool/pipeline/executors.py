@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from bumptool.errors import BumptoolError, UsageError
+from bumptool.fileio import NO_SPACE_ERRNOS  # a full disk stops the whole build
 
 DASK_EXTRA = "pip install 'bumptool[dask]'"
 PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.preview", "bumptool.gltf",
@@ -37,15 +38,14 @@ PRELOAD = ("numpy", "OpenImageIO", "numba", "bumptool.textures", "bumptool.previ
 """Imported once by the forkserver, so pool workers start as forks that already hold them."""
 
 
-NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
-"""errno values that stop the whole build (a full disk fails every later step too)."""
-ENVIRONMENT_ERRNOS = NO_SPACE + (errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG, errno.ENAMETOOLONG)
+ENVIRONMENT_ERRNOS = NO_SPACE_ERRNOS + (errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG,
+                                      errno.ENAMETOOLONG)
 """errno values that are the file system's answer, not a bug: one line, no 'internal error'."""
 
 
 def os_error_line(e: OSError, fallback: str) -> str:
     """``FILE: what is wrong`` for an OSError (``fallback`` names the file when the error does not)."""
-    what = "no space left on device" if e.errno in NO_SPACE else (e.strerror or str(e)).lower()
+    what = "no space left on device" if e.errno in NO_SPACE_ERRNOS else (e.strerror or str(e)).lower()
     return f"{e.filename or fallback}: {what}"
 
 
@@ -84,7 +84,7 @@ def execute_step(function: Callable[[dict], dict], spec: dict) -> dict:
             out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}",
                        traceback=traceback.format_exc())
         else:
-            out.update(ok=False, error=os_error_line(e, primary), fatal=e.errno in NO_SPACE)
+            out.update(ok=False, error=os_error_line(e, primary), fatal=e.errno in NO_SPACE_ERRNOS)
     except Exception as e:  # noqa: BLE001 - a bug in one step must not stop the build
         out.update(ok=False, error=f"{primary}: internal error: {type(e).__name__}: {e}",
                    traceback=traceback.format_exc())

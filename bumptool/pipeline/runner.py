@@ -99,15 +99,23 @@ def _missing_ancestors(folder: Path) -> list[Path]:
     return missing
 
 
-def _undo_new_folder(out: Path, created: list[Path]) -> None:
-    """After a build that failed before it placed anything: remove what it created in a new output folder."""
-    if not created:
-        return
-    for name in (LOCK_NAME, STATE_NAME, REPORT_NAME, ".bumptool-dask-check"):
-        with contextlib.suppress(OSError):
-            (out / name).unlink()
-    for name in (WORK_NAME, DEFAULT_CACHE_NAME):
-        shutil.rmtree(out / name, ignore_errors=True)
+OWN_NAMES = (LOCK_NAME, STATE_NAME, REPORT_NAME, WORK_NAME, DEFAULT_CACHE_NAME, ".bumptool-dask-check")
+"""The build's own entries in an output folder (what a failed build may have created there)."""
+
+
+def _own_entries(out: Path) -> set[Path]:
+    return {out / n for n in OWN_NAMES if (out / n).exists() or (out / n).is_symlink()}
+
+
+def _undo_new_entries(out: Path, before: set[Path], created: list[Path]) -> None:
+    """After a build that failed before it placed any output: remove the build's own entries that it
+    created (lock, state, work folder, default cache), then the folders it created, if empty."""
+    for p in sorted(_own_entries(out) - before):
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                p.unlink()
     for folder in created:  # deepest first; only folders that are empty now
         with contextlib.suppress(OSError):
             folder.rmdir()
@@ -220,6 +228,7 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
               functions=step_functions, jobs=jobs, dask=dask, pool=pool, executor=executor, ex=ex, emit=emit,
               t_plan=t_plan, t_start=t_start, used_probes=used_probes, verified=verified, prune=prune)
     created = _missing_ancestors(out)
+    before = _own_entries(out)
     try:
         with folder_lock(out):
             return run.execute()
@@ -227,13 +236,13 @@ def build_scene(scene_path: str | os.PathLike, *, out_dir: str | os.PathLike | N
         from bumptool.pipeline.executors import ENVIRONMENT_ERRNOS, os_error_line
 
         if run.placed == 0:
-            _undo_new_folder(out, created)
+            _undo_new_entries(out, before, created)
         if e.errno not in ENVIRONMENT_ERRNOS:
             raise
         raise BumptoolError(os_error_line(e, str(out))) from None
     except BaseException:
         if run.placed == 0:
-            _undo_new_folder(out, created)
+            _undo_new_entries(out, before, created)
         raise
 
 
@@ -335,7 +344,12 @@ class Run:
                     if ex is None:
                         ex = self.ex = self.executor or _executor(self.jobs, self.pool)
                     work = self.new_work()
-                    running[ex.submit(functions[s.kind], _spec(s, plan, steps, work))] = (s, work)
+                    try:
+                        fut = ex.submit(functions[s.kind], _spec(s, plan, steps, work))
+                    except BaseException:  # -j 1 runs the step inside submit: SIGTERM may land there
+                        self.drop_work(work)
+                        raise
+                    running[fut] = (s, work)
                 if fatal is not None and not running:
                     for s in pending:
                         finish(s, "blocked", reason="not run: the build stopped (no space left on device)")
@@ -348,6 +362,8 @@ class Run:
                 for fut in ex.wait_first(set(running)):
                     s, work = running.pop(fut)
                     res = ex.result(fut)
+                    if res.get("error"):  # name the output by its final path, not the work folder's
+                        res["error"] = res["error"].replace(str(work), str(self.out))
                     records[s.id]["seconds"] = res.get("seconds", 0.0)
                     records[s.id]["pid"] = res.get("pid")
                     if "check_seconds" in res:
@@ -473,9 +489,9 @@ class Run:
                 checked[rel] = (len(data), hashlib.sha256(data).hexdigest())
             files = self.install(s, work, checked)
         except OSError as e:
-            from bumptool.pipeline.executors import NO_SPACE, os_error_line
+            from bumptool.pipeline.executors import NO_SPACE_ERRNOS, os_error_line
 
-            return os_error_line(e, str(self.out / s.outputs[0])), e.errno in NO_SPACE
+            return os_error_line(e, str(self.out / s.outputs[0])), e.errno in NO_SPACE_ERRNOS
         finally:
             self.drop_work(work)
         results = manifest.get("results", {})
@@ -518,15 +534,15 @@ class Run:
             except IncompleteOutput as e:
                 return f"{out / rel}: the step wrote an incomplete file ({e}); it is not used", False
             except OSError as e:
-                from bumptool.pipeline.executors import NO_SPACE, os_error_line
+                from bumptool.pipeline.executors import NO_SPACE_ERRNOS, os_error_line
 
-                return os_error_line(e, str(out / rel)), e.errno in NO_SPACE
+                return os_error_line(e, str(out / rel)), e.errno in NO_SPACE_ERRNOS
         try:
             files = self.install(s, work, checked)
         except OSError as e:
-            from bumptool.pipeline.executors import NO_SPACE, os_error_line
+            from bumptool.pipeline.executors import NO_SPACE_ERRNOS, os_error_line
 
-            return os_error_line(e, str(out / s.outputs[0])), e.errno in NO_SPACE
+            return os_error_line(e, str(out / s.outputs[0])), e.errno in NO_SPACE_ERRNOS
         clean = _jsonable({k: v for k, v in results.items() if k != "outputs"})
         clean = json.loads(json.dumps(clean).replace(json.dumps(str(work))[1:-1], json.dumps(str(out))[1:-1]))
         self.records[s.id]["results"] = clean

@@ -361,12 +361,6 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
     return scene
 
 
-def _is_temp_name(name: str) -> bool:
-    """The build's temp-file pattern (``fileio.is_temp_name`` once it exists), for names the scene may not use."""
-    rule = getattr(fileio, "is_temp_name", None)
-    return rule(name) if rule is not None else name.startswith(".") and fileio.TEMP_MARK in name
-
-
 def _too_long(part: str) -> str | None:
     n = len(part.encode("utf-8"))
     if n > NAME_LIMIT:
@@ -380,8 +374,8 @@ def _check_name(ck: _Checker, key: tuple[str, ...], name: str) -> None:
         ck.error(key, f"name {name!r} cannot be used in a file name; use letters, digits, '_', '-' and '.'")
     elif (why := _too_long(name)) is not None:
         ck.error(key, f"name {why}")
-    elif _is_temp_name(name):
-        ck.error(key, f"name {name!r} looks like a temp file of the build (which builds remove); choose another")
+    elif fileio.is_temp_name(name):
+        ck.error(key, f"name {name!r} is a temp-file name (a leading dot and {fileio.TEMP_MARK!r}); choose another")
 
 
 def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
@@ -397,9 +391,9 @@ def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
     for part in parts:
         if (why := _too_long(part)) is not None:
             return ck.error(key, f"output path part {part[:24]!r}... {why}")
-        if _is_temp_name(part):
-            return ck.error(key, f"output path {value!r} has the name of a build temp file ({part!r}); "
-                            "builds remove such files, choose another name")
+        if fileio.is_temp_name(part):
+            return ck.error(key, f"output path {value!r} has a temp-file name ({part!r}: a leading dot and "
+                            f"{fileio.TEMP_MARK!r}); such files count as unfinished writes, choose another name")
         if part.lower().startswith(".bumptool"):
             return ck.error(key, f"output path {value!r} is inside the build's own files ({part!r})")
     if parts and parts[0].lower() == "previews":

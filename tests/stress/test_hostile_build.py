@@ -120,10 +120,16 @@ def fake_cli(cli, monkeypatch):
 
 
 def test_user_file_with_a_temp_like_name_survives(tmp_path, fake_cli):
-    """Only the build's registered temps are removed: user files named like temps survive every build."""
-    scene = make_scene(tmp_path)
+    """Only the build's registered temps are removed: user files named like temps survive every build, and an
+    output the scene names props/.x.tmp-keep.glb is built and kept by the next no-op build."""
+    named = 'material = "paint"\noutput = "props/.x.tmp-keep.glb"\n'
+    scene = make_scene(tmp_path, SCENE.replace('material = "paint"\n', named))
     out = tmp_path / "out"
     assert fake_cli("build", scene, "-j", "1").code == 0
+    keep = out / "props" / ".x.tmp-keep.glb"
+    assert_decodes(keep)
+    r = fake_cli("build", scene, "-j", "1")
+    assert r.code == 0 and "nothing to do" in r.out and keep.is_file()
     user = [out / ".notes.tmp-2024.txt", out / "textures" / ".bricks_normal.tmp-1234abcd.png",
             out / "previews" / "bricks" / ".sheet.png.bumptool-partial-0123456789abcdef.png",
             out / "previews" / "bricks" / "notes.txt"]
@@ -145,10 +151,10 @@ def test_user_file_with_a_temp_like_name_survives(tmp_path, fake_cli):
         assert p.read_text() == f"user file {i}"
     assert {k: v for k, v in snapshot(tmp_path).items() if k in before} == before
     r = fake_cli("build", scene, "-j", "1", "--prune")
-    assert r.code == 0 and all(p.is_file() for p in user)
+    assert r.code == 0 and all(p.is_file() for p in user) and keep.is_file()
 
 
-@pytest.mark.parametrize("output", ["props/.x.tmp-keep.glb", f".wall.glb{TEMP_MARK}00ff00ff.glb",
+@pytest.mark.parametrize("output", [f"props/.x.glb{TEMP_MARK}keep.glb", f".wall.glb{TEMP_MARK}00ff00ff.glb",
                                     "meshes/.bumptool-tmp/w.glb"])
 def test_temp_pattern_output_is_refused_at_its_line(tmp_path, fake_cli, output):
     """An output named like a temp (or inside the build's own files) is refused at its scene line."""
@@ -258,16 +264,21 @@ def _glb_of(out: Path) -> bytes:
     return tiny_output("x.glb", b"0" * 64)
 
 
-def test_enospc_in_build_is_one_line(tmp_path, fake_cli, monkeypatch):
-    """A disk that fills up during a build (every write under out/ fails past a budget): one line, exit 1;
-    nothing incomplete under a final name; with space back, the next build finishes and equals a clean one."""
+@pytest.mark.parametrize(("where", "budget"), [("any", 300), ("any", 6000), ("outputs", 400)])
+def test_enospc_in_build_is_one_line(tmp_path, fake_cli, monkeypatch, where, budget):
+    """A disk that fills up during a build (every write under out/, or only the steps' output writes, fail past a
+    budget of bytes): one line, exit 1; nothing incomplete under a final name; with space back, the next build
+    finishes and equals a clean one."""
     import builtins
     import errno
 
     scene = make_scene(tmp_path)
     out = tmp_path / "out"
     real_open = builtins.open
-    budget = {"left": 6000}
+    budget = {"left": budget}
+
+    def counts(path: str) -> bool:  # "outputs": only what steps write in their work folders
+        return str(out) in path and (where == "any" or f"/{WORK_NAME}/w-" in path)
 
     class Full:
         def __init__(self, f):
@@ -290,17 +301,34 @@ def test_enospc_in_build_is_one_line(tmp_path, fake_cli, monkeypatch):
 
     def full_open(file, mode="r", *a, **kw):
         f = real_open(file, mode, *a, **kw)
-        inside = isinstance(file, (str, os.PathLike)) and str(out) in os.path.abspath(file)
+        inside = isinstance(file, (str, os.PathLike)) and counts(os.path.abspath(file))
         return Full(f) if inside and any(c in mode for c in "wax") else f
+
+    real_write = os.write
+
+    def full_write(fd, data):  # bumptool.fileio writes through os.write
+        try:
+            inside = counts(os.readlink(f"/proc/self/fd/{fd}"))
+        except OSError:
+            inside = False
+        if inside:
+            budget["left"] -= len(data)
+            if budget["left"] < 0:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, data)
 
     user = out / "keep.txt"
     out.mkdir()
     user.write_text("mine")
     monkeypatch.setattr(builtins, "open", full_open)
+    monkeypatch.setattr(os, "write", full_write)
     r = fake_cli("build", scene, "-j", "1")
     monkeypatch.setattr(builtins, "open", real_open)
+    monkeypatch.setattr(os, "write", real_write)
     (msg,) = error_lines(r.err)
     assert r.code == 1 and msg.startswith("bumptool: error: ") and "no space left on device" in msg
+    if where == "outputs":  # a step's own write: the build names the output and stops
+        assert "(needed ~" in msg and "(the build stopped: " in msg and f"{out}/{WORK_NAME}" not in msg
     assert user.read_text() == "mine"
     assert_outputs_complete(out)
     r = fake_cli("build", scene, "-j", "1")
@@ -332,24 +360,36 @@ def test_enospc_on_a_real_small_tmpfs(tmp_path):
         pytest.skip("cannot mount a tmpfs here (needs root or unprivileged user namespaces)")
     scene = make_real_scene(tmp_path / "src")
     check = textwrap.dedent(f"""
-        import subprocess, sys, os
-        r = subprocess.run([sys.executable, "-m", "bumptool", "build", {str(scene)!r}, "-o", {str(disk / 'out')!r},
-                            "-j", "1"], capture_output=True, text=True)
-        sys.stderr.write(r.stderr)
-        files = sorted(os.path.join(d, f) for d, _, fs in os.walk({str(disk)!r}) for f in fs)
-        print(r.returncode)
-        for f in files:
-            print(f)
+        import json, os, subprocess, sys
+        sys.path.insert(0, {str(TESTS / "stress")!r})
+        from test_hostile_build import assert_decodes
+        out = {str(disk / "out")!r}
+        os.makedirs(out)
+        with open(os.path.join(out, "mine.txt"), "w") as f:
+            f.write("user")
+        r = subprocess.run([sys.executable, "-m", "bumptool", "build", {str(scene)!r}, "-o", out, "-j", "1",
+                            "--cache", {str(tmp_path / "cache")!r}], capture_output=True, text=True)
+        placed = []
+        for d, _, fs in os.walk(out):
+            for f in fs:
+                p = os.path.join(d, f)
+                rel = os.path.relpath(p, out)
+                if rel.split(os.sep)[0] in ("textures", "meshes", "previews"):
+                    from pathlib import Path
+                    assert_decodes(Path(p))  # raises on an incomplete file under a final name
+                    placed.append(rel)
+        work = os.path.join(out, ".bumptool-tmp")
+        left = [f for f in os.listdir(work) if f.startswith("w-")] if os.path.isdir(work) else []
+        print(json.dumps({{"rc": r.returncode, "err": r.stderr, "placed": placed, "work_left": left,
+                          "mine": open(os.path.join(out, "mine.txt")).read()}}))
     """)
     r = subprocess.run(prefix + [sys.executable, "-c", check], capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "PYTHONPATH": str(REPO)}, cwd=REPO)
-    (msg,) = error_lines(r.stderr)
-    rc, *left = r.stdout.split("\n")
-    assert rc == "1" and msg.startswith("bumptool: error: ") and "no space left on device" in msg, r.stderr
-    outputs = [f for f in left if f and any(f"/{d}/" in f for d in ("textures", "meshes", "previews"))]
-    assert not [f for f in left if ".tmp-" in f or "partial" in f], left
-    # what reached a final name was checked before (the disk is gone now): the report lists only placed files
-    assert all(not f.endswith(".partial") for f in outputs)
+                       env={**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(REPO)])}, cwd=REPO)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.splitlines()[-1])
+    (msg,) = error_lines(got["err"])
+    assert got["rc"] == 1 and msg.startswith("bumptool: error: ") and "no space left on device" in msg, got
+    assert got["work_left"] == [] and got["mine"] == "user"
 
 
 def make_real_scene(root: Path) -> Path:
