@@ -72,6 +72,7 @@ _DEFAULT_KEYS: dict[str, tuple[str, Any]] = {
     "bits": ("bits", None),
     "unwrap": ("str", UNWRAP_MODES),
     "weighting": ("str", WEIGHTINGS),
+    "bake_size": ("int+", None),
 }
 _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "technique": ("str", TECHNIQUES),
@@ -91,6 +92,7 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
 }
 _MESH_KEYS: dict[str, tuple[str, Any]] = {
     "source": ("path", None),
+    "high": ("path", None),
     "material": ("str", None),
     "unwrap": ("str", UNWRAP_MODES),
     "weighting": ("str", WEIGHTINGS),
@@ -114,6 +116,8 @@ class Defaults:
     bits: int | None = None
     unwrap: str = "auto"
     weighting: str = "angle"
+    bake_size: int = 1024
+    """Size of the maps baked for meshes with ``high``."""
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,8 @@ class MeshEntry:
     output: str
     unwrap: str = "auto"
     weighting: str = "angle"
+    high: Path | None = None
+    """A high-poly mesh whose detail is baked into this mesh's normal map (``bumptool bake``)."""
     line: int = 0
 
 
@@ -345,6 +351,10 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         if source is not None and source.suffix.lower() not in MESH_SUFFIXES:
             ck.error(key + ("source",), f"not a mesh format bumptool reads ({source.suffix or 'no extension'}); "
                      f"expected one of {', '.join(MESH_SUFFIXES)}")
+        high = vals.get("high")
+        if high is not None and high.suffix.lower() not in MESH_SUFFIXES:
+            ck.error(key + ("high",), f"not a mesh format bumptool reads ({high.suffix or 'no extension'}); "
+                     f"expected one of {', '.join(MESH_SUFFIXES)}")
         output = vals.get("output", f"meshes/{name}.glb")
         if "output" in raw and output is not None:
             output = _check_output(ck, key + ("output",), output)
@@ -353,18 +363,12 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         scene.meshes[name] = MeshEntry(
             name=name, source=source, material=material, output=output,
             unwrap=vals.get("unwrap", defaults.unwrap), weighting=vals.get("weighting", defaults.weighting),
-            line=ck.line_of(key),
+            high=high, line=ck.line_of(key),
         )
     if not raw_materials and not raw_meshes:
         ck.error(("materials",), "the scene defines no materials and no meshes")
     ck.raise_if_any()
     return scene
-
-
-def _is_temp_name(name: str) -> bool:
-    """The build's temp-file pattern (``fileio.is_temp_name`` once it exists), for names the scene may not use."""
-    rule = getattr(fileio, "is_temp_name", None)
-    return rule(name) if rule is not None else name.startswith(".") and fileio.TEMP_MARK in name
 
 
 def _too_long(part: str) -> str | None:
@@ -380,8 +384,8 @@ def _check_name(ck: _Checker, key: tuple[str, ...], name: str) -> None:
         ck.error(key, f"name {name!r} cannot be used in a file name; use letters, digits, '_', '-' and '.'")
     elif (why := _too_long(name)) is not None:
         ck.error(key, f"name {why}")
-    elif _is_temp_name(name):
-        ck.error(key, f"name {name!r} looks like a temp file of the build (which builds remove); choose another")
+    elif fileio.is_temp_name(name):
+        ck.error(key, f"name {name!r} is a temp-file name (a leading dot and {fileio.TEMP_MARK!r}); choose another")
 
 
 def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
@@ -397,9 +401,9 @@ def _check_output(ck: _Checker, key: tuple[str, ...], value: str) -> str | None:
     for part in parts:
         if (why := _too_long(part)) is not None:
             return ck.error(key, f"output path part {part[:24]!r}... {why}")
-        if _is_temp_name(part):
-            return ck.error(key, f"output path {value!r} has the name of a build temp file ({part!r}); "
-                            "builds remove such files, choose another name")
+        if fileio.is_temp_name(part):
+            return ck.error(key, f"output path {value!r} has a temp-file name ({part!r}: a leading dot and "
+                            f"{fileio.TEMP_MARK!r}); such files count as unfinished writes, choose another name")
         if part.lower().startswith(".bumptool"):
             return ck.error(key, f"output path {value!r} is inside the build's own files ({part!r})")
     if parts and parts[0].lower() == "previews":
