@@ -218,12 +218,8 @@ def read_image(path: str | os.PathLike, *, allow_nonfinite: bool = False) -> Ima
     if fast is not None:
         return fast
     oiio = _oiio()
-    config = oiio.ImageSpec()
-    config.attribute("oiio:UnassociatedAlpha", 1)
     with c_messages() as lines:
-        inp = oiio.ImageInput.open(path, config)
-        if inp is None:
-            raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+        inp = _open_input(path, lines)
         try:
             spec = inp.spec()
             if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
@@ -278,15 +274,10 @@ def read_header(path: str | os.PathLike) -> dict:
     """
     from bumptool.quiet import c_messages
 
-    oiio = _oiio()
     path = os.fspath(path)
     check_input_file(path)
-    config = oiio.ImageSpec()
-    config.attribute("oiio:UnassociatedAlpha", 1)
     with c_messages() as lines:
-        inp = oiio.ImageInput.open(path, config)
-        if inp is None:
-            raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+        inp = _open_input(path, lines)
         try:
             spec = inp.spec()
             out = {"width": int(spec.width), "height": int(spec.height), "nchannels": int(spec.nchannels),
@@ -294,6 +285,17 @@ def read_header(path: str | os.PathLike) -> dict:
         finally:
             inp.close()
     return out
+
+
+def _open_input(path: str, lines: list[str]):
+    """OIIO's reader for ``path`` with ``oiio:UnassociatedAlpha`` set; BumptoolError (with the C lines) if none."""
+    oiio = _oiio()
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    inp = oiio.ImageInput.open(path, config)
+    if inp is None:
+        raise BumptoolError(f"not a readable image ({_error_text(oiio.geterror(), lines)})", path)
+    return inp
 
 
 def _out_of_memory(path: str, spec, sample_bytes: int) -> BumptoolError:
