@@ -215,7 +215,6 @@ def inspect_file(path: str, *, height: str | None = None, depth: float | None = 
     the map's metadata, then to 0.05 / opengl. BumptoolError naming the file for
     unreadable files or mismatched sizes.
     """
-    from bumptool.conventions import DEFAULT_DEPTH, NORMAL_CONVENTIONS
     from bumptool.errors import BumptoolError
     from bumptool.heightfield import KERNELS
     from bumptool.images import read_height, read_image
@@ -236,14 +235,11 @@ def inspect_file(path: str, *, height: str | None = None, depth: float | None = 
             raise BumptoolError("--height compares a normal map with a height, but this is not a normal map "
                                 "(pass --normal to force)", path)
         h, _ = read_height(height)
-        if depth is None:
-            try:
-                depth = float(image.metadata.get("depth", DEFAULT_DEPTH))
-            except ValueError:
-                depth = DEFAULT_DEPTH
-        conv = convention or image.metadata.get("convention") or "opengl"
-        if conv not in NORMAL_CONVENTIONS:
-            conv = "opengl"
+        from bumptool.packing import relief_settings
+
+        rel = relief_settings(image.metadata, path, depth=depth, convention=convention,
+                              keys=("depth", "convention"))  # a bad bumptool:* value is named, never replaced
+        depth, conv = rel["depth"], rel["convention"]
         kernel = image.metadata.get("kernel")
         try:
             cmp = compare_with_height(image.pixels[..., :3], h, depth=depth, convention=conv,

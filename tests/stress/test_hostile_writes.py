@@ -498,6 +498,20 @@ def test_bad_pack_metadata_blames_the_file_and_key(tmp_path, key, value):
     assert not (tmp_path / "pv").exists() and temps_under(tmp_path) == []
 
 
+@pytest.mark.parametrize("key,value", [("depth", "-5"), ("depth", "abc"), ("convention", "up")])
+def test_inspect_bad_normal_metadata_blames_the_file_and_key(tmp_path, key, value):
+    """inspect --height reads the normal map's bumptool:depth/convention: an unusable one names the file and key
+    (it used to fall back to the default without a word)."""
+    px = np.full((16, 16, 3), 0.5, np.float32)
+    px[..., 2] = 1.0
+    images.write_image(tmp_path / "n.png", px, bits=8, metadata={"kind": "normal", key: value})
+    images.write_image(tmp_path / "h.png", np.full((16, 16), 0.5, np.float32), bits=16)
+    r = run("inspect", "n.png", "--height", "h.png", cwd=tmp_path)
+    assert r.returncode == 1
+    what = one_error(r.stderr, file="n.png")["what"]
+    assert f"bumptool:{key}" in what and repr(value) in what and "--" not in what
+
+
 def test_option_overrides_bad_metadata(tmp_path):
     """With --depth given, the pack's unusable bumptool:depth is not read: the preview runs."""
     _pack_with(tmp_path / "p.png", depth="-5")
