@@ -13,9 +13,12 @@ Design notes
 * xatlas marks faces it could not place with index 0xFFFFFFFF. Such a face
   keeps its original positions and gets a zero-area UV triangle at (0, 0);
   the report counts them (``degenerate_faces``), nothing is dropped.
-* Separate parts (objects of a file, or connected components) are added as
-  separate xatlas meshes: xatlas builds their charts in parallel on its own
-  thread pool, then packs them into one atlas.
+* The whole mesh goes to xatlas as **one** mesh. xatlas's task scheduler
+  hands its workers a pointer into a task queue that a second ``add_mesh``
+  may reallocate (``TaskScheduler::run``/``workerThread``): with several
+  meshes per atlas it segfaults at random (8 meshes: about 1 run in 100 on
+  2 cores). One mesh charts no worse: xatlas welds colocal vertices itself,
+  so an unwelded (per-face) mesh gets 6 charts instead of one per face.
 * Positions are re-centred and divided by :func:`model_scale` (a power of
   two near the median edge) before xatlas, whose tolerances are absolute.
 * The presets in :data:`QUALITY` come from the unwrap benchmark
@@ -100,17 +103,13 @@ def uv_coverage(uvs: np.ndarray, faces: np.ndarray) -> float:
     return float(0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum())
 
 
-def _atlas_coverage(atlas, mesh_count: int) -> float:
-    """:func:`uv_coverage` of an xatlas result over all its meshes, with u and v scaled by the longer side."""
+def _atlas_coverage(atlas) -> float:
+    """:func:`uv_coverage` of a one-mesh xatlas result, with u and v scaled by the longer side."""
     w, h = int(atlas.width), int(atlas.height)
-    side = float(max(w, h, 1))
-    total = 0.0
-    for k in range(mesh_count):
-        _, idx, uv = atlas.get_mesh(k)
-        idx = idx.astype(np.int64).reshape(-1, 3)
-        idx = idx[(idx != INVALID).all(axis=1)]
-        total += uv_coverage(uv.astype(np.float64) * np.array([w, h]) / side, idx)
-    return total
+    _, idx, uv = atlas.get_mesh(0)
+    idx = idx.astype(np.int64).reshape(-1, 3)
+    idx = idx[(idx != INVALID).all(axis=1)]
+    return uv_coverage(uv.astype(np.float64) * np.array([w, h]) / float(max(w, h, 1)), idx)
 
 
 def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, original_faces: np.ndarray):
@@ -127,43 +126,6 @@ def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, orig
     extra = np.asarray(original_faces)[bad].reshape(-1)
     idx[bad] = len(src) + np.arange(len(extra)).reshape(-1, 3)
     return idx, np.concatenate([uv, np.zeros((len(extra), 2))]), np.concatenate([src, extra]), int(bad.sum())
-
-
-def face_components(faces: np.ndarray, vertex_count: int) -> np.ndarray:
-    """(F,) int64 connected-component label of each face (faces sharing a vertex are connected).
-
-    Labels are 0, 1, ... in the order of each component's smallest vertex
-    index (deterministic). Union-find by min-label hooking with full path
-    shortcuts, vectorised in numpy: O(log) rounds over the edges, and no
-    scipy import (which would cost about 0.3 s of start-up on the unwrap path).
-    """
-    f = np.asarray(faces, dtype=np.int64)
-    parent = np.arange(vertex_count, dtype=np.int64)
-    a = np.concatenate([f[:, 0], f[:, 1]])
-    b = np.concatenate([f[:, 1], f[:, 2]])
-    while True:
-        pa, pb = parent[a], parent[b]
-        differ = pa != pb
-        if not differ.any():
-            break
-        lo, hi = np.minimum(pa[differ], pb[differ]), np.maximum(pa[differ], pb[differ])
-        np.minimum.at(parent, hi, lo)
-        while True:  # shortcut every chain to its root
-            grand = parent[parent]
-            if np.array_equal(grand, parent):
-                break
-            parent = grand
-    roots = parent[f[:, 0]]
-    _, labels = np.unique(roots, return_inverse=True)
-    return labels.reshape(-1).astype(np.int64)
-
-
-def _parts(mesh, part_mode: str) -> np.ndarray:
-    if part_mode == "none":
-        return np.zeros(len(mesh.faces), np.int64)
-    if mesh.parts is not None and len(np.unique(mesh.parts)) > 1:
-        return np.asarray(mesh.parts, np.int64)
-    return face_components(mesh.faces, len(mesh.positions))
 
 
 def model_scale(positions: np.ndarray, faces: np.ndarray) -> float:
@@ -189,7 +151,7 @@ def model_scale(positions: np.ndarray, faces: np.ndarray) -> float:
 def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DEFAULT_PADDING,
                 texels_per_unit: float = 0.0, max_chart_area: float | None = None,
                 max_cost: float | None = None, max_iterations: int | None = None,
-                quality: str = DEFAULT_QUALITY, parts: str = "auto"):
+                quality: str = DEFAULT_QUALITY):
     """Unwrap ``mesh`` with xatlas; returns ``(new_mesh, report)``.
 
     Parameters
@@ -204,8 +166,6 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         mesh area; 0 = unlimited (xatlas's default).
     max_cost : xatlas chart-growing cost limit (lower: more, flatter charts); None = the preset's.
     max_iterations : xatlas chart-growing iterations; None = the preset's.
-    parts : "auto" unwraps file objects / connected components as separate
-        xatlas meshes (charted in parallel, packed together); "none" as one.
 
     The mesh is re-centred and divided by :func:`model_scale` before xatlas
     (model-unit options are converted to match), so the result does not
@@ -244,18 +204,12 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     centre = pos.mean(axis=0)
     scale = model_scale(pos, mesh.faces)
     p32 = ((pos - centre) / scale).astype(np.float32)  # re-centred and unit-scaled: float32 keeps its precision
-    part_of_face = _parts(mesh, parts)
-    part_ids = np.unique(part_of_face)
     area = 0.5 * np.linalg.norm(np.cross(pos[mesh.faces[:, 1]] - pos[mesh.faces[:, 0]],
                                          pos[mesh.faces[:, 2]] - pos[mesh.faces[:, 0]]), axis=1)
     if max_chart_area is None:
         max_chart_area = float(area.sum() * preset["chart_area_fraction"])
-    local = []  # per part: (face ids, vertex ids, positions, local faces, normals)
-    for pid in part_ids:
-        fids = np.flatnonzero(part_of_face == pid)
-        vids, inv = np.unique(mesh.faces[fids].reshape(-1), return_inverse=True)
-        nrm = None if mesh.normals is None else np.ascontiguousarray(mesh.normals[vids], dtype=np.float32)
-        local.append((fids, vids, np.ascontiguousarray(p32[vids]), inv.reshape(-1, 3).astype(np.uint32), nrm))
+    faces32 = np.ascontiguousarray(mesh.faces, dtype=np.uint32)
+    nrm = None if mesh.normals is None else np.ascontiguousarray(mesh.normals, dtype=np.float32)
     po = xatlas.PackOptions()
     po.rotate_charts = False
     po.bruteForce = bool(preset["brute_force"])
@@ -266,8 +220,7 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     best = None
     for cost, iterations in candidates:
         cand = xatlas.Atlas()
-        for _, _, p, f, nrm in local:
-            cand.add_mesh(p, f, nrm)
+        cand.add_mesh(p32, faces32, normals=nrm)  # one mesh only: see the design notes
         co = xatlas.ChartOptions()
         co.fix_winding = True
         co.max_chart_area = float(max_chart_area) / scale**2
@@ -276,7 +229,7 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         cand.generate(co, po)
         if int(cand.chart_count) == 0 or int(cand.atlas_count) == 0:
             continue
-        cover = _atlas_coverage(cand, len(local)) if len(candidates) > 1 else 0.0
+        cover = _atlas_coverage(cand) if len(candidates) > 1 else 0.0
         if best is None or cover > best[0]:
             best = (cover, (cost, iterations), cand)
     t_gen = time.perf_counter() - t1
@@ -286,22 +239,10 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     _, (max_cost, max_iterations), atlas = best
     w, h = int(atlas.width), int(atlas.height)
     side = float(max(w, h, 1))
-    new_src, new_uv, new_faces = [], [], np.empty((len(mesh.faces), 3), np.int64)
-    offset = 0
-    degenerate = 0
-    for k, (fids, vids, *_) in enumerate(local):
-        vmap, idx, uv = atlas.get_mesh(k)
-        vmap = vmap.astype(np.int64)
-        idx = idx.astype(np.int64).reshape(-1, 3)
-        uv = uv.astype(np.float64) * np.array([w, h]) / side  # undo the separate u/v normalisation
-        idx, uv, src, n_bad = replace_invalid_faces(idx, uv, vids[vmap], mesh.faces[fids])
-        degenerate += n_bad
-        new_faces[fids] = idx + offset
-        new_src.append(src)
-        new_uv.append(uv)
-        offset += len(src)
-    src = np.concatenate(new_src)
-    uvs = np.concatenate(new_uv)
+    vmap, idx, uv = atlas.get_mesh(0)
+    idx = idx.astype(np.int64).reshape(-1, 3)
+    uvs = uv.astype(np.float64) * np.array([w, h]) / side  # undo the separate u/v normalisation
+    new_faces, uvs, src, degenerate = replace_invalid_faces(idx, uvs, vmap.astype(np.int64), mesh.faces)
     if not np.isfinite(uvs).all():
         raise BumptoolError(f"xatlas returned {int((~np.isfinite(uvs).all(axis=1)).sum())} non-finite UVs; "
                             "nothing was written", mesh.source or None)
@@ -315,7 +256,7 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         "stretch_l2": stats["stretch_l2"], "stretch_linf": stats["stretch_linf"],
         "flipped": stats["flipped"], "zero_area": stats["zero_area"], "degenerate_faces": degenerate,
         "vertices_in": mesh.vertex_count, "vertices_out": out.vertex_count, "faces": out.face_count,
-        "parts": len(part_ids), "width": w, "height": h, "model_scale": scale,
+        "width": w, "height": h, "model_scale": scale,
         "seconds": round(time.perf_counter() - t0, 6), "seconds_generate": round(t_gen, 6),
         "options": {"quality": quality, "resolution": resolution, "padding": padding,
                     "texels_per_unit": texels_per_unit, "max_chart_area": max_chart_area, "max_cost": max_cost,

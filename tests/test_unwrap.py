@@ -69,8 +69,8 @@ def test_degenerate_faces_kept():
     assert r["zero_area"] >= 2 and r["flipped"] == 0
 
 
-def test_parts_unwrapped_separately():
-    """Two disjoint boxes are two xatlas meshes packed into one atlas."""
+def test_disjoint_parts_share_one_atlas():
+    """Two disjoint boxes pack into one atlas, every face kept, none flipped."""
     import trimesh
 
     a = trimesh.creation.box()
@@ -78,7 +78,28 @@ def test_parts_unwrapped_separately():
     b.apply_translation([3, 0, 0])
     m = tri_mesh(trimesh.util.concatenate([a, b]))
     out, r = unwrap_mesh(m)
-    assert r["parts"] == 2 and r["atlases"] == 1 and out.face_count == 24 and r["flipped"] == 0
+    _sound(out, r, m)
+    assert r["atlases"] == 1 and out.face_count == 24 and r["charts"] >= 2
+
+
+def test_unwelded_mesh_charted_as_welded():
+    """A box whose every face has its own three vertices charts like the welded box (xatlas welds colocals).
+
+    The unwrap gives xatlas the whole mesh as one mesh (several meshes per
+    atlas race in xatlas's task queue and segfault at random); split into
+    connected components, this box would come back as 768 one-face charts.
+    """
+    import trimesh
+
+    box = trimesh.creation.box().subdivide().subdivide().subdivide()
+    p = np.asarray(box.vertices, float)[box.faces].reshape(-1, 3)
+    f = np.arange(len(p)).reshape(-1, 3)
+    m = Mesh(p, f, vertex_normals(p, f))
+    out, r = unwrap_mesh(m)
+    _sound(out, r, m)
+    welded, rw = unwrap_mesh(tri_mesh(box))
+    assert r["charts"] <= 2 * rw["charts"] < len(f) // 10
+    assert r["coverage"] > 0.8 * rw["coverage"]
 
 
 def test_cli_unwrap_and_skip(tmp_path, cli):
@@ -124,7 +145,7 @@ def test_unwrap_deterministic_with_parts():
     m = tri_mesh(trimesh.util.concatenate(parts))
     a, ra = unwrap_mesh(m)
     b, _ = unwrap_mesh(m)
-    assert ra["parts"] == 3
+    assert ra["charts"] >= 3
     assert a.uvs.tobytes() == b.uvs.tobytes() and a.faces.tobytes() == b.faces.tobytes()
 
 
@@ -239,20 +260,3 @@ def test_quality_presets():
     assert got["fast"]["options"]["max_chart_area"] > 0 and got["balanced"]["options"]["max_chart_area"] == 0
     with pytest.raises(BumptoolError, match="unknown unwrap quality"):
         unwrap_mesh(m, quality="ultra")
-
-
-@settings(deadline=None, max_examples=40)
-@given(st.integers(0, 2**32 - 1), st.integers(3, 40), st.integers(1, 30))
-def test_face_components_match_scipy(seed, n, faces):
-    """face_components partitions faces exactly as scipy's connected_components does (the independent oracle)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    from bumptool.unwrap import face_components
-
-    f = np.random.default_rng(seed).integers(0, n, (faces, 3))
-    rows, cols = f.ravel(), np.roll(f, -1, axis=1).ravel()
-    _, lab = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
-    a, b = lab[f[:, 0]], face_components(f, n)
-    assert len(set(zip(a, b, strict=True))) == len(set(a)) == len(set(b))
-    assert b.min() == 0 and b.max() == len(set(b)) - 1
