@@ -17,13 +17,16 @@ clamp or mirror (GL_MIRRORED_REPEAT: the edge texel is repeated). Along an
 axis that is one texel long the derivative is defined as 0.
 
 The compute core is a numba stencil fused with normalisation and encoding
-(``bumptool._heightfield_kernel``); the tests hold a slow numpy reference it
-must agree with.
+(``bumptool._heightfield_kernel``), with a numpy twin that writes the same
+bytes (``bumptool._heightfield_numpy``) for the first texels of a process,
+before numba's start-up pays (:data:`NUMPY_BUDGET_PIXELS`). The tests hold a
+slow numpy reference both must agree with, and compare the two byte for byte.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -154,9 +157,29 @@ def _check(height: np.ndarray, depth: float, kernel: str, edges: str) -> np.ndar
     return np.ascontiguousarray(h, dtype=np.float32)
 
 
-def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, parallel, height_range=None):
-    from bumptool._heightfield_kernel import normal_stencil  # lazy: numba
+NUMPY_BUDGET_PIXELS = 1 << 24
+"""Texels a process runs through the numpy stencil before it loads numba's (the same bytes either way).
 
+Loading numba and its cached kernel costs about 0.35 s of CPU; numpy runs the
+stencil at 70-85 Mpix/s, numba at 280-370 (sobel to 8-bit codes on the idle
+2-core machine; ``bumptool bench --only normal`` has the rows). 2^24 texels
+(one 4096^2 image) take numpy about 0.2 s: a rent-or-buy rule, so a one-file command never
+waits for numba and a long batch pays it once. Once numba is imported (by
+any module), its kernel is used.
+"""
+_numpy_pixels = 0  # texels this process has run through the numpy stencil (a race only moves the switch)
+
+
+def _use_numpy_stencil(pixels: int) -> bool:
+    """True if an image of ``pixels`` texels should take the numpy stencil (see :data:`NUMPY_BUDGET_PIXELS`)."""
+    global _numpy_pixels
+    if "numba" in sys.modules or _numpy_pixels + pixels > NUMPY_BUDGET_PIXELS:
+        return False
+    _numpy_pixels += pixels
+    return True
+
+
+def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, parallel, height_range=None):
     h = _check(height, depth, kernel, edges)
     rows, cols = h.shape
     check_depth(depth, cols, kernel, _range_of(h) if height_range is None else height_range)
@@ -170,8 +193,15 @@ def _stencil(height, out, *, depth, kernel, edges, invert, convention, maxv, par
     sx = sign * slope_scale(depth, cols) if cols > 1 else 0.0
     sy = sign * slope_scale(depth, cols) if rows > 1 else 0.0  # y = v * H / W: a row is 1/W too
     green = -1.0 if check_convention(convention) == "directx" else 1.0
-    normal_stencil(h, out, row_taps, col_pad, diff.astype(np.float32), smooth.astype(np.float32),
-                   sx, sy, maxv, green, parallel=parallel)
+    args = (h, out, row_taps, col_pad, diff.astype(np.float32), smooth.astype(np.float32), sx, sy, maxv, green)
+    if _use_numpy_stencil(h.size):
+        from bumptool._heightfield_numpy import normal_stencil_numpy
+
+        normal_stencil_numpy(*args, parallel=parallel)
+    else:
+        from bumptool._heightfield_kernel import normal_stencil  # lazy: numba
+
+        normal_stencil(*args, parallel=parallel)
     return out
 
 

@@ -1,4 +1,8 @@
-"""bumptool.heightfield: the numba stencil against a slow numpy reference, and analytic truths."""
+"""bumptool.heightfield: both stencils (numba, and numpy's twin) against a slow reference, and analytic truths.
+
+Every test runs twice, once per stencil (the ``stencil`` fixture picks it),
+and ``test_numpy_stencil_bit_identical`` compares the two stencils' bytes.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +23,15 @@ from bumptool.heightfield import (
     kernel_taps,
 )
 from bumptool.images import quantize
+
+
+@pytest.fixture(autouse=True, params=["numpy", "numba"])
+def stencil(request, monkeypatch):
+    """Run the test on the numpy stencil (every size) or on the numba kernel (every size)."""
+    import bumptool.heightfield as hf
+
+    monkeypatch.setattr(hf, "_use_numpy_stencil", lambda pixels: request.param == "numpy")
+    return request.param
 
 
 def reference_normals(h: np.ndarray, *, depth: float, kernel: str, edges: str, invert: bool = False) -> np.ndarray:
@@ -268,7 +281,9 @@ def test_concurrent_calls_survive_workqueue_layer():
 
     script = (
         "import threading, numpy as np\n"
+        "import bumptool.heightfield as hf\n"
         "from bumptool.heightfield import height_to_normal_codes\n"
+        "hf._use_numpy_stencil = lambda pixels: False  # the numba kernel at every size\n"
         "h = np.random.default_rng(0).random((512, 512)).astype(np.float32)\n"
         "want = height_to_normal_codes(h, bits=16, parallel=False)\n"
         "bad = []\n"
@@ -331,3 +346,74 @@ def test_out_parameter_fills_rgb_only(rng):
         height_to_normal_codes(h, bits=16, out=np.zeros((40, 30, 4), np.uint8))
     with pytest.raises(ValueError):
         height_to_normal_codes(h, bits=8, out=np.zeros((30, 40, 3), np.uint8))
+
+
+def _both_stencils(monkeypatch, fn):
+    import bumptool.heightfield as hf
+
+    monkeypatch.setattr(hf, "_use_numpy_stencil", lambda pixels: True)
+    a = fn()
+    monkeypatch.setattr(hf, "_use_numpy_stencil", lambda pixels: False)
+    return a, fn()
+
+
+def test_numpy_stencil_bit_identical(monkeypatch):
+    """Property: the numpy stencil writes the numba kernel's exact bytes (every kernel, edge, encoding; odd shapes,
+    constant, 1xN, NaN/inf heights, extreme depths)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from hypothesis.extra import numpy as hnp
+
+    from bumptool.heightfield import height_to_normal_rgb
+
+    @settings(max_examples=120, deadline=None)
+    @given(h=hnp.arrays(np.float32, st.tuples(st.integers(1, 70), st.integers(1, 90)),
+                        elements=st.floats(-2, 2, width=32) | st.sampled_from([np.nan, np.inf, 0.5])),
+           depth=st.sampled_from([1e-5, 0.02, 0.3, -1.0]), kernel=st.sampled_from(KERNELS),
+           edges=st.sampled_from(EDGE_MODES), out=st.sampled_from(["float", "rgb", 8, 16]),
+           convention=st.sampled_from(["opengl", "directx"]), invert=st.booleans())
+    def check(h, depth, kernel, edges, out, convention, invert):
+        kw = dict(depth=depth, kernel=kernel, edges=edges, invert=invert, height_range=(-2.0, 2.0))
+        if out == "float":
+            fn = lambda: height_to_normal(h, **kw)  # noqa: E731
+        elif out == "rgb":
+            fn = lambda: height_to_normal_rgb(h, convention=convention, **kw)  # noqa: E731
+        else:
+            fn = lambda: height_to_normal_codes(h, bits=out, convention=convention, **kw)  # noqa: E731
+        a, b = _both_stencils(monkeypatch, fn)
+        assert a.dtype == b.dtype
+        if a.dtype.kind == "f":  # the same bits, except that a NaN's sign bit is not specified by IEEE 754
+            assert np.array_equal(np.isnan(a), np.isnan(b))
+            assert a[~np.isnan(a)].tobytes() == b[~np.isnan(b)].tobytes()
+        else:
+            assert a.tobytes() == b.tobytes()
+
+    check()
+
+
+def test_numpy_stencil_bit_identical_at_size(monkeypatch, rng):
+    """A real-sized 16-bit height (several 64-row bands, a ragged last band) gives identical 8/16-bit codes."""
+    h = (rng.random((517, 300)) ** 2).astype(np.float32)
+    for bits in (8, 16):
+        a, b = _both_stencils(monkeypatch, lambda: height_to_normal_codes(h, bits=bits, depth=0.05))  # noqa: B023
+        assert a.tobytes() == b.tobytes()
+
+
+def test_numpy_budget_is_rent_or_buy(monkeypatch):
+    """The numpy stencil takes a process's first NUMPY_BUDGET_PIXELS texels, then (or once numba is loaded) numba."""
+    import importlib.util
+    import sys
+
+    import bumptool.heightfield as hf
+
+    # the stencil fixture replaced the rule in bumptool.heightfield: test the module's own, in a fresh copy
+    spec = importlib.util.spec_from_file_location("hf_fresh", hf.__file__)
+    fresh = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fresh)
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    budget = fresh.NUMPY_BUDGET_PIXELS
+    assert fresh._use_numpy_stencil(budget // 2) and fresh._use_numpy_stencil(budget // 2)
+    assert not fresh._use_numpy_stencil(1)  # the budget is spent
+    fresh._numpy_pixels = 0
+    monkeypatch.setitem(sys.modules, "numba", object())
+    assert not fresh._use_numpy_stencil(1)  # numba already loaded: use it

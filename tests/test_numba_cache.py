@@ -24,6 +24,7 @@ import bumptool
 DROP_DAC = ["setpriv", "--inh-caps=-dac_override,-dac_read_search",
             "--bounding-set=-dac_override,-dac_read_search"]
 SCRIPT = ("import numpy as np; from bumptool.heightfield import height_to_normal_codes; "
+          "import numba; "  # after bumptool (which places the cache); loaded, numba's kernel runs rather than numpy's
           "print(height_to_normal_codes(np.zeros((8, 8), np.float32), bits=8).sum())")
 
 

@@ -419,8 +419,14 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
          _bumptool_cmd("normal", "one.png", "-o", "out/one_n.png", "--bits", "8"), "out/one_n.png",
          [work / "one.png"]),
     ]
+    # bytecode compiled, as a (non-editable) pip install does: an editable checkout under
+    # PYTHONDONTWRITEBYTECODE=1 would compile about 40 modules from source in every process (~40 ms)
+    import sys
+
+    _run([sys.executable, "-m", "compileall", "-q", str(Path(__file__).resolve().parents[1])], work)
     # numba's cache filled, the inputs in the page cache:
     _run(_bumptool_cmd("normal", "one.png", "-o", "out/warm.png"), work)
+    _run(_bumptool_cmd("normal", "big.png", "-o", "out/warm.png", "--bits", "8"), work)
     if quick:  # the CI smoke run: start-up and one small file only (the 10 s budget)
         cases = [c for c in cases if c[0] in ("--help", "one 512^2 file")]
     rows = []

@@ -21,6 +21,7 @@ is the max code difference against the float path re-encoded (0 or 1 = agreement
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
 import time
 from pathlib import Path
@@ -247,6 +248,51 @@ def speed_rows(n: int, *, kernels, repeats: int, progress=None) -> list[dict]:
     return rows
 
 
+@contextlib.contextmanager
+def _stencil(name: str):
+    """Pin :mod:`bumptool.heightfield` to one stencil ("numba" or "numpy") for the rows measured inside."""
+    import bumptool.heightfield as hf
+
+    saved = hf._use_numpy_stencil
+    hf._use_numpy_stencil = lambda pixels: name == "numpy"
+    try:
+        yield
+    finally:
+        hf._use_numpy_stencil = saved
+
+
+def twin_rows(n: int, *, kernel: str, repeats: int, progress=None) -> list[dict]:
+    """The numpy twin of the core (the stencil of a process's first texels), one thread and all, 8-bit codes.
+
+    error = the largest code difference from numba's kernel on the same input (0: the same bytes).
+    """
+    import os
+
+    from bumptool.heightfield import height_to_normal_codes
+
+    h = FIELDS["sines"](n)[0].astype(np.float32)
+    with _stencil("numba"):
+        want = height_to_normal_codes(h, bits=8, kernel=kernel)
+    rows = []
+    for threads in sorted({1, os.cpu_count() or 1}):
+        best = best_cpu = np.inf
+        with _stencil("numpy"):
+            for _ in range(repeats):
+                t0, c0 = time.perf_counter(), time.process_time()
+                codes = height_to_normal_codes(h, bits=8, kernel=kernel, parallel=threads > 1)
+                best = min(best, time.perf_counter() - t0)
+                best_cpu = min(best_cpu, time.process_time() - c0)
+        agree = int(np.abs(codes.astype(np.int64) - want).max())
+        rows.append({"series": f"numpy twin {threads} thread{'s' if threads > 1 else ''}",
+                     "setting": f"{kernel} {n}^2, 8-bit", "seconds": float(best), "error": float(agree),
+                     "error_unit": "codes", "mpix_per_s": n * n / best / 1e6, "threads": threads,
+                     "cpu_seconds": float(best_cpu), "mpix_per_cpu_s": n * n / max(best_cpu, 1e-6) / 1e6,
+                     "kernel": kernel, "size": n})
+        if progress:
+            progress()
+    return rows
+
+
 def numpy_row(n: int, *, progress=None) -> dict:
     """Context: a plain vectorised numpy version (central differences, wrap, 16-bit encode)."""
     from bumptool.heightfield import height_to_normal_codes
@@ -274,12 +320,15 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     4096^2) and core speed at 4096^2."""
     from bumptool.heightfield import DEFAULT_KERNEL, KERNELS
 
-    if quick:
-        kernels = tuple(dict.fromkeys((DEFAULT_KERNEL, "central")))
-        rows = accuracy_rows(128, kernels=kernels, progress=progress)
-        rows += accuracy_rows(256, kernels=kernels, out_bits=(32,), fields=("sines",), progress=progress)
-        return rows + speed_rows(1024, kernels=(DEFAULT_KERNEL,), repeats=2, progress=progress) + [numpy_row(1024)]
-    rows = accuracy_rows(SIZES[0], progress=progress)
-    for n in SIZES[1:]:
-        rows += accuracy_rows(n, out_bits=(32,), progress=progress)
-    return rows + speed_rows(4096, kernels=KERNELS, repeats=5, progress=progress) + [numpy_row(4096)]
+    with _stencil("numba"):  # the accuracy and core rows time numba's kernel (the twin has its own rows)
+        if quick:
+            kernels = tuple(dict.fromkeys((DEFAULT_KERNEL, "central")))
+            rows = accuracy_rows(128, kernels=kernels, progress=progress)
+            rows += accuracy_rows(256, kernels=kernels, out_bits=(32,), fields=("sines",), progress=progress)
+            rows += speed_rows(1024, kernels=(DEFAULT_KERNEL,), repeats=2, progress=progress) + [numpy_row(1024)]
+            return rows + twin_rows(1024, kernel=DEFAULT_KERNEL, repeats=2, progress=progress)
+        rows = accuracy_rows(SIZES[0], progress=progress)
+        for n in SIZES[1:]:
+            rows += accuracy_rows(n, out_bits=(32,), progress=progress)
+        rows += speed_rows(4096, kernels=KERNELS, repeats=5, progress=progress) + [numpy_row(4096)]
+    return rows + twin_rows(4096, kernel=DEFAULT_KERNEL, repeats=5, progress=progress)

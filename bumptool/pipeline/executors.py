@@ -174,7 +174,7 @@ class PoolExecutor:
         self.kind = pool
         self.name = f"{pool} pool x{workers}"
         self._pool: cf.Executor | None = None
-        self._retry: list[tuple[cf.Future, Callable, dict, int]] = []
+        self._retry: list[tuple[cf.Future, Callable, dict, int, cf.Executor]] = []
         self._lock = threading.Lock()
 
     def _ensure(self) -> cf.Executor:
@@ -210,7 +210,7 @@ class PoolExecutor:
         try:
             proxy.set_result(inner.result())
             return
-        except cf.process.BrokenProcessPool:
+        except (cf.process.BrokenProcessPool, cf.CancelledError):  # its pool broke, or was discarded: run it again
             pass
         except BaseException as e:  # noqa: BLE001 - e.g. an unpicklable result: that step fails
             proxy.set_result({"ok": False, "error": f"{spec.get('primary')}: internal error: {type(e).__name__}: {e}",
@@ -227,7 +227,7 @@ class PoolExecutor:
                               "results": {}, "seconds": 0.0})
             return
         with self._lock:  # not the dead worker's step: run it again on a new pool (from the main thread)
-            self._retry.append((proxy, function, spec, tries + 1))
+            self._retry.append((proxy, function, spec, tries + 1, pool))
 
     def _discard(self, pool) -> None:
         if self._pool is pool:
@@ -239,9 +239,9 @@ class PoolExecutor:
         while True:
             with self._lock:
                 retry, self._retry = self._retry, []
-            if retry and self._pool is not None:
-                self._discard(self._pool)
-            for proxy, function, spec, tries in retry:
+            for pool in {id(entry[4]): entry[4] for entry in retry}.values():
+                self._discard(pool)  # only the broken pools: a newer one may already run other steps
+            for proxy, function, spec, tries, _pool in retry:
                 if spec.get("marker"):
                     with contextlib.suppress(OSError):
                         os.unlink(spec["marker"])

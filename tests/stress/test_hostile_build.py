@@ -623,3 +623,40 @@ def test_state_file_that_is_a_folder_is_one_line(tmp_path, fake_cli):
     assert r.code == 1 and msg == (f"bumptool: error: {tmp_path}/out/{STATE_NAME}: the build state file is a folder, "
                                    "not a file; move it out of the way and build again")
     assert (tmp_path / "out" / STATE_NAME / "x").read_text() == "user" and not (tmp_path / "out" / "textures").exists()
+
+
+def test_step_submitted_after_a_worker_died_is_not_cancelled(tmp_path):
+    """A step submitted to the new pool, after a worker died and before the runner resubmits the broken pool's
+    steps, runs to completion: resubmitting discards only the broken pool (it used to cancel the new one too, and
+    the step failed with ``internal error: CancelledError``)."""
+    import concurrent.futures as cf
+
+    import pool_steps
+
+    from bumptool.pipeline.executors import PoolExecutor
+
+    ex = PoolExecutor(2)
+    try:
+        dead = ex.submit(pool_steps.die_step, {"id": "dead", "primary": "d.png", "seconds": 0.3,
+                                               "marker": str(tmp_path / "dead.pid")})
+        other = ex.submit(pool_steps.sleep_step, {"id": "other", "primary": "o.png", "seconds": 1.0,
+                                                  "marker": str(tmp_path / "other.pid")})
+        broken = ex._pool
+        deadline = time.monotonic() + 60
+        while not getattr(broken, "_broken", False) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert broken._broken
+        late = [ex.submit(pool_steps.sleep_step, {"id": f"late{k}", "primary": "l.png", "seconds": 0.5})
+                for k in range(4)]  # more than the new pool's 2 workers: some wait in its queue
+        assert ex._pool is not broken  # the late steps went to a new pool
+        pending = {dead, other, *late}
+        while pending and time.monotonic() < deadline:
+            pending -= ex.wait_first(pending)
+        assert not pending
+        assert not dead.result()["ok"] and "died (killed by signal 9)" in dead.result()["error"]
+        assert other.result()["ok"] and other.result()["results"] == {"id": "other"}
+        for k, fut in enumerate(late):
+            assert isinstance(fut, cf.Future) and fut.result()["ok"], fut.result()
+            assert fut.result()["results"] == {"id": f"late{k}"}
+    finally:
+        ex.abort()

@@ -152,9 +152,14 @@ MEMORY_SCRIPT = textwrap.dedent("""
         with open("/proc/self/statm") as f:
             return int(f.read().split()[1]) * resource.getpagesize()
 
-    n, variant = int(sys.argv[1]), sys.argv[2]
+    n, variant, stencil = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+    if stencil == "numba":
+        import numba  # noqa: F401  (loaded: the heightfield then uses its kernel at every size)
+    else:
+        import bumptool.heightfield as hf
+        hf.NUMPY_BUDGET_PIXELS = 1 << 40  # numpy's stencil for the warm-up and the measured call
     fn = {"codes16": lambda a: height_to_normal_codes(a, bits=16), "float": height_to_normal}[variant]
-    fn(np.random.default_rng(0).random((64, 64), dtype=np.float32))  # load the compiled kernel
+    fn(np.random.default_rng(0).random((64, 64), dtype=np.float32))  # load the compiled kernel / numpy's code
     h = np.empty((n, n), dtype=np.float32)
     for i in range(0, n, 512):  # a smooth field, written in slabs (no second image-sized temporary)
         y = np.arange(i, min(i + 512, n), dtype=np.float32)[:, None]
@@ -162,25 +167,30 @@ MEMORY_SCRIPT = textwrap.dedent("""
         h[i:i + 512] = 0.5 + 0.25 * np.sin(x * 0.01) * np.cos(y * 0.013)
     before = rss()
     r = fn(h)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    with open("/proc/self/status") as f:  # VmHWM: this process's own peak (ru_maxrss keeps the forking parent's)
+        peak = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmHWM:"))
     finite = bool(np.isfinite(r).all()) if r.dtype.kind == "f" else True
     z_up = bool((r[..., 2] > (0 if r.dtype.kind == "f" else 32767)).all())
     # peak - before bounds the call's own peak from above (exact when the high-water mark rose)
-    print(json.dumps({"extra": peak - before, "output": r.nbytes, "finite": finite, "z_up": z_up}))
+    print(json.dumps({"extra": peak - before, "output": r.nbytes, "finite": finite, "z_up": z_up,
+                      "numba_loaded": "numba" in sys.modules, "before": before, "peak": peak}))
 """)
 
 MEMORY_SLACK_BYTES = 64 * 2**20
-"""Bound on memory beyond the output array for an 8192^2 height: 64 MiB (row buffers, numba threads)."""
+"""Bound on memory beyond the output array: 64 MiB (row buffers, numba threads or numpy's bands)."""
 
 
 @pytest.mark.parametrize("variant", ["codes16", "float"])
-def test_8192_height_memory_bound(variant):
-    """An 8192^2 float32 height -> normals needs at most the output array + 64 MiB (no image-sized temporaries)."""
-    n = 8192
-    proc = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(n), variant],
+@pytest.mark.parametrize(("stencil", "n"), [("numba", 8192), ("numpy", 4096)])
+def test_height_memory_bound(variant, stencil, n):
+    """A large float32 height -> normals needs at most the output array + 64 MiB (no image-sized temporaries).
+
+    numba's kernel at 8192^2; numpy's stencil at 4096^2, the largest image its budget takes in a fresh process.
+    """
+    proc = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(n), variant, stencil],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     r = json.loads(proc.stdout)
     assert r["finite"] and r["z_up"]
     assert r["output"] == n * n * (6 if variant == "codes16" else 12)
-    assert r["extra"] <= r["output"] + MEMORY_SLACK_BYTES, r
+    assert r["extra"] <= r["output"] + MEMORY_SLACK_BYTES, json.dumps(r)
