@@ -28,6 +28,7 @@ Design notes
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
@@ -35,23 +36,33 @@ import numpy as np
 
 from bumptool.errors import BumptoolError
 from bumptool.names import DEFAULT_UNWRAP_QUALITY, UNWRAP_QUALITIES
+from bumptool.unwrap_parts import chart_part, pack_charts, run_parts, split_faces
 
 DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
+_PACK_RESOLUTIONS = tuple(1024 - 24 * k for k in range(16))  # 1024, 1000, ..., 664
 QUALITY: dict[str, dict] = dict(zip(UNWRAP_QUALITIES, (
-    {"chart_area_fraction": 1.0 / 32.0, "candidates": ((2.0, 1),), "brute_force": False},  # fast
-    {"chart_area_fraction": 0.0, "candidates": ((2.0, 1),), "brute_force": False},  # balanced
-    {"chart_area_fraction": 0.0, "candidates": ((2.0, 1), (2.0, 2)), "brute_force": False},  # max
+    {"part_faces": 1500, "chart_area_fraction": 0.0, "pack_resolutions": _PACK_RESOLUTIONS[:2],
+     "brute_force": False},  # fast
+    {"part_faces": 3000, "chart_area_fraction": 0.0, "pack_resolutions": _PACK_RESOLUTIONS[:8],
+     "brute_force": False},  # balanced
+    {"part_faces": 3000, "chart_area_fraction": 0.0, "pack_resolutions": _PACK_RESOLUTIONS,
+     "brute_force": False},  # max: balanced's charts, twice the packings
 ), strict=True))
 """Chart and pack settings per ``--quality``, chosen by the unwrap benchmark (docs/tangents.md, "Unwrap").
 
-``chart_area_fraction``: xatlas ``max_chart_area`` = this x the mesh's surface
-area (0 = unlimited, xatlas's default). ``candidates``: (``max_cost``,
-``max_iterations``) pairs; with more than one, each is charted and packed and
-the layout that covers most of the square is kept (ties: the first).
-``brute_force``: xatlas's exhaustive packing search. Every preset uses
-``fix_winding`` and no chart rotation (rotation mirrored charts in every
-benchmark run, even with ``fix_winding``)."""
+``part_faces``: the mesh is charted in spatial parts of about this many faces
+(:func:`bumptool.unwrap_parts.split_faces`), each its own xatlas atlas, on all
+cores; xatlas then packs every part's charts together. ``chart_area_fraction``:
+xatlas ``max_chart_area`` = this x the mesh's surface area (0 = unlimited,
+xatlas's default). ``pack_resolutions``: the packing is run at each of these
+resolutions (xatlas's packing is chaotic: the same charts cover 0.54 or 0.74
+of the square after a small change) and the layout that covers most of the
+square is kept (ties: the first); packing costs a few hundredths of a second
+where charting costs tenths. ``brute_force``: xatlas's exhaustive packing
+search. Every preset uses xatlas's chart costs (``max_cost`` 2, one
+iteration), ``fix_winding`` and no chart rotation (rotation mirrored charts in
+every benchmark run, even with ``fix_winding``)."""
 DEFAULT_QUALITY = DEFAULT_UNWRAP_QUALITY
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14
@@ -101,15 +112,6 @@ def uv_coverage(uvs: np.ndarray, faces: np.ndarray) -> float:
     uv = np.asarray(uvs, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
     d1, d2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
     return float(0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum())
-
-
-def _atlas_coverage(atlas) -> float:
-    """:func:`uv_coverage` of a one-mesh xatlas result, with u and v scaled by the longer side."""
-    w, h = int(atlas.width), int(atlas.height)
-    _, idx, uv = atlas.get_mesh(0)
-    idx = idx.astype(np.int64).reshape(-1, 3)
-    idx = idx[(idx != INVALID).all(axis=1)]
-    return uv_coverage(uv.astype(np.float64) * np.array([w, h]) / float(max(w, h, 1)), idx)
 
 
 def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, original_faces: np.ndarray):
@@ -186,7 +188,7 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     can be unwrapped) or returns non-finite UVs. Never returns NaN UVs.
     """
     try:
-        import xatlas
+        import xatlas  # noqa: F401  (checked here: the parts import it in their processes)
     except ImportError as e:  # pragma: no cover
         raise BumptoolError("unwrap needs xatlas: pip install xatlas") from e
     from bumptool.meshes import Mesh
@@ -194,73 +196,97 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     if quality not in QUALITY:
         raise BumptoolError(f"unknown unwrap quality {quality!r}; expected one of {', '.join(QUALITY)}")
     preset = QUALITY[quality]
-    candidates = list(dict.fromkeys(  # user values override every candidate's; duplicates run once
-        (float(c if max_cost is None else max_cost), int(i if max_iterations is None else max_iterations))
-        for c, i in preset["candidates"]))
+    chart = {"max_cost": 2.0 if max_cost is None else float(max_cost),
+             "max_iterations": 1 if max_iterations is None else int(max_iterations)}
     t0 = time.perf_counter()
     pos = np.asarray(mesh.positions, dtype=np.float64)
-    if not len(mesh.faces):
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    if not len(faces):
         raise BumptoolError("mesh has no faces to unwrap", mesh.source or None)
     centre = pos.mean(axis=0)
-    scale = model_scale(pos, mesh.faces)
+    scale = model_scale(pos, faces)
     p32 = ((pos - centre) / scale).astype(np.float32)  # re-centred and unit-scaled: float32 keeps its precision
-    area = 0.5 * np.linalg.norm(np.cross(pos[mesh.faces[:, 1]] - pos[mesh.faces[:, 0]],
-                                         pos[mesh.faces[:, 2]] - pos[mesh.faces[:, 0]]), axis=1)
+    nrm = None if mesh.normals is None else np.ascontiguousarray(mesh.normals, dtype=np.float32)
+    area = 0.5 * np.linalg.norm(np.cross(pos[faces[:, 1]] - pos[faces[:, 0]], pos[faces[:, 2]] - pos[faces[:, 0]]),
+                                axis=1)
     if max_chart_area is None:
         max_chart_area = float(area.sum() * preset["chart_area_fraction"])
-    faces32 = np.ascontiguousarray(mesh.faces, dtype=np.uint32)
-    nrm = None if mesh.normals is None else np.ascontiguousarray(mesh.normals, dtype=np.float32)
-    po = xatlas.PackOptions()
-    po.rotate_charts = False
-    po.bruteForce = bool(preset["brute_force"])
-    po.padding = int(padding)
-    po.resolution = int(resolution)
-    po.texels_per_unit = float(texels_per_unit) * scale
+    chart["max_chart_area"] = float(max_chart_area) / scale**2
+
+    # 1. chart: spatial parts, each its own atlas, on every core
+    groups = split_faces(p32, faces, preset["part_faces"])
+    jobs = []
+    for g in groups:
+        vids, inv = np.unique(faces[g].reshape(-1), return_inverse=True)
+        jobs.append((np.ascontiguousarray(p32[vids]), inv.reshape(-1, 3).astype(np.uint32),
+                     None if nrm is None else np.ascontiguousarray(nrm[vids]), chart))
     t1 = time.perf_counter()
-    best = None
-    for cost, iterations in candidates:
-        cand = xatlas.Atlas()
-        cand.add_mesh(p32, faces32, normals=nrm)  # one mesh only: see the design notes
-        co = xatlas.ChartOptions()
-        co.fix_winding = True
-        co.max_chart_area = float(max_chart_area) / scale**2
-        co.max_cost = float(cost)
-        co.max_iterations = iterations
-        cand.generate(co, po)
-        if int(cand.chart_count) == 0 or int(cand.atlas_count) == 0:
-            continue
-        cover = _atlas_coverage(cand) if len(candidates) > 1 else 0.0
-        if best is None or cover > best[0]:
-            best = (cover, (cost, iterations), cand)
-    t_gen = time.perf_counter() - t1
-    if best is None:
-        raise BumptoolError(f"xatlas made no charts from the {len(mesh.faces)} faces "
+    charted = run_parts(chart_part, jobs, workers=os.cpu_count() or 1, source=mesh.source or None)
+    t_chart = time.perf_counter() - t1
+
+    # 2. the parts' charts side by side as one mesh with UVs (no two parts overlap in u)
+    src_parts, uv_parts, part_faces = [], [], np.full((len(faces), 3), INVALID, np.int64)
+    offset, u0 = 0, 0.0
+    for g, result in zip(groups, charted, strict=True):
+        if result is None:
+            continue  # xatlas charted none of this part: its faces stay INVALID
+        vmap, idx, uv = result
+        vids = np.unique(faces[g].reshape(-1))
+        ok = (idx != INVALID).all(axis=1)
+        part_faces[g[ok]] = idx[ok] + offset
+        src_parts.append(vids[vmap])
+        uv_parts.append(uv + np.array([u0 - uv[:, 0].min(initial=0.0), 0.0]))
+        u0 += float(np.ptp(uv[:, 0])) + 16.0 if len(uv) else 0.0
+        offset += len(vmap)
+    if not src_parts:
+        raise BumptoolError(f"xatlas made no charts from the {len(faces)} faces "
                             "(are they all degenerate or slivers?); nothing was unwrapped", mesh.source or None)
-    _, (max_cost, max_iterations), atlas = best
-    w, h = int(atlas.width), int(atlas.height)
-    side = float(max(w, h, 1))
-    vmap, idx, uv = atlas.get_mesh(0)
-    idx = idx.astype(np.int64).reshape(-1, 3)
-    uvs = uv.astype(np.float64) * np.array([w, h]) / side  # undo the separate u/v normalisation
-    new_faces, uvs, src, degenerate = replace_invalid_faces(idx, uvs, vmap.astype(np.int64), mesh.faces)
+    src_all = np.concatenate(src_parts)
+    uv_all = np.ascontiguousarray(np.concatenate(uv_parts), dtype=np.float32)
+    valid = (part_faces != INVALID).all(axis=1)
+
+    # 3. pack every chart together, at each resolution of the preset, on every core; keep the best coverage
+    t2 = time.perf_counter()
+    pack_in = (np.ascontiguousarray(p32[src_all]), np.ascontiguousarray(part_faces[valid], dtype=np.uint32),
+               None if nrm is None else np.ascontiguousarray(nrm[src_all]), uv_all)
+    resolutions = list(dict.fromkeys(int(r) for r in (resolution, *preset["pack_resolutions"][1:])))
+    packs = run_parts(pack_charts, [(*pack_in, {"resolution": r, "padding": padding, "brute_force":
+                                                preset["brute_force"], "texels_per_unit": texels_per_unit * scale})
+                                    for r in resolutions], workers=os.cpu_count() or 1, source=mesh.source or None)
+    t_pack = time.perf_counter() - t2
+    best = None
+    for r, packed in zip(resolutions, packs, strict=True):
+        if packed is not None and (best is None or packed["coverage"] > best[1]["coverage"]):
+            best = (r, packed)
+    if best is None:
+        raise BumptoolError(f"xatlas could not pack the charts of the {len(faces)} faces; nothing was unwrapped",
+                            mesh.source or None)
+    pack_resolution, packed = best
+    w, h = packed["width"], packed["height"]
+    out_faces = np.full((len(faces), 3), INVALID, np.int64)
+    out_faces[valid] = packed["faces"]
+    uvs = packed["uv"]
+    new_faces, uvs, src, degenerate = replace_invalid_faces(out_faces, uvs, src_all[packed['vmap']], faces)
     if not np.isfinite(uvs).all():
         raise BumptoolError(f"xatlas returned {int((~np.isfinite(uvs).all(axis=1)).sum())} non-finite UVs; "
                             "nothing was written", mesh.source or None)
     out = Mesh(pos[src], new_faces, None if mesh.normals is None else mesh.normals[src], uvs, None,
                mesh.source, mesh.material, mesh.parts, dict(mesh.notes))
     stats = uv_stats(out.positions, out.uvs, out.faces)
-    util = [float(atlas.get_utilization(i)) for i in range(int(atlas.atlas_count))]
+    util = packed["utilisation"]
     report = {
-        "charts": int(atlas.chart_count), "atlases": int(atlas.atlas_count),
+        "charts": packed["charts"], "atlases": packed["atlases"],
         "utilisation": float(np.mean(util)) if util else 0.0, "coverage": uv_coverage(out.uvs, out.faces),
         "stretch_l2": stats["stretch_l2"], "stretch_linf": stats["stretch_linf"],
         "flipped": stats["flipped"], "zero_area": stats["zero_area"], "degenerate_faces": degenerate,
         "vertices_in": mesh.vertex_count, "vertices_out": out.vertex_count, "faces": out.face_count,
         "width": w, "height": h, "model_scale": scale,
-        "seconds": round(time.perf_counter() - t0, 6), "seconds_generate": round(t_gen, 6),
-        "options": {"quality": quality, "resolution": resolution, "padding": padding,
-                    "texels_per_unit": texels_per_unit, "max_chart_area": max_chart_area, "max_cost": max_cost,
-                    "max_iterations": max_iterations, "fix_winding": True,
+        "parts": len(groups), "seconds": round(time.perf_counter() - t0, 6),
+        "seconds_chart": round(t_chart, 6), "seconds_pack": round(t_pack, 6),
+        "options": {"quality": quality, "resolution": resolution, "pack_resolution": pack_resolution,
+                    "padding": padding, "texels_per_unit": texels_per_unit, "max_chart_area": max_chart_area,
+                    "max_cost": chart["max_cost"], "max_iterations": chart["max_iterations"],
+                    "part_faces": preset["part_faces"], "fix_winding": True,
                     "rotate_charts": False, "brute_force": bool(preset["brute_force"])},
     }
     out.notes["unwrap"] = {k: v for k, v in report.items() if k != "options"}

@@ -244,7 +244,8 @@ def test_coincident_vertices_unwrap(seed, copies):
 
 
 def test_quality_presets():
-    """fast / balanced / max all lay out with 0 flips; max (best of its costs) covers at least balanced's."""
+    """fast / balanced / max all lay out with 0 flips; max (balanced's charts, more packings) covers at least
+    balanced's; every preset packs at the given resolution first."""
     import trimesh
 
     tm = trimesh.creation.torus(1.0, 0.35, major_sections=32, minor_sections=16)
@@ -255,8 +256,76 @@ def test_quality_presets():
         _sound(out, r, m)
         got[q] = r
     assert got["max"]["coverage"] >= got["balanced"]["coverage"]
-    singles = [unwrap_mesh(m, max_cost=c, max_iterations=i)[1]["coverage"] for c, i in QUALITY["max"]["candidates"]]
-    assert got["max"]["coverage"] == max(singles)  # max keeps the best of its candidates, each as run alone
-    assert got["fast"]["options"]["max_chart_area"] > 0 and got["balanced"]["options"]["max_chart_area"] == 0
+    assert QUALITY["max"]["part_faces"] == QUALITY["balanced"]["part_faces"]
+    assert set(QUALITY["balanced"]["pack_resolutions"]) <= set(QUALITY["max"]["pack_resolutions"])
+    assert all(QUALITY[q]["pack_resolutions"][0] == 1024 for q in QUALITY)
+    one = unwrap_mesh(m, resolution=512)[1]
+    assert one["options"]["resolution"] == 512 and one["options"]["pack_resolution"] in (
+        512, *QUALITY["balanced"]["pack_resolutions"][1:])
     with pytest.raises(BumptoolError, match="unknown unwrap quality"):
         unwrap_mesh(m, quality="ultra")
+
+
+@settings(deadline=None, max_examples=40)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 400), st.integers(1, 120))
+def test_split_faces_partitions(seed, n_faces, part_faces):
+    """Property: split_faces holds every face once, in parts of near-equal size, the same on every call."""
+    from bumptool.unwrap_parts import split_faces
+
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(50, 3)) * rng.choice([1e-6, 1.0, 1e6])
+    p[rng.random(50) < 0.2] = 0.0  # coincident points: ties on every axis
+    f = rng.integers(0, 50, (n_faces, 3))
+    parts = split_faces(p, f, part_faces)
+    ids = np.concatenate(parts)
+    assert np.array_equal(np.sort(ids), np.arange(n_faces))
+    assert len(parts) == max(1, round(n_faces / part_faces))
+    sizes = [len(x) for x in parts]
+    assert max(sizes) <= 2 * min(sizes) + 1
+    assert all(np.array_equal(a, b) for a, b in zip(parts, split_faces(p, f, part_faces), strict=True))
+
+
+def test_forked_parts_equal_serial(monkeypatch):
+    """Charting parts in forked processes gives the bytes of charting them here, one after the other."""
+    import threading
+
+    import bumptool.unwrap_parts as parts
+
+    m = _ico(sub=4)  # 5120 faces: two parts at part_faces 3000
+    monkeypatch.setattr(parts, "can_fork", lambda: True)
+    forked, rf = unwrap_mesh(m)
+    assert rf["parts"] >= 2
+    monkeypatch.undo()
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)  # another Python thread: run_parts must not fork
+    other.start()
+    try:
+        assert not parts.can_fork()
+        serial, _ = unwrap_mesh(m)
+    finally:
+        stop.set()
+        other.join()
+    assert forked.uvs.tobytes() == serial.uvs.tobytes() and forked.faces.tobytes() == serial.faces.tobytes()
+
+
+def test_crashing_part_is_an_error_naming_the_file(monkeypatch):
+    """A child process that dies (as xatlas would on a segfault) is one error line naming the mesh, no zombie."""
+    import os
+    import signal
+
+    import bumptool.unwrap_parts as parts
+    from bumptool.unwrap_parts import run_parts
+
+    monkeypatch.setattr(parts, "can_fork", lambda: True)  # (pytest-xdist runs threads here)
+
+    def crash(k):
+        if k == 1:
+            os.kill(os.getpid(), signal.SIGSEGV)
+        return k
+
+    with pytest.raises(BumptoolError, match=r"xatlas crashed \(signal 11\)") as e:
+        run_parts(crash, [(0,), (1,), (2,)], workers=2, source="rock.ply")
+    assert str(e.value).startswith("rock.ply:") and "\n" not in str(e.value)
+    assert run_parts(crash, [(0,), (2,), (4,)], workers=2) == [0, 2, 4]
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)  # every child was reaped

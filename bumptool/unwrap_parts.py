@@ -1,0 +1,186 @@
+"""Charting a mesh in spatial parts, each its own xatlas atlas, on several processes at once.
+
+Private to :mod:`bumptool.unwrap`, which packs the parts' charts together.
+
+Why parts: xatlas's chart growing costs more than linearly in the size of
+what it grows over: a 20k-triangle icosphere charts in about 3.0 s whole and
+in 4 x 0.4-0.75 s as four quarters (one idle 2-core machine). Why separate
+atlases and processes: one xatlas atlas with several meshes segfaults at
+random (its task queue is reallocated under a worker; :mod:`bumptool.unwrap`'s
+notes), and the Python binding holds the GIL while it charts, so threads
+would run one after the other. Each part is charted in a forked child
+(Linux and macOS, only while this process runs no other Python thread),
+which also turns an xatlas crash into an error message instead of a dead
+process; elsewhere the parts are charted one after the other, with the
+same result.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import faulthandler
+import os
+import pickle
+import signal
+import threading
+
+import numpy as np
+
+from bumptool.errors import BumptoolError
+
+
+def split_faces(positions: np.ndarray, faces: np.ndarray, part_faces: int) -> list[np.ndarray]:
+    """Face ids of spatial parts of about ``part_faces`` faces each (at least one part).
+
+    Recursive median split of the face centroids along the longest side of
+    each part's bounding box; ties are broken by face id, so the parts depend
+    on the mesh only. Returns sorted int64 arrays that together hold every face once.
+    """
+    centroids = np.asarray(positions, dtype=np.float64)[np.asarray(faces)].mean(axis=1)
+    count = max(1, int(round(len(faces) / max(int(part_faces), 1))))
+    parts = [np.arange(len(faces), dtype=np.int64)]
+    while len(parts) < count:
+        biggest = max(range(len(parts)), key=lambda k: (len(parts[k]), -k))
+        ids = parts.pop(biggest)
+        if len(ids) < 2:
+            parts.insert(biggest, ids)
+            break
+        c = centroids[ids]
+        axis = int(np.argmax(np.nan_to_num(c.max(axis=0) - c.min(axis=0))))
+        order = ids[np.lexsort((ids, c[:, axis]))]
+        half = len(order) // 2
+        parts[biggest:biggest] = [np.sort(order[:half]), np.sort(order[half:])]
+    return parts
+
+
+def chart_part(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarray | None,
+               chart: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """xatlas charts of one part: (vmap (V',) int64, faces (F, 3) int64, uv (V', 2) float64 in chart units).
+
+    ``chart``: ``max_chart_area``, ``max_cost``, ``max_iterations`` (xatlas ChartOptions, in the units of
+    ``positions32``). The UVs keep the charts' shapes (u and v scaled alike); None if xatlas made no chart.
+    Faces xatlas could not chart keep index 0xFFFFFFFF.
+    """
+    import xatlas
+
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(positions32, faces32, normals32)  # one mesh per atlas, always
+    co = xatlas.ChartOptions()
+    co.fix_winding = True
+    co.max_chart_area = float(chart["max_chart_area"])
+    co.max_cost = float(chart["max_cost"])
+    co.max_iterations = int(chart["max_iterations"])
+    po = xatlas.PackOptions()
+    po.rotate_charts = False
+    po.resolution = 512  # the parts are packed again together; this packing only has to be quick
+    po.padding = 1
+    atlas.generate(co, po)
+    if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
+        return None
+    vmap, idx, uv = atlas.get_mesh(0)
+    w, h = int(atlas.width), int(atlas.height)
+    return (vmap.astype(np.int64), idx.astype(np.int64).reshape(-1, 3),
+            uv.astype(np.float64) * np.array([w, h], dtype=np.float64))
+
+
+def pack_charts(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarray | None, uvs32: np.ndarray,
+                pack: dict) -> dict | None:
+    """xatlas packing of the charts that ``uvs32`` lays out (``use_input_mesh_uvs``), as one atlas.
+
+    ``pack``: ``resolution``, ``padding``, ``texels_per_unit`` (in the units of ``positions32``),
+    ``brute_force``. Returns ``vmap``, ``faces``, ``uv`` (u and v over the longer side, in [0, 1]),
+    ``width``, ``height``, ``charts``, ``atlases``, ``utilisation`` and ``coverage`` (of the unit square);
+    None if xatlas placed nothing.
+    """
+    import xatlas
+
+    from bumptool.unwrap import uv_coverage  # here: bumptool.unwrap imports this module
+
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(positions32, faces32, normals32, uvs32)  # one mesh per atlas, always
+    co = xatlas.ChartOptions()
+    co.use_input_mesh_uvs = True
+    co.fix_winding = True
+    po = xatlas.PackOptions()
+    po.rotate_charts = False
+    po.bruteForce = bool(pack["brute_force"])
+    po.padding = int(pack["padding"])
+    po.resolution = int(pack["resolution"])
+    po.texels_per_unit = float(pack["texels_per_unit"])
+    atlas.generate(co, po)
+    if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
+        return None
+    vmap, idx, uv = atlas.get_mesh(0)
+    w, h = int(atlas.width), int(atlas.height)
+    idx = idx.astype(np.int64).reshape(-1, 3)
+    uv = uv.astype(np.float64) * np.array([w, h]) / float(max(w, h, 1))  # undo the separate u/v normalisation
+    placed = idx[(idx != 0xFFFFFFFF).all(axis=1)]
+    return {"vmap": vmap.astype(np.int64), "faces": idx, "uv": uv, "width": w, "height": h,
+            "charts": int(atlas.chart_count), "atlases": int(atlas.atlas_count),
+            "utilisation": [float(atlas.get_utilization(i)) for i in range(int(atlas.atlas_count))],
+            "coverage": uv_coverage(uv, placed)}
+
+
+def can_fork() -> bool:
+    """True where :func:`run_parts` may fork: ``os.fork`` exists and no other Python thread runs."""
+    return hasattr(os, "fork") and threading.active_count() == 1
+
+
+def run_parts(function, jobs: list[tuple], *, workers: int, source: str | None = None) -> list:
+    """``function(*job)`` of each job, in order; on up to ``workers`` forked processes.
+
+    ``function`` is :func:`chart_part` or :func:`pack_charts`. Forks only where
+    the platform can and no other Python thread runs here (a forked thread's
+    locks would be held forever); otherwise, and for a single job, runs them
+    here one after the other (the same results). A child that dies (xatlas
+    crashed) is a :class:`BumptoolError` naming ``source``.
+    """
+    workers = min(int(workers), len(jobs))
+    if workers <= 1 or not can_fork():
+        return [function(*job) for job in jobs]
+    live: dict[int, int] = {}  # pid -> read end of its pipe, until reaped
+    results: list = [None] * len(jobs)
+    try:
+        for k in range(workers):
+            mine = list(range(k, len(jobs), workers))
+            read_fd, write_fd = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the child: chart, send, and leave without running any of the parent's exit code
+                code = 1
+                try:
+                    os.close(read_fd)
+                    signal.signal(signal.SIGINT, signal.SIG_DFL)
+                    faulthandler.disable()  # a crash here is reported by the parent, in one line
+                    devnull = os.open(os.devnull, os.O_WRONLY)
+                    os.dup2(devnull, 2)  # nor may a library print on the user's stderr from here
+                    payload = pickle.dumps([(i, function(*jobs[i])) for i in mine], protocol=pickle.HIGHEST_PROTOCOL)
+                    with os.fdopen(write_fd, "wb") as pipe:
+                        pipe.write(payload)
+                    code = 0
+                finally:
+                    os._exit(code)
+            os.close(write_fd)
+            live[pid] = read_fd
+        for k, pid in enumerate(list(live)):
+            with os.fdopen(live[pid], "rb") as pipe:
+                live[pid] = -1  # closed by the with, whatever happens
+                payload = pipe.read()
+            _, status = os.waitpid(pid, 0)
+            del live[pid]
+            if status != 0 or not payload:
+                how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
+                       else f"exit code {os.WEXITSTATUS(status)}")
+                raise BumptoolError(f"xatlas crashed ({how}) in {function.__name__} (process {k + 1} of "
+                                    f"{len(live) + k + 1}); nothing was unwrapped", source)
+            for i, result in pickle.loads(payload):
+                results[i] = result
+    finally:
+        for pid, read_fd in live.items():  # after an error: no child outlives the call
+            if read_fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(read_fd)
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(OSError):
+                os.waitpid(pid, 0)
+    return results
