@@ -160,10 +160,11 @@ def _check(height: np.ndarray, depth: float, kernel: str, edges: str) -> np.ndar
 NUMPY_BUDGET_PIXELS = 1 << 24
 """Texels a process runs through the numpy stencil before it loads numba's (the same bytes either way).
 
-Loading numba and its cached kernel costs about 0.35 s of CPU; numpy runs the
-stencil at 70-85 Mpix/s, numba at 280-370 (sobel to 8-bit codes on the idle
-2-core machine; ``bumptool bench --only normal`` has the rows). 2^24 texels
-(one 4096^2 image) take numpy about 0.2 s: a rent-or-buy rule, so a one-file command never
+Loading numba and its cached kernel costs about 0.35 s of CPU; the numpy twin
+runs the stencil at about 64 Mpix/s on one thread and 110 on two, numba's
+kernel at 130-150 and 170-265 (4096^2, the idle 2-core machine; the rows
+"numpy twin" and "core" of ``bumptool bench --only normal``). 2^24 texels
+(one 4096^2 image) take the twin about 0.15 s: a rent-or-buy rule, so a one-file command never
 waits for numba and a long batch pays it once. Once numba is imported (by
 any module), its kernel is used.
 """

@@ -13,12 +13,16 @@ Design notes
 * xatlas marks faces it could not place with index 0xFFFFFFFF. Such a face
   keeps its original positions and gets a zero-area UV triangle at (0, 0);
   the report counts them (``degenerate_faces``), nothing is dropped.
-* The whole mesh goes to xatlas as **one** mesh. xatlas's task scheduler
-  hands its workers a pointer into a task queue that a second ``add_mesh``
-  may reallocate (``TaskScheduler::run``/``workerThread``): with several
-  meshes per atlas it segfaults at random (8 meshes: about 1 run in 100 on
-  2 cores). One mesh charts no worse: xatlas welds colocal vertices itself,
-  so an unwelded (per-face) mesh gets 6 charts instead of one per face.
+* Every xatlas atlas holds **one** mesh. xatlas's task scheduler hands its
+  workers a pointer into a task queue that a second ``add_mesh`` may
+  reallocate (``TaskScheduler::run``/``workerThread``): with several meshes
+  per atlas it segfaults at random (8 meshes: about 1 run in 100 on 2
+  cores). xatlas welds colocal vertices within a mesh, so an unwelded
+  (per-face) mesh charts as the welded one.
+* The mesh is charted in spatial parts, each its own atlas, on forked
+  processes (:mod:`bumptool.unwrap_parts`), then every chart is packed into
+  one atlas (``use_input_mesh_uvs``) at each of the preset's resolutions and
+  the best coverage is kept.
 * Positions are re-centred and divided by :func:`model_scale` (a power of
   two near the median edge) before xatlas, whose tolerances are absolute.
 * The presets in :data:`QUALITY` come from the unwrap benchmark
