@@ -323,9 +323,21 @@ def test_crashing_part_is_an_error_naming_the_file(monkeypatch):
             os.kill(os.getpid(), signal.SIGSEGV)
         return k
 
+    def children() -> set[int]:  # this process's children, zombies included (Linux /proc)
+        mine = set()
+        for entry in os.listdir("/proc"):
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == os.getpid():
+                        mine.add(int(entry))
+            except (OSError, ValueError, IndexError):
+                continue
+        return mine
+
+    before = children()
     with pytest.raises(BumptoolError, match=r"xatlas crashed \(signal 11\)") as e:
         run_parts(crash, [(0,), (1,), (2,)], workers=2, source="rock.ply")
     assert str(e.value).startswith("rock.ply:") and "\n" not in str(e.value)
     assert run_parts(crash, [(0,), (2,), (4,)], workers=2) == [0, 2, 4]
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)  # every child was reaped
+    if os.path.isdir("/proc/self"):
+        assert children() <= before  # every child was reaped

@@ -210,6 +210,15 @@ def accuracy_rows(n: int, *, kernels=None, fields=None, progress=None, out_bits=
     return rows
 
 
+def _speed_row(series: str, setting: str, n: int, best: float, best_cpu: float, agree: int, threads: int,
+               kernel: str) -> dict:
+    """A throughput row: best wall and CPU seconds of an n x n run; error = the largest code difference."""
+    return {"series": f"{series} {threads} thread{'s' if threads > 1 else ''}", "setting": setting,
+            "seconds": float(best), "error": float(agree), "error_unit": "codes", "mpix_per_s": n * n / best / 1e6,
+            "threads": threads, "cpu_seconds": float(best_cpu),
+            "mpix_per_cpu_s": n * n / max(best_cpu, 1e-6) / 1e6, "kernel": kernel, "size": n}
+
+
 def speed_rows(n: int, *, kernels, repeats: int, progress=None) -> list[dict]:
     """Core throughput at n x n, one thread and all threads, 16-bit codes."""
     import numba
@@ -238,11 +247,7 @@ def speed_rows(n: int, *, kernels, repeats: int, progress=None) -> list[dict]:
             sub = height_to_normal_codes(h[:256, :256], bits=16, kernel=kernel)
             agree = int(np.abs(sub.astype(np.int64) - ref).max())
             del codes
-            rows.append({"series": f"core {threads} thread{'s' if threads > 1 else ''}",
-                         "setting": f"{kernel} {n}^2", "seconds": float(best), "error": float(agree),
-                         "error_unit": "codes", "mpix_per_s": n * n / best / 1e6, "threads": threads,
-                         "cpu_seconds": float(best_cpu), "mpix_per_cpu_s": n * n / max(best_cpu, 1e-6) / 1e6,
-                         "kernel": kernel, "size": n})
+            rows.append(_speed_row("core", f"{kernel} {n}^2", n, best, best_cpu, agree, threads, kernel))
             if progress:
                 progress()
     return rows
@@ -283,11 +288,7 @@ def twin_rows(n: int, *, kernel: str, repeats: int, progress=None) -> list[dict]
                 best = min(best, time.perf_counter() - t0)
                 best_cpu = min(best_cpu, time.process_time() - c0)
         agree = int(np.abs(codes.astype(np.int64) - want).max())
-        rows.append({"series": f"numpy twin {threads} thread{'s' if threads > 1 else ''}",
-                     "setting": f"{kernel} {n}^2, 8-bit", "seconds": float(best), "error": float(agree),
-                     "error_unit": "codes", "mpix_per_s": n * n / best / 1e6, "threads": threads,
-                     "cpu_seconds": float(best_cpu), "mpix_per_cpu_s": n * n / max(best_cpu, 1e-6) / 1e6,
-                     "kernel": kernel, "size": n})
+        rows.append(_speed_row("numpy twin", f"{kernel} {n}^2, 8-bit", n, best, best_cpu, agree, threads, kernel))
         if progress:
             progress()
     return rows

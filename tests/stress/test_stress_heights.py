@@ -26,8 +26,11 @@ from bumptool.heightfield import EDGE_MODES, KERNELS, height_to_normal, height_t
 pytestmark = pytest.mark.stress
 
 F32_EPS = float(np.finfo(np.float32).eps)
-SPECIAL = [0.0, 1.0, 0.5, 1e-40, 1.4e-45, float(np.finfo(np.float32).tiny), 1.0 - F32_EPS / 2]
-"""Heights at exactly 0 and 1, float32 denormals (1e-40, the smallest 1.4e-45), the smallest normal."""
+SPECIAL = [float(np.float32(x)) for x in (0.0, 1.0, 0.5, 1e-40, 1.4e-45, np.finfo(np.float32).tiny,
+                                          1.0 - F32_EPS / 2)]
+"""Heights at exactly 0 and 1, float32 denormals (1e-40, the smallest 1.4e-45), the smallest normal.
+
+Each is the float32 value itself: hypothesis refuses array elements that a float32 cannot hold exactly."""
 
 shapes = st.tuples(st.integers(1, 9), st.integers(1, 9))
 depths = st.one_of(
