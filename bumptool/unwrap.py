@@ -253,7 +253,9 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     t2 = time.perf_counter()
     pack_in = (np.ascontiguousarray(p32[src_all]), np.ascontiguousarray(part_faces[valid], dtype=np.uint32),
                None if nrm is None else np.ascontiguousarray(nrm[src_all]), uv_all)
-    resolutions = list(dict.fromkeys(int(r) for r in (resolution, *preset["pack_resolutions"][1:])))
+    # the preset's resolutions are for 1024: scaled to the user's, so --padding keeps its share of the texture
+    base = preset["pack_resolutions"][0]
+    resolutions = list(dict.fromkeys(max(1, round(int(resolution) * r / base)) for r in preset["pack_resolutions"]))
     packs = run_parts(pack_charts, [(*pack_in, {"resolution": r, "padding": padding, "brute_force":
                                                 preset["brute_force"], "texels_per_unit": texels_per_unit * scale})
                                     for r in resolutions], workers=os.cpu_count() or 1, source=mesh.source or None)

@@ -259,9 +259,9 @@ def test_quality_presets():
     assert QUALITY["max"]["part_faces"] == QUALITY["balanced"]["part_faces"]
     assert set(QUALITY["balanced"]["pack_resolutions"]) <= set(QUALITY["max"]["pack_resolutions"])
     assert all(QUALITY[q]["pack_resolutions"][0] == 1024 for q in QUALITY)
-    one = unwrap_mesh(m, resolution=512)[1]
-    assert one["options"]["resolution"] == 512 and one["options"]["pack_resolution"] in (
-        512, *QUALITY["balanced"]["pack_resolutions"][1:])
+    one = unwrap_mesh(m, resolution=256)[1]  # every packing at most the user's size: padding never thinner
+    assert one["options"]["resolution"] == 256 and one["options"]["pack_resolution"] in {
+        round(256 * r / 1024) for r in QUALITY["balanced"]["pack_resolutions"]}
     with pytest.raises(BumptoolError, match="unknown unwrap quality"):
         unwrap_mesh(m, quality="ultra")
 
