@@ -38,35 +38,25 @@ from typing import Any
 
 import numpy as np
 
+from bumptool.chart_packing import pack_square
 from bumptool.errors import BumptoolError
 from bumptool.names import DEFAULT_UNWRAP_QUALITY, UNWRAP_QUALITIES
 from bumptool.unwrap_parts import chart_part, pack_charts, run_parts, split_faces
 
 DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
-_PACK_RESOLUTIONS = tuple(1024 - 24 * k for k in range(16))  # 1024, 1000, ..., 664
-QUALITY: dict[str, dict] = dict(zip(UNWRAP_QUALITIES, (
-    {"part_faces": 1500, "chart_area_fraction": 0.0, "pack_resolutions": _PACK_RESOLUTIONS[:2],
-     "brute_force": False},  # fast
-    {"part_faces": 3000, "chart_area_fraction": 0.0, "pack_resolutions": _PACK_RESOLUTIONS[:8],
-     "brute_force": False},  # balanced
-    {"part_faces": 3000, "chart_area_fraction": 0.0, "pack_resolutions": _PACK_RESOLUTIONS,
-     "brute_force": False},  # max: balanced's charts, twice the packings
-), strict=True))
-"""Chart and pack settings per ``--quality``, chosen by the unwrap benchmark (docs/tangents.md, "Unwrap").
+QUALITY: dict[str, dict] = {name: {"part_faces": 1500, "chart_area_fraction": 0.0} for name in UNWRAP_QUALITIES}
+"""Chart settings per ``--quality``, chosen by the unwrap benchmark (docs/tangents.md, "Unwrap"); the
+quality also names the packing effort (:data:`bumptool.chart_packing.SEARCH_WIDTHS` and ``FINALS``).
 
 ``part_faces``: the mesh is charted in spatial parts of about this many faces
 (:func:`bumptool.unwrap_parts.split_faces`), each its own xatlas atlas, on all
-cores; xatlas then packs every part's charts together. ``chart_area_fraction``:
-xatlas ``max_chart_area`` = this x the mesh's surface area (0 = unlimited,
-xatlas's default). ``pack_resolutions``: the packing is run at each of these
-resolutions (xatlas's packing is chaotic: the same charts cover 0.54 or 0.74
-of the square after a small change) and the layout that covers most of the
-square is kept (ties: the first); packing costs a few hundredths of a second
-where charting costs tenths. ``brute_force``: xatlas's exhaustive packing
-search. Every preset uses xatlas's chart costs (``max_cost`` 2, one
-iteration), ``fix_winding`` and no chart rotation (rotation mirrored charts in
-every benchmark run, even with ``fix_winding``)."""
+cores. ``chart_area_fraction``: xatlas ``max_chart_area`` = this x the mesh's
+surface area (0 = unlimited, xatlas's default). Every preset charts alike, with
+xatlas's chart costs (``max_cost`` 2, one iteration) and ``fix_winding``; they
+differ in how long the packer searches, and each searches everything the one
+before it does, so ``max`` covers at least what ``balanced`` covers, which covers
+at least what ``fast`` covers."""
 DEFAULT_QUALITY = DEFAULT_UNWRAP_QUALITY
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14
@@ -132,6 +122,43 @@ def replace_invalid_faces(idx: np.ndarray, uv: np.ndarray, src: np.ndarray, orig
     extra = np.asarray(original_faces)[bad].reshape(-1)
     idx[bad] = len(src) + np.arange(len(extra)).reshape(-1, 3)
     return idx, np.concatenate([uv, np.zeros((len(extra), 2))]), np.concatenate([src, extra]), int(bad.sum())
+
+
+def unsnap_charts(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, face_chart: np.ndarray) -> np.ndarray:
+    """UVs with each chart's u and v rescaled so its edges' lengths best match the surface's (least squares).
+
+    xatlas rounds each chart's extent up to whole texels of its atlas, u and v
+    apart: a 12 x 1 face charted into a small atlas comes back 97 x 9 texels
+    (stretch 1.05). Per chart, the scales (a, b) > 0 that minimise
+    sum((a^2 du^2 + b^2 dv^2 - L^2)^2) over its edges undo that; a chart
+    where they are not both positive (edges along one axis only) keeps its
+    UVs. Never mirrors. positions (V, 3), faces (F, 3) int, uvs (V, 2),
+    face_chart (F,) int >= 0; returns (V, 2) float64.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    p = np.asarray(positions, dtype=np.float64)
+    uv = np.asarray(uvs, dtype=np.float64)
+    a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+    chart = np.repeat(np.asarray(face_chart, dtype=np.int64), 3)
+    du2, dv2 = ((uv[b] - uv[a]) ** 2).T
+    length2 = ((p[b] - p[a]) ** 2).sum(axis=1)
+    n = int(chart.max(initial=-1)) + 1
+    s = [np.bincount(chart, weights=w, minlength=n) for w in (du2 * du2, du2 * dv2, dv2 * dv2,
+                                                              du2 * length2, dv2 * length2)]
+    det = s[0] * s[2] - s[1] * s[1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a2 = (s[3] * s[2] - s[1] * s[4]) / det
+        b2 = (s[0] * s[4] - s[1] * s[3]) / det
+    ok = np.isfinite(a2) & np.isfinite(b2) & (a2 > 0) & (b2 > 0) & (np.abs(det) > 1e-12 * s[0] * s[2])
+    scale = np.ones((n, 2))
+    scale[ok] = np.sqrt(np.stack([a2[ok], b2[ok]], axis=1))
+    scale[ok] /= np.sqrt(scale[ok].prod(axis=1, keepdims=True))  # keep each chart's area: only the shape changes
+    vertex_chart = np.full(len(uv), -1, dtype=np.int64)
+    vertex_chart[a] = chart
+    out = uv.copy()
+    has = vertex_chart >= 0
+    out[has] *= scale[vertex_chart[has]]
+    return out
 
 
 def model_scale(positions: np.ndarray, faces: np.ndarray) -> float:
@@ -230,14 +257,17 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
 
     # 2. the parts' charts side by side as one mesh with UVs (no two parts overlap in u)
     src_parts, uv_parts, part_faces = [], [], np.full((len(faces), 3), INVALID, np.int64)
-    offset, u0 = 0, 0.0
+    face_chart = np.full(len(faces), -1, np.int64)
+    offset, u0, charts_before = 0, 0.0, 0
     for g, result in zip(groups, charted, strict=True):
         if result is None:
             continue  # xatlas charted none of this part: its faces stay INVALID
-        vmap, idx, uv = result
+        vmap, idx, uv, chart_of = result
         vids = np.unique(faces[g].reshape(-1))
-        ok = (idx != INVALID).all(axis=1)
+        ok = (idx != INVALID).all(axis=1) & (chart_of >= 0)
         part_faces[g[ok]] = idx[ok] + offset
+        face_chart[g[ok]] = chart_of[ok] + charts_before
+        charts_before += int(chart_of.max(initial=-1)) + 1
         src_parts.append(vids[vmap])
         uv_parts.append(uv + np.array([u0 - uv[:, 0].min(initial=0.0), 0.0]))
         u0 += float(np.ptp(uv[:, 0])) + 16.0 if len(uv) else 0.0
@@ -246,28 +276,31 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         raise BumptoolError(f"xatlas made no charts from the {len(faces)} faces "
                             "(are they all degenerate or slivers?); nothing was unwrapped", mesh.source or None)
     src_all = np.concatenate(src_parts)
-    uv_all = np.ascontiguousarray(np.concatenate(uv_parts), dtype=np.float32)
+    uv_all = np.concatenate(uv_parts)
     valid = (part_faces != INVALID).all(axis=1)
+    uv_all = unsnap_charts(p32[src_all], part_faces[valid], uv_all, face_chart[valid])
 
-    # 3. pack every chart together, at each resolution of the preset, on every core; keep the best coverage
+    # 3. pack every chart together into one square (a fixed --texels-per-unit: xatlas packs, as many atlases as needed)
     t2 = time.perf_counter()
-    pack_in = (np.ascontiguousarray(p32[src_all]), np.ascontiguousarray(part_faces[valid], dtype=np.uint32),
-               None if nrm is None else np.ascontiguousarray(nrm[src_all]), uv_all)
-    # the preset's resolutions are for 1024: scaled to the user's, so --padding keeps its share of the texture
-    base = preset["pack_resolutions"][0]
-    resolutions = list(dict.fromkeys(max(1, round(int(resolution) * r / base)) for r in preset["pack_resolutions"]))
-    packs = run_parts(pack_charts, [(*pack_in, {"resolution": r, "padding": padding, "brute_force":
-                                                preset["brute_force"], "texels_per_unit": texels_per_unit * scale})
-                                    for r in resolutions], workers=os.cpu_count() or 1, source=mesh.source or None)
+    pack_pos = np.ascontiguousarray(p32[src_all])
+    pack_faces = np.ascontiguousarray(part_faces[valid], dtype=np.uint32)
+    if texels_per_unit > 0:
+        packed = pack_charts(pack_pos, pack_faces, None if nrm is None else np.ascontiguousarray(nrm[src_all]),
+                             uv_all, {"resolution": resolution, "padding": padding, "brute_force": False,
+                                      "texels_per_unit": texels_per_unit * scale})
+        if packed is None:
+            raise BumptoolError(f"xatlas could not pack the charts of the {len(faces)} faces; nothing was unwrapped",
+                                mesh.source or None)
+        packer = "xatlas"
+    else:
+        uv_square, info = pack_square(pack_pos, pack_faces.astype(np.int64), uv_all.astype(np.float64),
+                                      resolution=resolution, padding=padding, effort=quality,
+                                      face_charts=face_chart[valid], source=mesh.source or None)
+        packed = {"vmap": np.arange(len(src_all)), "faces": pack_faces.astype(np.int64), "uv": uv_square,
+                  "width": int(resolution), "height": int(resolution), "charts": info["charts"], "atlases": 1,
+                  "utilisation": [info["fill"]]}
+        packer = "skyline"
     t_pack = time.perf_counter() - t2
-    best = None
-    for r, packed in zip(resolutions, packs, strict=True):
-        if packed is not None and (best is None or packed["coverage"] > best[1]["coverage"]):
-            best = (r, packed)
-    if best is None:
-        raise BumptoolError(f"xatlas could not pack the charts of the {len(faces)} faces; nothing was unwrapped",
-                            mesh.source or None)
-    pack_resolution, packed = best
     w, h = packed["width"], packed["height"]
     out_faces = np.full((len(faces), 3), INVALID, np.int64)
     out_faces[valid] = packed["faces"]
@@ -289,11 +322,11 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         "width": w, "height": h, "model_scale": scale,
         "parts": len(groups), "seconds": round(time.perf_counter() - t0, 6),
         "seconds_chart": round(t_chart, 6), "seconds_pack": round(t_pack, 6),
-        "options": {"quality": quality, "resolution": resolution, "pack_resolution": pack_resolution,
+        "options": {"quality": quality, "resolution": resolution, "packer": packer,
                     "padding": padding, "texels_per_unit": texels_per_unit, "max_chart_area": max_chart_area,
                     "max_cost": chart["max_cost"], "max_iterations": chart["max_iterations"],
                     "part_faces": preset["part_faces"], "fix_winding": True,
-                    "rotate_charts": False, "brute_force": bool(preset["brute_force"])},
+                    "rotate_charts": False},
     }
     out.notes["unwrap"] = {k: v for k, v in report.items() if k != "options"}
     return out, report

@@ -23,10 +23,35 @@ import os
 import pickle
 import signal
 import threading
+import time
 
 import numpy as np
 
 from bumptool.errors import BumptoolError
+
+_KEPT_ATLASES: list | None = None
+"""In a forked child of :func:`run_parts`: every xatlas atlas it made, never destroyed (the child leaves
+with ``os._exit``). xatlas's atlas destructor can hang for ever: it wakes each worker thread without
+holding the worker's lock, so a worker that is just going back to sleep misses the wake-up and the
+destructor's ``join`` waits on it (seen in quick charting runs on 2 cores)."""
+
+
+SETTLE_SECONDS = 0.005
+"""Outside a forked child, the pause between an atlas's ``generate`` and its destruction: xatlas's
+workers are back asleep by then, so the lost wake-up above has no window (the rare path: no fork)."""
+
+
+def _keep(atlas) -> None:
+    """Keep ``atlas`` alive until the forked child exits; elsewhere, let its workers settle first."""
+    if _KEPT_ATLASES is not None:
+        _KEPT_ATLASES.append(atlas)
+    else:
+        time.sleep(SETTLE_SECONDS)
+
+
+def _start_keeping() -> None:
+    global _KEPT_ATLASES
+    _KEPT_ATLASES = []
 
 
 def split_faces(positions: np.ndarray, faces: np.ndarray, part_faces: int) -> list[np.ndarray]:
@@ -55,7 +80,8 @@ def split_faces(positions: np.ndarray, faces: np.ndarray, part_faces: int) -> li
 
 def chart_part(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarray | None,
                chart: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """xatlas charts of one part: (vmap (V',) int64, faces (F, 3) int64, uv (V', 2) float64 in chart units).
+    """xatlas charts of one part: vmap (V',) int64, faces (F, 3) int64, uv (V', 2) float64 in chart units,
+    and the chart of each face (F,) int64 (-1: not charted).
 
     ``chart``: ``max_chart_area``, ``max_cost``, ``max_iterations`` (xatlas ChartOptions, in the units of
     ``positions32``). The UVs keep the charts' shapes (u and v scaled alike); None if xatlas made no chart.
@@ -72,15 +98,19 @@ def chart_part(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarr
     co.max_iterations = int(chart["max_iterations"])
     po = xatlas.PackOptions()
     po.rotate_charts = False
-    po.resolution = 512  # the parts are packed again together; this packing only has to be quick
+    po.resolution = 64  # every chart is packed again (bumptool.chart_packing): this packing only has to be quick
     po.padding = 1
     atlas.generate(co, po)
+    _keep(atlas)
     if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
         return None
     vmap, idx, uv = atlas.get_mesh(0)
     w, h = int(atlas.width), int(atlas.height)
+    face_chart = np.full(len(faces32), -1, dtype=np.int64)
+    for k in range(int(atlas.get_mesh_chart_count(0))):
+        face_chart[np.asarray(atlas.get_mesh_chart(0, k).faces, dtype=np.int64)] = k
     return (vmap.astype(np.int64), idx.astype(np.int64).reshape(-1, 3),
-            uv.astype(np.float64) * np.array([w, h], dtype=np.float64))
+            uv.astype(np.float64) * np.array([w, h], dtype=np.float64), face_chart)
 
 
 def pack_charts(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarray | None, uvs32: np.ndarray,
@@ -108,6 +138,7 @@ def pack_charts(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndar
     po.resolution = int(pack["resolution"])
     po.texels_per_unit = float(pack["texels_per_unit"])
     atlas.generate(co, po)
+    _keep(atlas)
     if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
         return None
     vmap, idx, uv = atlas.get_mesh(0)
@@ -135,8 +166,8 @@ def run_parts(function, jobs: list[tuple], *, workers: int, source: str | None =
     here one after the other (the same results). A child that dies (xatlas
     crashed) is a :class:`BumptoolError` naming ``source``.
     """
-    workers = min(int(workers), len(jobs))
-    if workers <= 1 or not can_fork():
+    workers = max(1, min(int(workers), len(jobs)))
+    if not can_fork():
         return [function(*job) for job in jobs]
     live: dict[int, int] = {}  # pid -> read end of its pipe, until reaped
     results: list = [None] * len(jobs)
@@ -148,6 +179,7 @@ def run_parts(function, jobs: list[tuple], *, workers: int, source: str | None =
             if pid == 0:  # the child: chart, send, and leave without running any of the parent's exit code
                 code = 1
                 try:
+                    _start_keeping()
                     os.close(read_fd)
                     signal.signal(signal.SIGINT, signal.SIG_DFL)
                     faulthandler.disable()  # a crash here is reported by the parent, in one line

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from uv_layout_check import assert_padding
 
 from bumptool.errors import BumptoolError
 from bumptool.meshes import Mesh, load_mesh
@@ -48,15 +49,16 @@ def test_unwrap_sphere_sound():
     assert s["stretch_l2"] == pytest.approx(r["stretch_l2"])
 
 
-def test_non_square_atlas_keeps_aspect():
-    """A long box packs into a non-square atlas; the per-axis normalisation is undone (stretch ~ 1)."""
+def test_long_box_keeps_aspect():
+    """A 12 x 1 x 1 box packs into the square texture with its charts' shapes kept (stretch ~ 1)."""
     import trimesh
 
     m = tri_mesh(trimesh.creation.box(extents=(12.0, 1.0, 1.0)))
     out, r = unwrap_mesh(m, max_chart_area=0.0)
-    assert r["width"] != r["height"]
+    assert r["width"] == r["height"] == 1024
     assert r["stretch_linf"] < 1.02 and r["flipped"] == 0
-    assert max(out.uvs.max(axis=0)) <= 1.0 and min(out.uvs.max(axis=0)) < 0.9
+    assert max(out.uvs.max(axis=0)) > 0.95 and min(out.uvs.max(axis=0)) < 0.9
+    assert_padding(out.uvs, out.faces, 1024, 2)
 
 
 def test_degenerate_faces_kept():
@@ -244,9 +246,11 @@ def test_coincident_vertices_unwrap(seed, copies):
 
 
 def test_quality_presets():
-    """fast / balanced / max all lay out with 0 flips; max (balanced's charts, more packings) covers at least
-    balanced's; every preset packs at the given resolution first."""
+    """fast / balanced / max all lay out with 0 flips; each searches what the one before it does, so the
+    coverage never drops from fast to balanced to max; the padding holds at a small resolution too."""
     import trimesh
+
+    from bumptool.chart_packing import FINALS, SEARCH_WIDTHS
 
     tm = trimesh.creation.torus(1.0, 0.35, major_sections=32, minor_sections=16)
     m = tri_mesh(tm)
@@ -255,13 +259,13 @@ def test_quality_presets():
         out, r = unwrap_mesh(m, quality=q)
         _sound(out, r, m)
         got[q] = r
-    assert got["max"]["coverage"] >= got["balanced"]["coverage"]
-    assert QUALITY["max"]["part_faces"] == QUALITY["balanced"]["part_faces"]
-    assert set(QUALITY["balanced"]["pack_resolutions"]) <= set(QUALITY["max"]["pack_resolutions"])
-    assert all(QUALITY[q]["pack_resolutions"][0] == 1024 for q in QUALITY)
-    one = unwrap_mesh(m, resolution=256)[1]  # every packing at most the user's size: padding never thinner
-    assert one["options"]["resolution"] == 256 and one["options"]["pack_resolution"] in {
-        round(256 * r / 1024) for r in QUALITY["balanced"]["pack_resolutions"]}
+    assert got["fast"]["coverage"] <= got["balanced"]["coverage"] <= got["max"]["coverage"]
+    assert len({QUALITY[q]["part_faces"] for q in QUALITY}) == 1  # same charts: only the search differs
+    assert all((a - 1) % (b - 1) == 0 for a, b in zip(SEARCH_WIDTHS[1:], SEARCH_WIDTHS, strict=False))  # nested
+    assert list(FINALS) == sorted(FINALS)
+    out, one = unwrap_mesh(m, resolution=256, padding=3)
+    assert one["options"]["resolution"] == 256 and one["width"] == one["height"] == 256
+    assert_padding(out.uvs, out.faces, 256, 3)
     with pytest.raises(BumptoolError, match="unknown unwrap quality"):
         unwrap_mesh(m, quality="ultra")
 
@@ -341,3 +345,26 @@ def test_crashing_part_is_an_error_naming_the_file(monkeypatch):
     assert run_parts(crash, [(0,), (2,), (4,)], workers=2) == [0, 2, 4]
     if os.path.isdir("/proc/self"):
         assert children() <= before  # every child was reaped
+
+
+@settings(deadline=None, max_examples=30)
+@given(st.floats(0.2, 5.0), st.floats(0.2, 5.0), st.floats(1e-3, 1e3), st.integers(1, 6))
+def test_unsnap_charts_undoes_axis_scales(su, sv, size, n):
+    """Property: a flat grid chart whose u and v were scaled apart comes back isometric up to one uniform
+    scale (area kept), never mirrored; a chart with edges along u only is left as it is."""
+    from bumptool.unwrap import unsnap_charts
+
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 2), indexing="xy")
+    flat = np.stack([i.ravel(), j.ravel()], axis=1).astype(float) * size
+    pos = np.concatenate([flat, np.zeros((len(flat), 1))], axis=1)
+    v = lambda a, b: b * (n + 1) + a  # noqa: E731
+    faces = np.array([q for b in range(n + 1) for a in range(n)
+                      for q in ([v(a, b), v(a + 1, b), v(a + 1, b + 1)], [v(a, b), v(a + 1, b + 1), v(a, b + 1)])])
+    squashed = flat * [su, sv]
+    out = unsnap_charts(pos, faces, squashed, np.zeros(len(faces), int))
+    ratio = out / np.where(flat == 0, 1, flat)
+    k = ratio[flat[:, 0] > 0, 0][0]
+    assert np.allclose(out, flat * k, rtol=1e-9, atol=1e-12 * size)
+    assert k == pytest.approx(np.sqrt(su * sv), rel=1e-9)  # the chart's area kept
+    line = unsnap_charts(pos, np.array([[0, 1, 1]]), squashed, np.zeros(1, int))
+    assert np.array_equal(line, squashed)
