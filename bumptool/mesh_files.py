@@ -46,25 +46,22 @@ def flat_normal_texture():
 
 
 def write_obj(mesh, path: str | os.PathLike) -> None:
-    """Write positions, UVs (v up, as OBJ expects), normals and faces as Wavefront OBJ."""
-    lines = ["# bumptool"]
-    lines.append("\n".join("v " + " ".join(repr(float(c)) for c in p) for p in mesh.positions))
-    if mesh.uvs is not None:
-        lines.append("\n".join("vt " + " ".join(repr(float(c)) for c in t) for t in mesh.uvs))
-    if mesh.normals is not None:
-        lines.append("\n".join("vn " + " ".join(repr(float(c)) for c in n) for n in mesh.normals))
-    f = mesh.faces + 1
-    if mesh.uvs is not None and mesh.normals is not None:
-        face = "\n".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in f)
-    elif mesh.uvs is not None:
-        face = "\n".join(f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in f)
-    elif mesh.normals is not None:
-        face = "\n".join(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f)
-    else:
-        face = "\n".join(f"f {a} {b} {c}" for a, b, c in f)
-    lines.append(face)
+    """Write positions, UVs (v up, as OBJ expects), normals and faces as Wavefront OBJ.
+
+    Numbers are written as Python's ``repr`` (the shortest text that reads back to the same float64).
+    """
+    blocks = ["# bumptool\n"]
+    for key, values in (("v", mesh.positions), ("vt", mesh.uvs), ("vn", mesh.normals)):
+        if values is not None and len(values):
+            v = np.asarray(values, dtype=np.float64)
+            blocks.append((f"{key}{' %r' * v.shape[1]}\n" * len(v)) % tuple(v.ravel().tolist()))
+    f = np.asarray(mesh.faces, dtype=np.int64) + 1
+    corner = {(True, True): "%d/%d/%d", (True, False): "%d/%d", (False, True): "%d//%d", (False, False): "%d"}[
+        (mesh.uvs is not None, mesh.normals is not None)]
+    repeat = corner.count("%d")
+    blocks.append((f"f {corner} {corner} {corner}\n" * len(f)) % tuple(np.repeat(f.ravel(), repeat).tolist()))
     with atomic_output(path) as tmp:
-        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        tmp.write_text("".join(blocks), encoding="utf-8")
 
 
 def write_ply(mesh, path: str | os.PathLike, *, bitangents: bool = False) -> None:

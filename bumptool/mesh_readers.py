@@ -103,6 +103,82 @@ def read_obj(path: str | os.PathLike) -> dict[str, Any]:
         text = path.read_bytes().decode("utf-8", errors="replace")
     except OSError as e:
         raise BumptoolError(f"cannot read: {e.strerror or e}", path) from None
+    parsed = _parse_obj_simple(text)
+    if parsed is None:
+        parsed = _parse_obj_lines(text, path)
+    return _obj_arrays(parsed, path)
+
+
+_OBJ_NUMBERS = {"v": 3, "vt": 2, "vn": 3}
+_OBJ_CORNER_FORMS = {(0, 0): (1, (True, False, False)), (3, 0): (2, (True, True, False)),
+                     (6, 3): (2, (True, False, True)), (6, 0): (3, (True, True, True))}
+"""("/" per face, "//" per face) -> (indices per corner, which of v/vt/vn a corner names)."""
+
+
+def _parse_obj_simple(text: str) -> dict[str, Any] | None:
+    """The common OBJ, parsed a block at a time: None unless, after leading comments, the file is one block
+    each of ``v x y z``, ``vt u v``, ``vn x y z`` and triangles ``f`` (one corner form, positive indices in
+    range), every line ending in a newline. Anything else goes to :func:`_parse_obj_lines`, which names
+    the line of an error."""
+    import warnings
+
+    body = text
+    while body.startswith("#"):
+        end = body.find("\n")
+        body = body[end + 1:] if end >= 0 else ""
+    if not body.endswith("\n") or "#" in body:
+        return None
+    starts = {}
+    for key in ("v", "vt", "vn", "f"):
+        at = 0 if body.startswith(key + " ") else body.find("\n" + key + " ") + 1
+        if at > 0 or body.startswith(key + " "):
+            starts[key] = at
+    if "v" not in starts or "f" not in starts or starts[min(starts, key=starts.get)] != 0:
+        return None
+    order = sorted(starts, key=starts.get)
+    blocks = {k: body[starts[k]:starts[order[i + 1]] if i + 1 < len(order) else len(body)]
+              for i, k in enumerate(order)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # numpy warns (or raises) when a malformed block stops the parse
+        try:
+            return _parse_obj_blocks(blocks)
+        except ValueError:
+            return None
+
+
+def _parse_obj_blocks(blocks: dict[str, str]) -> dict[str, Any] | None:
+    """:func:`_parse_obj_simple`'s arrays from its blocks (kind -> text); None if one is not simple."""
+    arrays = {"vt": np.zeros((0, 2)), "vn": np.zeros((0, 3))}
+    for key, block in blocks.items():
+        lines = block.count("\n")
+        if ("\n" + block).count("\n" + key + " ") != lines:
+            return None  # another kind of line inside the block, or the kind in two blocks
+        text_numbers = block.replace(key + " ", " ")
+        if key != "f":
+            numbers = np.fromstring(text_numbers, sep=" ")
+            if len(numbers) != lines * _OBJ_NUMBERS[key]:
+                return None
+            arrays[key] = numbers.reshape(lines, _OBJ_NUMBERS[key])
+            continue
+        form = _OBJ_CORNER_FORMS.get((block.count("/") / lines, block.count("//") / lines))
+        if form is None:
+            return None
+        per_corner, names = form
+        numbers = np.fromstring(text_numbers.replace("/", " "), dtype=np.int64, sep=" ")
+        if len(numbers) != lines * 3 * per_corner:
+            return None
+        idx = numbers.reshape(lines * 3, per_corner) - 1
+    corners = np.full((len(idx), 3), -1, dtype=np.int64)
+    corners[:, [k for k in range(3) if names[k]]] = idx
+    for col, key in enumerate(("v", "vt", "vn")):
+        if names[col] and (corners[:, col].min() < 0 or corners[:, col].max() >= len(arrays[key])):
+            return None  # index 0, relative or out of range: the line-by-line reader names the line
+    return {"v": arrays["v"], "vt": arrays["vt"], "vn": arrays["vn"], "corners": corners, "corner_line": None,
+            "face_part": np.zeros(len(idx) // 3, dtype=np.int32), "materials": [""], "mtllibs": []}
+
+
+def _parse_obj_lines(text: str, path: Path) -> dict[str, Any]:
+    """Any OBJ, line by line; errors name the line."""
     v: list[list[float]] = []
     vt: list[list[float]] = []
     vn: list[list[float]] = []
@@ -152,9 +228,18 @@ def read_obj(path: str | os.PathLike) -> dict[str, Any]:
     if not corners:
         raise BumptoolError("mesh has no faces" if v else "mesh has no faces (no 'v' and 'f' lines: is it an OBJ?)",
                             path)
-    c = np.asarray(corners, dtype=np.int64)
-    lines = np.asarray(corner_line, dtype=np.int64)
-    for col, arr, what in ((0, v, "vertex"), (1, vt, "texture"), (2, vn, "normal")):
+    return {"v": np.asarray(v, dtype=np.float64).reshape(-1, 3), "vt": np.asarray(vt, dtype=np.float64).reshape(-1, 2),
+            "vn": np.asarray(vn, dtype=np.float64).reshape(-1, 3), "corners": np.asarray(corners, dtype=np.int64),
+            "corner_line": np.asarray(corner_line, dtype=np.int64), "face_part": face_part,
+            "materials": materials, "mtllibs": mtllibs}
+
+
+def _obj_arrays(parsed: dict[str, Any], path: Path) -> dict[str, Any]:
+    """read_obj's result from a parse: corners made vertices, partial UVs/normals dropped, the .mtl read."""
+    c, lines = parsed["corners"], parsed["corner_line"]
+    P, T, N = parsed["v"], parsed["vt"], parsed["vn"]
+    face_part, materials, mtllibs = parsed["face_part"], parsed["materials"], parsed["mtllibs"]
+    for col, arr, what in ((0, P, "vertex"), (1, T, "texture"), (2, N, "normal")):
         bad = c[:, col] >= len(arr)
         if bad.any():
             k = int(np.argmax(bad))
@@ -168,9 +253,6 @@ def read_obj(path: str | os.PathLike) -> dict[str, Any]:
         notes["uvs_dropped"] = "only some face corners have UVs; the mesh is treated as having none"
     if has_n.any() and not use_n:
         notes["file_normals_dropped"] = "only some face corners have normals; they are computed instead"
-    P = np.asarray(v, dtype=np.float64).reshape(-1, 3)
-    T = np.asarray(vt, dtype=np.float64).reshape(-1, 2)
-    N = np.asarray(vn, dtype=np.float64).reshape(-1, 3)
     same = (not use_t or (np.array_equal(c[:, 1], c[:, 0]) and len(T) == len(P))) and \
            (not use_n or (np.array_equal(c[:, 2], c[:, 0]) and len(N) == len(P)))
     if same:

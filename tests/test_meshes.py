@@ -541,3 +541,59 @@ def test_degenerate_uvs_never_give_nan_tangents(seed, collapse):
     assert np.isfinite(out.tangents).all()
     assert np.allclose(np.linalg.norm(out.tangents[:, :3], axis=1), 1) and set(np.unique(out.tangents[:, 3])) <= {-1, 1}
     check_finite_output(out)
+
+
+@settings(deadline=None, max_examples=150)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 12), st.integers(1, 10), st.booleans(), st.booleans(),
+       st.sampled_from(["", "o thing\n", "# note\n", "usemtl m\n", "v 1 2 3 4\n", "f 1 2 3 1\n", "vt 0.5\n",
+                        "v 0 0 zero\n", "f 1 2 x\n", "f 1/1 2 3\n"]),
+       st.booleans(), st.integers(-1, 2))
+def test_obj_block_parser_matches_line_parser(seed, n_v, n_f, with_vt, with_vn, extra, crlf, bad_index):
+    """Property: the block-at-a-time OBJ parser gives the line parser's arrays, or declines (None); read_obj
+    gives the same result or the same error either way."""
+    from pathlib import Path
+
+    from bumptool.mesh_readers import _obj_arrays, _parse_obj_lines, _parse_obj_simple, read_obj
+
+    rng = np.random.default_rng(seed)
+    lines = ["# written by a test"]
+    lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in rng.normal(size=(n_v, 3)).tolist()]
+    if with_vt:
+        lines += [f"vt {u!r} {v!r}" for u, v in rng.random((n_v, 2)).tolist()]
+    if with_vn:
+        lines += [f"vn {x!r} {y!r} {z!r}" for x, y, z in rng.normal(size=(n_v, 3)).tolist()]
+    idx = rng.integers(1, n_v + 1, (n_f, 3))
+    if bad_index >= 0:
+        idx[rng.integers(n_f), rng.integers(3)] = (0, n_v + 1, -1)[bad_index]
+    form = "{0}/{0}/{0}" if with_vt and with_vn else "{0}/{0}" if with_vt else "{0}//{0}" if with_vn else "{0}"
+    lines += ["f " + " ".join(form.format(i) for i in face) for face in idx.tolist()]
+    at = int(rng.integers(1, len(lines)))
+    text = "\n".join(lines[:at]) + "\n" + extra + "\n".join(lines[at:]) + "\n"
+    if crlf:
+        text = text.replace("\n", "\r\n")
+    path = Path("mem.obj")
+    fast = _parse_obj_simple(text)
+    if extra == "" and bad_index == -1:
+        assert fast is not None, "the common form must take the block parser"
+    try:
+        slow = _obj_arrays(_parse_obj_lines(text, path), path)
+    except BumptoolError as e:
+        assert fast is None, "the block parser took a file the line parser refuses"
+        slow = e
+    if fast is not None:
+        got = _obj_arrays(fast, path)
+        for key in ("positions", "faces", "uvs", "normals", "parts"):
+            assert (got[key] is None and slow[key] is None) or np.array_equal(got[key], slow[key]), key
+        assert got["notes"] == slow["notes"] and got["material"] == slow["material"]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        file = Path(tmp) / "m.obj"
+        file.write_bytes(text.encode())
+        try:
+            result = read_obj(file)
+        except BumptoolError as e:
+            assert isinstance(slow, BumptoolError) and str(e).split(": ", 1)[-1] == str(slow).split(": ", 1)[-1]
+        else:
+            assert not isinstance(slow, BumptoolError)
+            assert np.array_equal(result["faces"], slow["faces"])
