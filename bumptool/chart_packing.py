@@ -36,9 +36,12 @@ any density down to one texel per chart is an error).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from bumptool.errors import BumptoolError
+from bumptool.forked import run_forked
 from bumptool.names import UNWRAP_QUALITIES
 
 ROTATION_STEPS = 64
@@ -48,10 +51,12 @@ SEARCH_WIDTHS = (9, 17, 33)
 """Per ``--quality`` (:data:`bumptool.names.UNWRAP_QUALITIES`, in order of effort): skyline widths
 searched on the coarse grid, 0.85..1.25 x the square root of the charts' texels
 over 0.75 (nested grids: each level's widths include the last level's)."""
-FINALS = (1, 2, 4)
+FINALS = (1, 1, 3)
 """Per level: how many of the best coarse layouts (of that level's widths) are packed on the final grid."""
 COARSE_GRID = 256
 """Texels across the square on which widths and orders are searched."""
+GROW_STEP = 0.01
+"""A layout that fits with more than this share of the square to spare is packed once more, denser."""
 MAX_SHRINKS = 40
 """Final-grid attempts per candidate, each at 1 % less density (or less, when far over)."""
 
@@ -241,16 +246,37 @@ def _charts(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, ids: np.n
     return charts
 
 
-def _profile(mask: np.ndarray, padding: int) -> tuple[np.ndarray, np.ndarray]:
-    """(bottom of the dilated mask per column, -p..W+p-1; top + 1 of the raw mask per column), int32."""
-    has = mask.any(axis=0)
-    bottom = np.where(has, mask.argmax(axis=0), _NO_TEXEL)
-    top = np.where(has, mask.shape[0] - mask[::-1].argmax(axis=0), -_NO_TEXEL)
-    if padding > 0:
-        wide = np.concatenate([np.full(2 * padding, _NO_TEXEL), bottom, np.full(2 * padding, _NO_TEXEL)])
-        bottom = np.lib.stride_tricks.sliding_window_view(wide, 2 * padding + 1).min(axis=1)
-        bottom = np.where(bottom >= _NO_TEXEL, _NO_TEXEL, bottom - padding)
-    return bottom.astype(np.int32), top.astype(np.int32)
+def _profiles(mask: np.ndarray, padding: int) -> list[tuple[np.ndarray, np.ndarray, int, int]]:
+    """The mask's four quarter turns (``np.rot90(mask, r)``, r = 0..3) as (bottom, top, rows, cols).
+
+    ``bottom``: per column of the turned mask, from -padding to cols + padding - 1, the first row of the
+    mask dilated by ``padding`` (a running min of the raw bottoms, minus the padding), int32;
+    ``top``: per column, 1 + the last raw row. A column without texels has ``_NO_TEXEL`` and
+    ``-_NO_TEXEL``. Computed from the mask's column and row extents, without turning it.
+    """
+    rows, cols = mask.shape
+    by_col, by_row = mask.any(axis=0), mask.any(axis=1)
+    first_row = np.where(by_col, mask.argmax(axis=0), _NO_TEXEL)  # per column, rows from the top (row 0)
+    last_row = np.where(by_col, rows - 1 - mask[::-1].argmax(axis=0), -_NO_TEXEL)
+    first_col = np.where(by_row, mask.argmax(axis=1), _NO_TEXEL)  # per row
+    last_col = np.where(by_row, cols - 1 - mask[:, ::-1].argmax(axis=1), -_NO_TEXEL)
+    flip = lambda low, high, n: (np.where(high > -_NO_TEXEL, n - 1 - high, _NO_TEXEL),  # noqa: E731
+                                 np.where(low < _NO_TEXEL, n - 1 - low, -_NO_TEXEL))
+    # rot90 by r: column j of the turned mask is, r = 0: column j; 1: row j, read from the last column;
+    # 2: column cols-1-j upside down; 3: row rows-1-j, read from the first column
+    turned = [(first_row, last_row, rows, cols),
+              (*flip(first_col, last_col, cols), cols, rows),
+              (*(a[::-1] for a in flip(first_row, last_row, rows)), rows, cols),
+              (first_col[::-1], last_col[::-1], cols, rows)]
+    out = []
+    for low, high, r_rows, r_cols in turned:
+        bottom, top = low.astype(np.int64), np.where(high > -_NO_TEXEL, high + 1, -_NO_TEXEL)
+        if padding > 0:
+            wide = np.concatenate([np.full(2 * padding, _NO_TEXEL), bottom, np.full(2 * padding, _NO_TEXEL)])
+            bottom = np.lib.stride_tricks.sliding_window_view(wide, 2 * padding + 1).min(axis=1)
+            bottom = np.where(bottom >= _NO_TEXEL, _NO_TEXEL, bottom - padding)
+        out.append((bottom.astype(np.int32), top.astype(np.int32), r_rows, r_cols))
+    return out
 
 
 def _shapes(charts: list[dict], density: float, padding: int) -> list[dict]:
@@ -260,12 +286,10 @@ def _shapes(charts: list[dict], density: float, padding: int) -> list[dict]:
         points = chart["uv"] * density
         mask = (texel_mask(points[chart["faces"]]) if chart["outline"] is None
                 else outline_mask(points, chart["outline"]))
-        turns = []
-        for r in range(4):
-            m = np.rot90(mask, r)
-            bottom, top = _profile(m, padding)
-            turns.append((bottom, top, m.shape[0], m.shape[1]))
-        shapes.append({"texels": int(mask.sum()), "rows": mask.shape[0], "cols": mask.shape[1], "turns": turns})
+        turns = _profiles(mask, padding)
+        pairs = [(np.stack([turns[r][0], turns[r + 2][0]]), turns[r][2], turns[r][3]) for r in (0, 1)]
+        shapes.append({"texels": int(mask.sum()), "rows": mask.shape[0], "cols": mask.shape[1],
+                       "turns": turns, "pairs": pairs})
     return shapes
 
 
@@ -280,16 +304,19 @@ def _skyline(shapes: list[dict], order: list[int], width: int, padding: int):
     used = 0
     for k in order:
         best = None
-        for r, (bottom, top, rows, cols) in enumerate(shapes[k]["turns"]):
+        turns = shapes[k]["turns"]
+        for first in (0, 1):  # turns r and r + 2 have the same width: one array operation for both
+            bottoms, rows, cols = shapes[k]["pairs"][first]
             if cols > width:
                 continue
-            windows = np.lib.stride_tricks.as_strided(sky, (width - cols + 1, len(bottom)), (step, step),
+            windows = np.lib.stride_tricks.as_strided(sky, (width - cols + 1, bottoms.shape[1]), (step, step),
                                                       writeable=False)
-            rest = (windows - bottom).max(axis=1)
-            x = int(np.argmin(rest))  # the lowest rest (>= 0: a column of the mask has its bottom at 0), leftmost
-            key = (int(rest[x]) + rows, int(rest[x]), r, x)
+            rest = (windows[None, :, :] - bottoms[:, None, :]).max(axis=2)
+            half, x = divmod(int(np.argmin(rest)), rest.shape[1])  # lowest rest (>= 0), then r, then leftmost
+            r = first + 2 * half
+            key = (int(rest[half, x]) + rows, int(rest[half, x]), r, x)
             if best is None or key < best[0]:
-                best = (key, r, x, int(rest[x]), top)
+                best = (key, r, x, int(rest[half, x]), turns[r][1])
         if best is None:
             return None
         _, r, x, y, top = best
@@ -320,6 +347,40 @@ def _layout_uv(charts: list[dict], shapes: list[dict], placements: dict, density
             rows, cols = cols, rows
         uv[chart["vertices"]] = (t + np.array([x + margin, y + margin])) / resolution
     return uv
+
+
+def _coarse_extents(shapes: list[dict], order: list[int], widths: list[int], padding: int) -> list[int]:
+    """The layout's extent (max of height and width used) at each skyline width; 2^30 if it failed."""
+    out = []
+    for w in widths:
+        got = _skyline(shapes, order, w, padding)
+        out.append(max(got[1], got[2]) if got is not None else 1 << 30)
+    return out
+
+
+def _final_layout(charts: list[dict], o: int, ratio: float, target: float, side: int, padding: int):
+    """(density, placements, shapes) of one coarse candidate on the final grid, or None if it never fits.
+
+    Starts at ``target`` texels per unit; shrinks by 1 % (or in proportion, when far over) until the
+    layout fits in ``side``; then, if more than :data:`GROW_STEP` of the side is left, tries once denser.
+    """
+    best = None
+    for _ in range(MAX_SHRINKS):
+        fine = _shapes(charts, target, padding)
+        got = _skyline(fine, _orders(fine)[o], max(1, min(side, int(round(side * ratio)))), padding)
+        extent = max(got[1], got[2]) if got is not None else None
+        if extent is not None and extent <= side:
+            if best is not None:
+                return best if best[0] > target else (target, got[0], fine)
+            best = (target, got[0], fine)
+            if extent > side * (1 - GROW_STEP):
+                return best
+            target *= min(side / extent, 1 + 2 * GROW_STEP) * (1 - GROW_STEP / 2)
+        elif best is not None:
+            return best
+        else:
+            target *= 0.99 if extent is None or extent <= side * 1.01 else 0.995 * side / extent
+    return best
 
 
 def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, resolution: int, padding: int,
@@ -367,32 +428,27 @@ def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, re
     shapes = _shapes(charts, coarse_density, coarse_padding)
     narrowest = max(min(s["rows"], s["cols"]) for s in shapes)  # every chart fits, turned
     base = np.sqrt(sum(s["texels"] for s in shapes) / 0.75)
-    coarse: dict[tuple[int, int], tuple[int, int, float]] = {}  # (order, width) -> (extent, order, width ratio)
+    levels = [sorted({max(narrowest, int(round(base * t))) for t in np.linspace(0.85, 1.25, n)})
+              for n in SEARCH_WIDTHS[:level + 1]]
+    every_width = sorted(set().union(*levels))
+    orders = _orders(shapes)
+    workers = os.cpu_count() or 1
+    rows = run_forked(_coarse_extents, [(shapes, order, every_width, coarse_padding) for order in orders],
+                      workers=workers, source=source, crashed="the chart packer", share=True)
+    coarse = {(o, w): (extent, o, w / extent) for o, row in enumerate(rows) for w, extent in zip(every_width, row,
+                                                                                               strict=True)}
     finals: list[tuple[int, int, float]] = []
-    for n, count in zip(SEARCH_WIDTHS[:level + 1], FINALS[:level + 1], strict=True):
-        widths = sorted({max(narrowest, int(round(base * t))) for t in np.linspace(0.85, 1.25, n)})
-        for o, order in enumerate(_orders(shapes)):
-            for w in widths:
-                if (o, w) not in coarse:
-                    got = _skyline(shapes, order, w, coarse_padding)
-                    extent = max(got[1], got[2]) if got is not None else 1 << 30
-                    coarse[(o, w)] = (extent, o, w / extent)
-        best = sorted(coarse[(o, w)] for o in range(2) for w in widths if coarse[(o, w)][0] < 1 << 30)
+    for widths, count in zip(levels, FINALS, strict=False):
+        best = sorted(coarse[(o, w)] for o in range(len(orders)) for w in widths if coarse[(o, w)][0] < 1 << 30)
         finals += [c for c in best[:count] if c not in finals]
-    # 2. the best candidates on the final grid, at the density that fills the square; shrink until it fits
+    # 2. the best candidates on the final grid, each at the density that fills the square; the densest wins
+    fitted = run_forked(_final_layout, [(charts, o, ratio, coarse_density * side / extent, side, padding)
+                                        for extent, o, ratio in finals],
+                        workers=workers, source=source, crashed="the chart packer", share=True)
     chosen = None
-    for extent, o, ratio in finals:
-        target = coarse_density * side / extent
-        for _ in range(MAX_SHRINKS):
-            if chosen is not None and target <= chosen[0]:
-                break
-            fine = _shapes(charts, target, padding)
-            got = _skyline(fine, _orders(fine)[o], max(1, min(side, int(round(side * ratio)))), padding)
-            fine_extent = max(got[1], got[2]) if got is not None else None
-            if fine_extent is not None and fine_extent <= side:
-                chosen = (target, got[0], fine)
-                break
-            target *= 0.99 if fine_extent is None or fine_extent <= side * 1.01 else 0.995 * side / fine_extent
+    for got in fitted:
+        if got is not None and (chosen is None or got[0] > chosen[0]):
+            chosen = got
     if chosen is None:
         raise BumptoolError(f"cannot pack {len(charts)} charts into {resolution}x{resolution} texels with "
                             f"padding {padding}", source)

@@ -29,7 +29,6 @@ import contextlib
 import errno
 import os
 import re
-import secrets
 import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -51,7 +50,7 @@ def temp_path_for(path: str | os.PathLike) -> Path:
     The suffix is kept for format detection; works for folders too (suffix may be empty).
     """
     path = Path(path)
-    return path.with_name(f".{path.name}{TEMP_MARK}{secrets.token_hex(8)}{path.suffix}")
+    return path.with_name(f".{path.name}{TEMP_MARK}{os.urandom(8).hex()}{path.suffix}")
 
 
 def is_temp_name(name: str | os.PathLike) -> bool:

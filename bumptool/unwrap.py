@@ -40,8 +40,9 @@ import numpy as np
 
 from bumptool.chart_packing import pack_square
 from bumptool.errors import BumptoolError
+from bumptool.forked import run_forked
 from bumptool.names import DEFAULT_UNWRAP_QUALITY, UNWRAP_QUALITIES
-from bumptool.unwrap_parts import chart_part, pack_charts, run_parts, split_faces
+from bumptool.unwrap_parts import chart_part, pack_charts, split_faces
 
 DEFAULT_RESOLUTION = 1024
 DEFAULT_PADDING = 2
@@ -252,7 +253,8 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
         jobs.append((np.ascontiguousarray(p32[vids]), inv.reshape(-1, 3).astype(np.uint32),
                      None if nrm is None else np.ascontiguousarray(nrm[vids]), chart))
     t1 = time.perf_counter()
-    charted = run_parts(chart_part, jobs, workers=os.cpu_count() or 1, source=mesh.source or None)
+    charted = run_forked(chart_part, jobs, workers=os.cpu_count() or 1, source=mesh.source or None,
+                         crashed="xatlas")
     t_chart = time.perf_counter() - t1
 
     # 2. the parts' charts side by side as one mesh with UVs (no two parts overlap in u)

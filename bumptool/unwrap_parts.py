@@ -9,29 +9,21 @@ atlases and processes: one xatlas atlas with several meshes segfaults at
 random (its task queue is reallocated under a worker; :mod:`bumptool.unwrap`'s
 notes), and the Python binding holds the GIL while it charts, so threads
 would run one after the other. Each part is charted in a forked child
-(Linux and macOS, only while this process runs no other Python thread),
-which also turns an xatlas crash into an error message instead of a dead
-process; elsewhere the parts are charted one after the other, with the
-same result.
+(:func:`bumptool.forked.run_forked`), which also turns an xatlas crash into
+an error message instead of a dead process.
 """
 
 from __future__ import annotations
 
-import contextlib
-import faulthandler
-import os
-import pickle
-import signal
-import threading
 import time
 
 import numpy as np
 
-from bumptool.errors import BumptoolError
+from bumptool.forked import in_forked_child
 
-_KEPT_ATLASES: list | None = None
-"""In a forked child of :func:`run_parts`: every xatlas atlas it made, never destroyed (the child leaves
-with ``os._exit``). xatlas's atlas destructor can hang for ever: it wakes each worker thread without
+_KEPT_ATLASES: list = []
+"""In a forked child of :func:`bumptool.forked.run_forked`: every xatlas atlas it made, never destroyed
+(the child leaves with ``os._exit``). xatlas's atlas destructor can hang for ever: it wakes each worker thread without
 holding the worker's lock, so a worker that is just going back to sleep misses the wake-up and the
 destructor's ``join`` waits on it (seen in quick charting runs on 2 cores)."""
 
@@ -43,15 +35,10 @@ workers are back asleep by then, so the lost wake-up above has no window (the ra
 
 def _keep(atlas) -> None:
     """Keep ``atlas`` alive until the forked child exits; elsewhere, let its workers settle first."""
-    if _KEPT_ATLASES is not None:
+    if in_forked_child():
         _KEPT_ATLASES.append(atlas)
     else:
         time.sleep(SETTLE_SECONDS)
-
-
-def _start_keeping() -> None:
-    global _KEPT_ATLASES
-    _KEPT_ATLASES = []
 
 
 def split_faces(positions: np.ndarray, faces: np.ndarray, part_faces: int) -> list[np.ndarray]:
@@ -150,69 +137,3 @@ def pack_charts(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndar
             "charts": int(atlas.chart_count), "atlases": int(atlas.atlas_count),
             "utilisation": [float(atlas.get_utilization(i)) for i in range(int(atlas.atlas_count))],
             "coverage": uv_coverage(uv, placed)}
-
-
-def can_fork() -> bool:
-    """True where :func:`run_parts` may fork: ``os.fork`` exists and no other Python thread runs."""
-    return hasattr(os, "fork") and threading.active_count() == 1
-
-
-def run_parts(function, jobs: list[tuple], *, workers: int, source: str | None = None) -> list:
-    """``function(*job)`` of each job, in order; on up to ``workers`` forked processes.
-
-    ``function`` is :func:`chart_part` or :func:`pack_charts`. Forks only where
-    the platform can and no other Python thread runs here (a forked thread's
-    locks would be held forever); otherwise, and for a single job, runs them
-    here one after the other (the same results). A child that dies (xatlas
-    crashed) is a :class:`BumptoolError` naming ``source``.
-    """
-    workers = max(1, min(int(workers), len(jobs)))
-    if not can_fork():
-        return [function(*job) for job in jobs]
-    live: dict[int, int] = {}  # pid -> read end of its pipe, until reaped
-    results: list = [None] * len(jobs)
-    try:
-        for k in range(workers):
-            mine = list(range(k, len(jobs), workers))
-            read_fd, write_fd = os.pipe()
-            pid = os.fork()
-            if pid == 0:  # the child: chart, send, and leave without running any of the parent's exit code
-                code = 1
-                try:
-                    _start_keeping()
-                    os.close(read_fd)
-                    signal.signal(signal.SIGINT, signal.SIG_DFL)
-                    faulthandler.disable()  # a crash here is reported by the parent, in one line
-                    devnull = os.open(os.devnull, os.O_WRONLY)
-                    os.dup2(devnull, 2)  # nor may a library print on the user's stderr from here
-                    payload = pickle.dumps([(i, function(*jobs[i])) for i in mine], protocol=pickle.HIGHEST_PROTOCOL)
-                    with os.fdopen(write_fd, "wb") as pipe:
-                        pipe.write(payload)
-                    code = 0
-                finally:
-                    os._exit(code)
-            os.close(write_fd)
-            live[pid] = read_fd
-        for k, pid in enumerate(list(live)):
-            with os.fdopen(live[pid], "rb") as pipe:
-                live[pid] = -1  # closed by the with, whatever happens
-                payload = pipe.read()
-            _, status = os.waitpid(pid, 0)
-            del live[pid]
-            if status != 0 or not payload:
-                how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
-                       else f"exit code {os.WEXITSTATUS(status)}")
-                raise BumptoolError(f"xatlas crashed ({how}) in {function.__name__} (process {k + 1} of "
-                                    f"{len(live) + k + 1}); nothing was unwrapped", source)
-            for i, result in pickle.loads(payload):
-                results[i] = result
-    finally:
-        for pid, read_fd in live.items():  # after an error: no child outlives the call
-            if read_fd >= 0:
-                with contextlib.suppress(OSError):
-                    os.close(read_fd)
-            with contextlib.suppress(OSError):
-                os.kill(pid, signal.SIGKILL)
-            with contextlib.suppress(OSError):
-                os.waitpid(pid, 0)
-    return results

@@ -159,3 +159,23 @@ def test_cannot_fit_is_one_error():
     pos, faces, uv = charts_mesh([(1, 1, 1.0)] * 40, 1)
     with pytest.raises(BumptoolError, match="cannot pack 40 charts into 8x8 texels with padding 2"):
         pack_square(pos, faces, uv, resolution=8, padding=2, source="m.obj")
+
+
+@settings(deadline=None, max_examples=60)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 12), st.integers(1, 12), st.integers(0, 3), st.floats(0.05, 0.9))
+def test_profiles_are_those_of_the_turned_masks(seed, rows, cols, padding, fill):
+    """Property: each quarter turn's profiles equal those read off np.rot90 of the mask, dilated by hand."""
+    from bumptool.chart_packing import _NO_TEXEL, _profiles
+
+    mask = np.random.default_rng(seed).random((rows, cols)) < fill
+    mask[0, 0] = True
+    for r, (bottom, top, r_rows, r_cols) in enumerate(_profiles(mask, padding)):
+        m = np.rot90(mask, r)
+        assert (r_rows, r_cols) == m.shape
+        for j in range(-padding, m.shape[1] + padding):
+            near = [c for c in range(j - padding, j + padding + 1) if 0 <= c < m.shape[1] and m[:, c].any()]
+            want = min(int(np.argmax(m[:, c])) for c in near) - padding if near else _NO_TEXEL
+            assert bottom[j + padding] == want
+        for j in range(m.shape[1]):
+            col = np.flatnonzero(m[:, j])
+            assert top[j] == (col.max() + 1 if len(col) else -_NO_TEXEL)

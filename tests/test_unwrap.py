@@ -293,18 +293,18 @@ def test_forked_parts_equal_serial(monkeypatch):
     """Charting parts in forked processes gives the bytes of charting them here, one after the other."""
     import threading
 
-    import bumptool.unwrap_parts as parts
+    import bumptool.forked as forking
 
-    m = _ico(sub=4)  # 5120 faces: two parts at part_faces 3000
-    monkeypatch.setattr(parts, "can_fork", lambda: True)
+    m = _ico(sub=4)  # 5120 faces: several parts
+    monkeypatch.setattr(forking, "can_fork", lambda: True)
     forked, rf = unwrap_mesh(m)
     assert rf["parts"] >= 2
     monkeypatch.undo()
     stop = threading.Event()
-    other = threading.Thread(target=stop.wait)  # another Python thread: run_parts must not fork
+    other = threading.Thread(target=stop.wait)  # another Python thread: run_forked must not fork
     other.start()
     try:
-        assert not parts.can_fork()
+        assert not forking.can_fork()
         serial, _ = unwrap_mesh(m)
     finally:
         stop.set()
@@ -317,10 +317,10 @@ def test_crashing_part_is_an_error_naming_the_file(monkeypatch):
     import os
     import signal
 
-    import bumptool.unwrap_parts as parts
-    from bumptool.unwrap_parts import run_parts
+    import bumptool.forked as forked
+    from bumptool.forked import run_forked
 
-    monkeypatch.setattr(parts, "can_fork", lambda: True)  # (pytest-xdist runs threads here)
+    monkeypatch.setattr(forked, "can_fork", lambda: True)  # (pytest-xdist runs threads here)
 
     def crash(k):
         if k == 1:
@@ -340,9 +340,18 @@ def test_crashing_part_is_an_error_naming_the_file(monkeypatch):
 
     before = children()
     with pytest.raises(BumptoolError, match=r"xatlas crashed \(signal 11\)") as e:
-        run_parts(crash, [(0,), (1,), (2,)], workers=2, source="rock.ply")
+        run_forked(crash, [(0,), (1,), (2,)], workers=2, source="rock.ply", crashed="xatlas")
     assert str(e.value).startswith("rock.ply:") and "\n" not in str(e.value)
-    assert run_parts(crash, [(0,), (2,), (4,)], workers=2) == [0, 2, 4]
+    assert run_forked(crash, [(0,), (2,), (4,)], workers=2) == [0, 2, 4]
+    assert run_forked(crash, [(0,), (2,), (4,)], workers=2, share=True) == [0, 2, 4]
+
+    def fail(k):  # an exception in a child comes back as itself, the first in job order
+        if k:
+            raise ValueError(f"job {k}")
+        return k
+
+    with pytest.raises(ValueError, match="job 1"):
+        run_forked(fail, [(0,), (1,), (2,)], workers=2, share=True)
     if os.path.isdir("/proc/self"):
         assert children() <= before  # every child was reaped
 
