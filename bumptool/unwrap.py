@@ -7,9 +7,9 @@ xatlas's chart "rotation" can mirror charts (xatlas issues #71, #121).
 Design notes
 ------------
 * The binding normalises u by the atlas width and v by its height, so a
-  non-square atlas comes back stretched in a square texture. bumptool
-  rescales both by the longer side: charts keep their aspect, the UVs fill
-  [0, 1] along the longer side.
+  non-square atlas comes back stretched in a square texture. Where xatlas
+  packs, bumptool rescales both by the longer side: charts keep their
+  aspect, the UVs fill [0, 1] along the longer side.
 * xatlas marks faces it could not place with index 0xFFFFFFFF. Such a face
   keeps its original positions and gets a zero-area UV triangle at (0, 0);
   the report counts them (``degenerate_faces``), nothing is dropped.
@@ -20,9 +20,13 @@ Design notes
   cores). xatlas welds colocal vertices within a mesh, so an unwelded
   (per-face) mesh charts as the welded one.
 * The mesh is charted in spatial parts, each its own atlas, on forked
-  processes (:mod:`bumptool.unwrap_parts`), then every chart is packed into
-  one atlas (``use_input_mesh_uvs``) at each of the preset's resolutions and
-  the best coverage is kept.
+  processes (:mod:`bumptool.unwrap_parts`); xatlas rounds each chart's
+  extent up to whole texels of its atlas, u and v apart, which
+  :func:`unsnap_charts` undoes. Every chart is then packed into one square
+  texture by :func:`bumptool.chart_packing.pack_square` (a skyline packer
+  with exact padding), or, past :data:`SKYLINE_MAX_CHARTS` charts or with a
+  fixed ``texels_per_unit``, by xatlas (``use_input_mesh_uvs``) at the
+  resolutions of :data:`XATLAS_PACK_RESOLUTIONS`, keeping the best coverage.
 * Positions are re-centred and divided by :func:`model_scale` (a power of
   two near the median edge) before xatlas, whose tolerances are absolute.
 * The presets in :data:`QUALITY` come from the unwrap benchmark
@@ -58,6 +62,13 @@ xatlas's chart costs (``max_cost`` 2, one iteration) and ``fix_winding``; they
 differ in how long the packer searches, and each searches everything the one
 before it does, so ``max`` covers at least what ``balanced`` covers, which covers
 at least what ``fast`` covers."""
+SKYLINE_MAX_CHARTS = 64
+"""Up to this many charts, bumptool's skyline packer (:mod:`bumptool.chart_packing`) lays them out; it
+costs about 2 ms per chart, so beyond it xatlas's packer (about 0.1 ms per chart) runs instead, at
+each of :data:`XATLAS_PACK_RESOLUTIONS` on every core, keeping the best coverage."""
+XATLAS_PACK_RESOLUTIONS = {"fast": (1024,), "balanced": (1024, 1000), "max": (1024, 1000, 976, 952)}
+"""Per ``--quality``, the resolutions (for a 1024 texture; scaled to the user's, never above it, so the
+padding is never thinner) of xatlas's packings when there are many charts."""
 DEFAULT_QUALITY = DEFAULT_UNWRAP_QUALITY
 INVALID = 0xFFFFFFFF
 UV_ZERO_AREA = 1e-14
@@ -282,20 +293,29 @@ def unwrap_mesh(mesh, *, resolution: int = DEFAULT_RESOLUTION, padding: int = DE
     valid = (part_faces != INVALID).all(axis=1)
     uv_all = unsnap_charts(p32[src_all], part_faces[valid], uv_all, face_chart[valid])
 
-    # 3. pack every chart together into one square (a fixed --texels-per-unit: xatlas packs, as many atlases as needed)
+    # 3. pack every chart into one square: bumptool's skyline packer for up to SKYLINE_MAX_CHARTS charts;
+    #    xatlas's packer for more, and for a fixed --texels-per-unit (as many atlases as needed)
     t2 = time.perf_counter()
     pack_pos = np.ascontiguousarray(p32[src_all])
     pack_faces = np.ascontiguousarray(part_faces[valid], dtype=np.uint32)
-    if texels_per_unit > 0:
-        packed = pack_charts(pack_pos, pack_faces, None if nrm is None else np.ascontiguousarray(nrm[src_all]),
-                             uv_all, {"resolution": resolution, "padding": padding, "brute_force": False,
-                                      "texels_per_unit": texels_per_unit * scale})
+    if texels_per_unit > 0 or charts_before > SKYLINE_MAX_CHARTS:
+        sizes = [int(resolution)] if texels_per_unit > 0 else list(dict.fromkeys(
+            max(1, round(int(resolution) * r / 1024)) for r in XATLAS_PACK_RESOLUTIONS[quality]))
+        pack_in = (pack_pos, pack_faces, None if nrm is None else np.ascontiguousarray(nrm[src_all]),
+                   np.ascontiguousarray(uv_all, dtype=np.float32))
+        tries = run_forked(pack_charts, [(*pack_in, {"resolution": r, "padding": padding, "brute_force": False,
+                                                     "texels_per_unit": texels_per_unit * scale}) for r in sizes],
+                           workers=os.cpu_count() or 1, source=mesh.source or None, crashed="xatlas")
+        packed = None
+        for got in tries:  # the best coverage (ties: the first)
+            if got is not None and (packed is None or got["coverage"] > packed["coverage"]):
+                packed = got
         if packed is None:
             raise BumptoolError(f"xatlas could not pack the charts of the {len(faces)} faces; nothing was unwrapped",
                                 mesh.source or None)
         packer = "xatlas"
     else:
-        uv_square, info = pack_square(pack_pos, pack_faces.astype(np.int64), uv_all.astype(np.float64),
+        uv_square, info = pack_square(pack_pos, pack_faces.astype(np.int64), uv_all,
                                       resolution=resolution, padding=padding, effort=quality,
                                       face_charts=face_chart[valid], source=mesh.source or None)
         packed = {"vmap": np.arange(len(src_all)), "faces": pack_faces.astype(np.int64), "uv": uv_square,

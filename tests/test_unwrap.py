@@ -377,3 +377,25 @@ def test_unsnap_charts_undoes_axis_scales(su, sv, size, n):
     assert k == pytest.approx(np.sqrt(su * sv), rel=1e-9)  # the chart's area kept
     line = unsnap_charts(pos, np.array([[0, 1, 1]]), squashed, np.zeros(1, int))
     assert np.array_equal(line, squashed)
+
+
+def test_many_charts_use_xatlas_packer():
+    """Past SKYLINE_MAX_CHARTS charts xatlas packs (it costs a tenth per chart); the padding holds either way,
+    and quality levels nest (max covers at least balanced, which covers at least fast)."""
+    from bumptool.unwrap import SKYLINE_MAX_CHARTS
+
+    rng = np.random.default_rng(4)
+    got = {}
+    for n in (SKYLINE_MAX_CHARTS // 2, 3 * SKYLINE_MAX_CHARTS):
+        p = rng.random((n * 3, 3)) * 10
+        p[1::3] = p[0::3] + rng.normal(0, 0.3, (n, 3))
+        p[2::3] = p[0::3] + rng.normal(0, 0.3, (n, 3))
+        f = np.arange(n * 3).reshape(-1, 3)
+        m = Mesh(p, f, vertex_normals(p, f))
+        for q in ("fast", "balanced", "max"):
+            out, r = unwrap_mesh(m, quality=q, resolution=512, padding=2)
+            _sound(out, r, m)
+            assert r["options"]["packer"] == ("skyline" if n <= SKYLINE_MAX_CHARTS else "xatlas")
+            assert_padding(out.uvs, out.faces, 512, 2)
+            got[(n, q)] = r["coverage"]
+        assert got[(n, "fast")] <= got[(n, "balanced")] <= got[(n, "max")]
