@@ -15,9 +15,10 @@ The packer
    winding: the packer never mirrors.
 2. **Masks.** At a trial density each chart is rasterised conservatively:
    every texel its triangles touch, exactly per row (:func:`texel_mask`).
-3. **Skyline.** Charts are placed one at a time, tallest first, each at the
-   column where it comes to rest lowest (then the lowest, then the leftmost),
-   in each of its four quarter-turn orientations. The skyline keeps, per
+3. **Skyline.** Charts are placed one at a time, tallest (or largest) first,
+   each where its top plus a share of the empty area it leaves under itself is
+   least (:data:`WASTE_WEIGHT`; then the lowest, then the leftmost), in each of
+   its four quarter-turn orientations. The skyline keeps, per
    column, the first free row; a chart's profile is dilated by the padding
    (a running min over ``2 * padding + 1`` columns), so any two charts'
    texels are at least ``padding`` free texels apart, in rows, columns and
@@ -51,8 +52,17 @@ SEARCH_WIDTHS = (9, 17, 33)
 """Per ``--quality`` (:data:`bumptool.names.UNWRAP_QUALITIES`, in order of effort): skyline widths
 searched on the coarse grid, 0.85..1.25 x the square root of the charts' texels
 over 0.75 (nested grids: each level's widths include the last level's)."""
-FINALS = (1, 1, 3)
+FINALS = (1, 2, 4)
 """Per level: how many of the best coarse layouts (of that level's widths) are packed on the final grid."""
+WASTE_WEIGHT = 0.2
+"""Where a chart rests: the lowest of (its top + this x the empty area it leaves under itself / its width).
+0 is the classic lowest-top skyline. On the unwrap bench meshes (mean over five resolutions, balanced),
+0.1, 0.2 and 0.3 all covered about 0.08 more of the square than 0 on the rock, 0.03-0.05 more on the
+icosphere, as much on the torus and cylinder (means within 0.002 of each other); 1 was worse."""
+FINAL_GRID = 512
+"""Most cells across the final grid: a larger texture is laid out in blocks of whole texels (1024: 2 x 2,
+4096: 8 x 8), and the padding, in blocks, rounds up. Measured on the unwrap bench meshes, 512 cells cover
+as much as 1024 (within the packing's own noise) at about 3/4 of the time."""
 COARSE_GRID = 256
 """Texels across the square on which widths and orders are searched."""
 GROW_STEP = 0.01
@@ -288,8 +298,10 @@ def _shapes(charts: list[dict], density: float, padding: int) -> list[dict]:
                 else outline_mask(points, chart["outline"]))
         turns = _profiles(mask, padding)
         pairs = [(np.stack([turns[r][0], turns[r + 2][0]]), turns[r][2], turns[r][3]) for r in (0, 1)]
+        counted = [(pair[0] < _NO_TEXEL).sum(axis=1) for pair in pairs]
+        bottom_sums = [np.where(pair[0] < _NO_TEXEL, pair[0], 0).sum(axis=1) for pair in pairs]
         shapes.append({"texels": int(mask.sum()), "rows": mask.shape[0], "cols": mask.shape[1],
-                       "turns": turns, "pairs": pairs})
+                       "turns": turns, "pairs": pairs, "counted": counted, "bottom_sums": bottom_sums})
     return shapes
 
 
@@ -305,16 +317,21 @@ def _skyline(shapes: list[dict], order: list[int], width: int, padding: int):
     for k in order:
         best = None
         turns = shapes[k]["turns"]
+        floor = np.concatenate([[0], np.cumsum(np.maximum(sky, -padding), dtype=np.int64)])
         for first in (0, 1):  # turns r and r + 2 have the same width: one array operation for both
             bottoms, rows, cols = shapes[k]["pairs"][first]
             if cols > width:
                 continue
-            windows = np.lib.stride_tricks.as_strided(sky, (width - cols + 1, bottoms.shape[1]), (step, step),
-                                                      writeable=False)
+            span = bottoms.shape[1]
+            windows = np.lib.stride_tricks.as_strided(sky, (width - cols + 1, span), (step, step), writeable=False)
             rest = (windows[None, :, :] - bottoms[:, None, :]).max(axis=2)
-            half, x = divmod(int(np.argmin(rest)), rest.shape[1])  # lowest rest (>= 0), then r, then leftmost
+            # the area left empty under the chart (its dilated bottom over the skyline), per column of it
+            under = rest * shapes[k]["counted"][first][:, None] + shapes[k]["bottom_sums"][first][:, None] - (
+                floor[span:span + rest.shape[1]] - floor[:rest.shape[1]])[None, :]
+            score = rest + rows + WASTE_WEIGHT * under / cols
+            half, x = divmod(int(np.argmin(score)), score.shape[1])  # the best score, then r, then leftmost
             r = first + 2 * half
-            key = (int(rest[half, x]) + rows, int(rest[half, x]), r, x)
+            key = (float(score[half, x]), int(rest[half, x]), r, x)
             if best is None or key < best[0]:
                 best = (key, r, x, int(rest[half, x]), turns[r][1])
         if best is None:
@@ -336,7 +353,7 @@ def _orders(shapes: list[dict]) -> list[list[int]]:
 
 
 def _layout_uv(charts: list[dict], shapes: list[dict], placements: dict, density: float, margin: int,
-               resolution: int, vertex_count: int) -> np.ndarray:
+               block: int, resolution: int, vertex_count: int) -> np.ndarray:
     uv = np.zeros((vertex_count, 2), dtype=np.float64)
     for k, chart in enumerate(charts):
         r, x, y = placements[k]
@@ -345,7 +362,7 @@ def _layout_uv(charts: list[dict], shapes: list[dict], placements: dict, density
         for _ in range(r):  # np.rot90 turns (row i, col j) to (cols-1-j, i): u' = v, v' = cols - u
             t = np.stack([t[:, 1], cols - t[:, 0]], axis=1)
             rows, cols = cols, rows
-        uv[chart["vertices"]] = (t + np.array([x + margin, y + margin])) / resolution
+        uv[chart["vertices"]] = ((t + np.array([x, y])) * block + margin) / resolution
     return uv
 
 
@@ -397,8 +414,8 @@ def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, re
 
     Returns (uv, report): uv (V, 2) float64 in [0, 1] (a rotated, uniformly
     scaled, translated copy of each chart; never mirrored); report has
-    ``charts``, ``density`` (texels per unit of ``positions``), ``width`` and
-    ``height`` (texels the layout uses), ``fill`` (texels covered / texture).
+    ``charts``, ``density`` (texels per unit of ``positions``), ``block`` (texels per cell of the final
+    grid), ``fill`` (the share of the texture in cells the charts touch).
     Raises BumptoolError naming ``source`` when the charts cannot fit.
     """
     p = np.asarray(positions, dtype=np.float64)
@@ -408,21 +425,24 @@ def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, re
     level = UNWRAP_QUALITIES.index(effort)
     ids = chart_ids(f, len(uv_in)) if face_charts is None else np.unique(
         np.asarray(face_charts, dtype=np.int64), return_inverse=True)[1].reshape(-1)
-    used = np.unique(np.stack([f.reshape(-1), np.repeat(ids, 3)], axis=1), axis=0)
-    if len(used) != len(np.unique(used[:, 0])):
+    vertex_chart = np.full(len(uv_in), -1, dtype=np.int64)
+    vertex_chart[f.reshape(-1)] = np.repeat(ids, 3)
+    if not (vertex_chart[f] == ids[:, None]).all():
         raise ValueError("a vertex is in two charts: each chart needs its own vertices")
     charts = _charts(p, f, uv_in, ids)
     margin = (padding + 1) // 2
-    side = resolution - 2 * margin
+    # the final grid: cells of `block` x `block` texels (1 up to FINAL_GRID texels across), padding in cells
+    block = max(1, -(-resolution // FINAL_GRID))
+    side = (resolution - 2 * margin) // block
+    cell_padding = -(-padding // block)
     total = sum(c["area"] for c in charts)
     if side < 1 or not total > 0:
         raise BumptoolError(f"cannot pack {len(charts)} charts into {resolution}x{resolution} texels with "
                             f"padding {padding}", source)
 
-    # 1. search skyline widths and chart orders on a coarse grid (a coarse texel is a block of fine ones)
-    grid = min(resolution, COARSE_GRID)
-    shrink = grid / resolution
-    coarse_padding = int(np.ceil(padding * shrink))
+    # 1. search skyline widths and chart orders on a coarse grid (a coarse cell is a block of final ones)
+    shrink = min(side, COARSE_GRID) / side
+    coarse_padding = int(np.ceil(cell_padding * shrink))
     coarse_side = max(1, int(side * shrink))
     coarse_density = coarse_side * np.sqrt(0.5 / total)  # a first guess: half the square covered
     shapes = _shapes(charts, coarse_density, coarse_padding)
@@ -442,7 +462,7 @@ def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, re
         best = sorted(coarse[(o, w)] for o in range(len(orders)) for w in widths if coarse[(o, w)][0] < 1 << 30)
         finals += [c for c in best[:count] if c not in finals]
     # 2. the best candidates on the final grid, each at the density that fills the square; the densest wins
-    fitted = run_forked(_final_layout, [(charts, o, ratio, coarse_density * side / extent, side, padding)
+    fitted = run_forked(_final_layout, [(charts, o, ratio, coarse_density * side / extent, side, cell_padding)
                                         for extent, o, ratio in finals],
                         workers=workers, source=source, crashed="the chart packer", share=True)
     chosen = None
@@ -453,6 +473,7 @@ def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, re
         raise BumptoolError(f"cannot pack {len(charts)} charts into {resolution}x{resolution} texels with "
                             f"padding {padding}", source)
     density, placements, shapes = chosen
-    uv = _layout_uv(charts, shapes, placements, density, margin, resolution, len(uv_in))
-    texels = sum(s["texels"] for s in shapes)
-    return uv, {"charts": len(charts), "density": float(density), "fill": texels / resolution**2}
+    uv = _layout_uv(charts, shapes, placements, density, margin, block, resolution, len(uv_in))
+    cells = sum(s["texels"] for s in shapes)
+    return uv, {"charts": len(charts), "density": float(density * block), "block": block,
+                "fill": cells * block * block / resolution**2}

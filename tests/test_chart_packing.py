@@ -179,3 +179,15 @@ def test_profiles_are_those_of_the_turned_masks(seed, rows, cols, padding, fill)
         for j in range(m.shape[1]):
             col = np.flatnonzero(m[:, j])
             assert top[j] == (col.max() + 1 if len(col) else -_NO_TEXEL)
+
+
+@pytest.mark.parametrize("resolution,padding", [(300, 4), (257, 1), (390, 0)])
+def test_large_texture_packs_in_blocks(monkeypatch, resolution, padding):
+    """Past FINAL_GRID texels the layout is made of whole-texel blocks; the padding in texels still holds."""
+    import bumptool.chart_packing as packing
+
+    monkeypatch.setattr(packing, "FINAL_GRID", 128)
+    pos, faces, uv_in = charts_mesh([(4, 2, 1.0), (2, 3, 1.0), (1, 1, 1.0), (5, 1, 1.0)], 9)
+    uv, report = pack_square(pos, faces, uv_in, resolution=resolution, padding=padding)
+    assert report["block"] == -(-resolution // 128) > 1
+    _check_layout(pos, faces, uv_in, uv, resolution, padding)
