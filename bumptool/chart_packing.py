@@ -66,9 +66,10 @@ as much as 1024 (within the packing's own noise) at about 3/4 of the time."""
 COARSE_GRID = 256
 """Texels across the square on which widths and orders are searched."""
 GROW_STEP = 0.01
-"""A layout that fits with more than this share of the square to spare is packed once more, denser."""
-MAX_SHRINKS = 40
-"""Final-grid attempts per candidate, each at 1 % less density (or less, when far over)."""
+"""A layout that fits with more than this share of the square to spare is packed again, denser; the
+density search stops when the densest fit and the sparsest miss are closer than this."""
+MAX_ATTEMPTS = 12
+"""Final-grid layouts per candidate in the search for the density that fills the square."""
 
 _NO_TEXEL = 1 << 28  # a profile entry for a column without texels
 
@@ -378,25 +379,29 @@ def _coarse_extents(shapes: list[dict], order: list[int], widths: list[int], pad
 def _final_layout(charts: list[dict], o: int, ratio: float, target: float, side: int, padding: int):
     """(density, placements, shapes) of one coarse candidate on the final grid, or None if it never fits.
 
-    Starts at ``target`` texels per unit; shrinks by 1 % (or in proportion, when far over) until the
-    layout fits in ``side``; then, if more than :data:`GROW_STEP` of the side is left, tries once denser.
+    Starts at ``target`` cells per unit and searches the density: larger while the layout fits with more
+    than :data:`GROW_STEP` of the side to spare, smaller while it does not fit (in proportion to the
+    overshoot, then halving the interval between the densest fit and the sparsest miss), at most
+    :data:`MAX_ATTEMPTS` layouts. The densest layout that fits is kept.
     """
-    best = None
-    for _ in range(MAX_SHRINKS):
+    best, miss = None, None
+    for _ in range(MAX_ATTEMPTS):
         fine = _shapes(charts, target, padding)
         got = _skyline(fine, _orders(fine)[o], max(1, min(side, int(round(side * ratio)))), padding)
         extent = max(got[1], got[2]) if got is not None else None
         if extent is not None and extent <= side:
-            if best is not None:
-                return best if best[0] > target else (target, got[0], fine)
-            best = (target, got[0], fine)
+            if best is None or target > best[0]:
+                best = (target, got[0], fine)
             if extent > side * (1 - GROW_STEP):
-                return best
-            target *= min(side / extent, 1 + 2 * GROW_STEP) * (1 - GROW_STEP / 2)
-        elif best is not None:
-            return best
+                break
+            step = target * min(side / extent, 2.0)  # a padding-heavy layout grows less than in proportion
+            target = step if miss is None else min(step, (target + miss) / 2)
         else:
-            target *= 0.99 if extent is None or extent <= side * 1.01 else 0.995 * side / extent
+            miss = target if miss is None else min(miss, target)
+            far = 0.995 * side / extent if extent is not None else 0.5
+            target = (best[0] + miss) / 2 if best is not None else target * min(0.99, max(0.5, far))
+        if best is not None and miss is not None and miss <= best[0] * (1 + GROW_STEP):
+            break
     return best
 
 
