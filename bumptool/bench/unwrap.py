@@ -15,7 +15,8 @@ Two kinds of rows, both measured in the same run:
 * **whole process** (series = "<mesh>, whole process"): a plain
   ``xatlas.parametrize`` script (xatlas-python's README example: trimesh
   loads, ``xatlas.export`` writes an OBJ) against ``bumptool unwrap IN -o
-  OUT.obj --quality Q``, each a subprocess, best of ``repeats`` wall times.
+  OUT.obj --quality Q``, each a subprocess, best of :data:`WHOLE_PROCESS_REPEATS` wall times, run in
+  turns (script, fast, balanced, max, script, ...) so that a change of load falls on all alike.
   ``ratio`` = bumptool's time / the script's.
 
 ``error`` = 1 - coverage, where coverage is the share of the unit UV square
@@ -59,6 +60,8 @@ xatlas.export(sys.argv[2], mesh.vertices[vmapping], indices, uvs)
 """The peer: xatlas-python's README example, unchanged but for the file names."""
 
 REPO = Path(__file__).resolve().parents[2]
+WHOLE_PROCESS_REPEATS = 5
+"""Whole-process rows: each command's best of this many runs, the script and every preset in turns."""
 
 
 def bench_meshes(quick: bool) -> dict:
@@ -185,15 +188,21 @@ def _obj_layout(path: Path) -> dict:
 
     m = load_mesh(path)
     s = uv_stats(m.positions, m.uvs, m.faces)
-    return {"coverage": uv_coverage(m.uvs, m.faces), "flipped": s["flipped"], "stretch_l2": s["stretch_l2"],
-            "stretch_linf": s["stretch_linf"]}
+    coverage = uv_coverage(m.uvs, m.faces)
+    # u and v scales that best make the UV edges as long as the surface's (least squares): xatlas's script
+    # stretches u and v apart to fill the square; with square texels it would cover min/max of that less
+    a, b = m.faces.reshape(-1), m.faces[:, [1, 2, 0]].reshape(-1)
+    d2 = (m.uvs[b] - m.uvs[a]) ** 2
+    scales = np.sqrt(np.abs(np.linalg.lstsq(d2, ((m.positions[b] - m.positions[a]) ** 2).sum(axis=1), rcond=None)[0]))
+    return {"coverage": coverage, "coverage_square_texels": float(coverage * scales.min() / scales.max()),
+            "flipped": s["flipped"], "stretch_l2": s["stretch_l2"], "stretch_linf": s["stretch_linf"]}
 
 
 def _whole_process_rows(meshes: dict, quick: bool, progress) -> list[dict]:
     from bumptool.mesh_files import write_mesh
 
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    repeats = 1 if quick else 3
+    repeats = 1 if quick else WHOLE_PROCESS_REPEATS
     qualities = ("balanced",) if quick else UNWRAP_QUALITIES
     rows = []
     with tempfile.TemporaryDirectory(prefix="bumptool-bench-unwrap-") as tmp:
@@ -204,24 +213,29 @@ def _whole_process_rows(meshes: dict, quick: bool, progress) -> list[dict]:
             src = tmp / (f"{name}.ply" if name == "rock" else f"{name}.obj")
             write_mesh(type(mesh)(mesh.positions, mesh.faces), src)  # positions and faces only, like the samples
             series = f"{name}, whole process"
-            out = tmp / f"{name}_plain.obj"
-            plain_s, _ = _timed([sys.executable, str(script), str(src), str(out)], repeats, env)
-            plain = _obj_layout(out)
+            commands = {"plain": ([sys.executable, str(script), str(src), str(tmp / f"{name}_plain.obj")],
+                                  tmp / f"{name}_plain.obj")}
+            for q in qualities:
+                out = tmp / f"{name}_{q}.obj"
+                commands[q] = ([sys.executable, "-m", "bumptool", "unwrap", str(src), "-o", str(out), "--quality", q],
+                               out)
+            best = {key: float("inf") for key in commands}
+            for _ in range(repeats):  # in turns, so a change of machine load falls on every command alike
+                for key, (cmd, _) in commands.items():
+                    best[key] = min(best[key], _timed(cmd, 1, env)[0])
+            plain_s, plain = best["plain"], _obj_layout(commands["plain"][1])
             rows.append({"series": series, "setting": "plain xatlas.parametrize script", "kind": "whole process",
                          "seconds": plain_s, "error": 1.0 - plain["coverage"], "error_unit": "1 - coverage",
                          "triangles": mesh.face_count, "ratio": 1.0, "peer_seconds": plain_s,
-                         "peer_coverage": plain["coverage"], **plain})
+                         "peer_coverage": plain["coverage"], "repeats": repeats, **plain})
             if progress:
                 progress()
             for q in qualities:
-                out = tmp / f"{name}_{q}.obj"
-                ours_s, _ = _timed([sys.executable, "-m", "bumptool", "unwrap", str(src), "-o", str(out),
-                                    "--quality", q], repeats, env)
-                got = _obj_layout(out)
+                got = _obj_layout(commands[q][1])
                 rows.append({"series": series, "setting": f"bumptool unwrap --quality {q}", "kind": "whole process",
-                             "seconds": ours_s, "error": 1.0 - got["coverage"], "error_unit": "1 - coverage",
-                             "triangles": mesh.face_count, "ratio": ours_s / plain_s, "peer_seconds": plain_s,
-                             "peer_coverage": plain["coverage"],
+                             "seconds": best[q], "error": 1.0 - got["coverage"], "error_unit": "1 - coverage",
+                             "triangles": mesh.face_count, "ratio": best[q] / plain_s, "peer_seconds": plain_s,
+                             "peer_coverage": plain["coverage"], "repeats": repeats,
                              "coverage_vs_peer": got["coverage"] - plain["coverage"], **got})
                 if progress:
                     progress()
