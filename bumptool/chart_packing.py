@@ -7,32 +7,36 @@ the texture ``resolution`` texels wide.
 
 The packer
 ----------
-1. **Charts** are the connected components of the faces (faces that share a
-   vertex). Each is scaled so that its UV area equals its surface area
-   (uniform texel density, as xatlas packs), rotated to its smallest
-   bounding rectangle (one of 64 angles in a quarter turn) and laid with its
-   long side along u. Rotations and uniform scales keep every triangle's
-   winding: the packer never mirrors.
+1. **Charts** are given per face (xatlas's), or are the connected
+   components of faces that share a vertex. Each is scaled so that its UV
+   area equals its surface area (one texel density for all), rotated to its
+   smallest bounding rectangle (one of 64 angles in a quarter turn) and laid
+   with its long side along u. Rotations and uniform scales keep every
+   triangle's winding: the packer never mirrors.
 2. **Masks.** At a trial density each chart is rasterised conservatively:
-   every texel its triangles touch, exactly per row (:func:`texel_mask`).
+   every texel its triangles touch, exactly per row (:func:`texel_mask`),
+   computed from the chart's outline (:func:`outline_mask`).
 3. **Skyline.** Charts are placed one at a time, tallest (or largest) first,
    each where its top plus a share of the empty area it leaves under itself is
    least (:data:`WASTE_WEIGHT`; then the lowest, then the leftmost), in each of
-   its four quarter-turn orientations. The skyline keeps, per
-   column, the first free row; a chart's profile is dilated by the padding
-   (a running min over ``2 * padding + 1`` columns), so any two charts'
-   texels are at least ``padding`` free texels apart, in rows, columns and
-   diagonals. Half the padding (rounded up) is kept free at each edge, so a
-   repeating texture keeps the padding across its seams too.
-4. **Density search.** The skyline width and the density are searched so
-   that the layout fills the square: several widths at a first density, then
-   the best layout's density is scaled to fill the square and packed again
-   at that final density (masks and offsets on the final texel grid, so the
-   padding guarantee is exact), shrinking by 1 % until it fits.
+   its four quarter-turn orientations. The skyline keeps, per column, the
+   first free row; a chart's profile is dilated by the padding (a running
+   min over ``2 * padding + 1`` columns), so any two charts' texels are at
+   least ``padding`` free texels apart, in rows, columns and diagonals. Half
+   the padding (rounded up) is kept free at each edge, so a repeating texture
+   keeps the padding across its seams too.
+4. **Search.** Skyline widths and chart orders are tried on a coarse grid
+   (:data:`COARSE_GRID`, :data:`SEARCH_WIDTHS`); the best coarse layouts
+   (:data:`FINALS`) are packed again on the final grid (:data:`FINAL_GRID`
+   cells, each a block of whole texels, so the padding guarantee is exact),
+   each at the density that fills the square, found by a short search
+   (:func:`_final_layout`). The densest wins. Both steps run on every core
+   (:func:`bumptool.forked.run_forked`); the result does not depend on it.
 
 What it does not do: fill the holes under a chart's overhang (a skyline
 only rises), or pack into several textures (a layout that does not fit at
-any density down to one texel per chart is an error).
+any density is an error). It costs about 2 ms a chart, so
+:mod:`bumptool.unwrap` hands meshes with many charts to xatlas's packer.
 """
 
 from __future__ import annotations
@@ -64,7 +68,7 @@ FINAL_GRID = 512
 4096: 8 x 8), and the padding, in blocks, rounds up. Measured on the unwrap bench meshes, 512 cells cover
 as much as 1024 (within the packing's own noise) at about 3/4 of the time."""
 COARSE_GRID = 256
-"""Texels across the square on which widths and orders are searched."""
+"""Cells across the square on which widths and orders are searched (fewer when the final grid has fewer)."""
 GROW_STEP = 0.01
 """A layout that fits with more than this share of the square to spare is packed again, denser; the
 density search stops when the densest fit and the sparsest miss are closer than this."""
@@ -240,6 +244,8 @@ def _upright(uv: np.ndarray) -> np.ndarray:
 
 
 def _charts(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, ids: np.ndarray) -> list[dict]:
+    """Per chart (``ids``: chart of each face): its vertices, local faces, upright UVs at one density
+    (UV area = surface area), outline (or None: a fold) and surface area."""
     order = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[order], np.arange(ids.max() + 2))
     charts = []
@@ -428,6 +434,8 @@ def pack_square(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray, *, re
     uv_in = np.asarray(uvs, dtype=np.float64)
     resolution, padding = int(resolution), int(padding)
     level = UNWRAP_QUALITIES.index(effort)
+    if not (np.isfinite(uv_in).all() and np.isfinite(p).all()):
+        raise BumptoolError("the charts have non-finite UVs or positions; nothing was unwrapped", source)
     ids = chart_ids(f, len(uv_in)) if face_charts is None else np.unique(
         np.asarray(face_charts, dtype=np.int64), return_inverse=True)[1].reshape(-1)
     vertex_chart = np.full(len(uv_in), -1, dtype=np.int64)

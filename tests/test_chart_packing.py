@@ -191,3 +191,11 @@ def test_large_texture_packs_in_blocks(monkeypatch, resolution, padding):
     uv, report = pack_square(pos, faces, uv_in, resolution=resolution, padding=padding)
     assert report["block"] == -(-resolution // 128) > 1
     _check_layout(pos, faces, uv_in, uv, resolution, padding)
+
+
+def test_non_finite_charts_are_one_error():
+    pos, faces, uv = charts_mesh([(2, 2, 1.0)], 2)
+    uv[3] = np.nan
+    with pytest.raises(BumptoolError, match="non-finite UVs") as e:
+        pack_square(pos, faces, uv, resolution=64, padding=1, source="m.obj")
+    assert str(e.value).startswith("m.obj:")
