@@ -59,7 +59,8 @@ def add_unwrap_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--texels-per-unit", type=finite_float, default=0.0, metavar="T",
                         help="texel density per model unit (default 0: derived from --resolution)")
     parser.add_argument("--quality", choices=UNWRAP_QUALITIES, default=DEFAULT_UNWRAP_QUALITY,
-                        help=f"xatlas chart/pack preset (default {DEFAULT_UNWRAP_QUALITY}); costs in docs/tangents.md")
+                        help=f"how long the UV packer searches (default {DEFAULT_UNWRAP_QUALITY}); "
+                             "costs in docs/tangents.md")
     parser.add_argument("--max-chart-area", type=finite_float, default=None, metavar="A",
                         help="largest chart in model units^2 (default: the --quality preset's; 0 = unlimited)")
     parser.add_argument("--max-cost", type=finite_float, default=None, metavar="C",

@@ -1,4 +1,4 @@
-"""``bumptool unwrap MESH -o OUT``: UV-unwrap a mesh with xatlas."""
+"""``bumptool unwrap MESH -o OUT``: UV-unwrap a mesh (xatlas charts it, bumptool packs the charts)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from bumptool.cli._mesh_options import (
 )
 from bumptool.cli.common import add_batch_options, run_files
 
-HELP = "UV-unwrap a mesh with xatlas (charts, utilisation, stretch, flips reported)"
+HELP = "UV-unwrap a mesh: xatlas charts, bumptool packs (charts, coverage, stretch, flips reported)"
 EXAMPLE = """\
 bumptool unwrap samples/meshes/pillar.obj -o pillar_uv.glb --json
 bumptool unwrap 'scans/*.ply' -o 'out/{stem}_uv.obj' --padding 4 -j 2"""
@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
         done += [(f"{inp}: mesh {p['mesh']} primitive {p['primitive']}", p["unwrap"])
                  for p in res.get("primitives", []) if p.get("unwrapped")]
         for what, r in done:
-            print(f"{what}: {r['charts']} charts, {r['atlases']} atlas, utilisation {r['utilisation']:.1%}, "
+            print(f"{what}: {r['charts']} charts, {r['atlases']} atlas, coverage {r['coverage']:.1%} of the square "
+                  f"(packed by {r['options']['packer']}), "
                   f"stretch L2 {r['stretch_l2']:.4f} Linf {r['stretch_linf']:.3f}, flipped {r['flipped']}, "
                   f"zero-area {r['zero_area']}, vertices {r['vertices_in']} -> {r['vertices_out']}, "
                   f"{r['seconds']:.2f} s")
