@@ -148,7 +148,7 @@ def test_human_summaries_on_stdout_warnings_on_stderr(cli, tmp_path):
     samples = Path(__file__).resolve().parents[1] / "samples"
     height = samples / "textures" / "bricks_height.png"
     runs = {
-        "unwrap": (["unwrap", samples / "meshes" / "pillar.obj", "-o", tmp_path / "uv.glb"], "utilisation"),
+        "unwrap": (["unwrap", samples / "meshes" / "pillar.obj", "-o", tmp_path / "uv.glb"], "coverage"),
         "preview": (["preview", "--height", height, "-o", tmp_path / "pv", "--size", "24",
                      "--technique", "flat,parallax"], "fetch/px"),
         "normal (batch)": (["normal", height, samples / "textures" / "sine_height.png",
