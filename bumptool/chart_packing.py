@@ -101,6 +101,15 @@ def chart_ids(faces: np.ndarray, vertex_count: int) -> np.ndarray:
     return rank[inverse.reshape(-1)]
 
 
+def _row_slabs(y_low: np.ndarray, y_high: np.ndarray):
+    """Each item's texel rows, floor(y_low)..floor(y_high): (item, row, the item's y range clipped to the row)."""
+    first = np.floor(y_low).astype(np.int64)
+    rows = np.floor(y_high).astype(np.int64) - first + 1
+    item = np.repeat(np.arange(len(y_low)), rows)
+    row = np.arange(int(rows.sum())) - np.repeat(np.cumsum(rows) - rows, rows) + first[item]
+    return item, row, np.maximum(row, y_low[item]), np.minimum(row + 1.0, y_high[item])
+
+
 def texel_mask(triangles: np.ndarray) -> np.ndarray:
     """(H, W) bool: every texel that a triangle of ``triangles`` (T, 3, 2), in texel units >= 0, touches.
 
@@ -114,12 +123,7 @@ def texel_mask(triangles: np.ndarray) -> np.ndarray:
         return np.zeros((0, 0), dtype=bool)
     x, y = tri[:, :, 0], tri[:, :, 1]
     ymin, ymax = y.min(axis=1), y.max(axis=1)
-    r0 = np.floor(ymin).astype(np.int64)
-    rows = np.floor(ymax).astype(np.int64) - r0 + 1
-    tid = np.repeat(np.arange(len(tri)), rows)
-    row = np.arange(int(rows.sum())) - np.repeat(np.cumsum(rows) - rows, rows) + r0[tid]
-    lo_y = np.maximum(row, ymin[tid])
-    hi_y = np.minimum(row + 1.0, ymax[tid])
+    tid, row, lo_y, hi_y = _row_slabs(ymin, ymax)
     xmin = np.full(len(tid), np.inf)
     xmax = np.full(len(tid), -np.inf)
     for a, b in ((0, 1), (1, 2), (2, 0)):
@@ -181,12 +185,7 @@ def outline_mask(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
     ylo, yhi = np.minimum(ya, yb), np.maximum(ya, yb)
     dy = yb - ya
     # the outline itself: each edge's columns in each row it passes
-    r0 = np.floor(ylo).astype(np.int64)
-    rows = np.floor(yhi).astype(np.int64) - r0 + 1
-    eid = np.repeat(np.arange(len(edges)), rows)
-    row = np.arange(int(rows.sum())) - np.repeat(np.cumsum(rows) - rows, rows) + r0[eid]
-    lo = np.maximum(row, ylo[eid])
-    hi = np.minimum(row + 1.0, yhi[eid])
+    eid, row, lo, hi = _row_slabs(ylo, yhi)
     flat = dy[eid] == 0
     with np.errstate(divide="ignore", invalid="ignore"):
         x_lo = np.where(flat, np.minimum(xa, xb)[eid], xa[eid] + (lo - ya[eid]) / dy[eid] * (xb - xa)[eid])
