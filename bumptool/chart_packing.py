@@ -61,8 +61,8 @@ FINALS = (1, 2, 4)
 WASTE_WEIGHT = 0.2
 """Where a chart rests: the lowest of (its top + this x the empty area it leaves under itself / its width).
 0 is the classic lowest-top skyline. On the unwrap bench meshes (mean over five resolutions, balanced),
-0.1, 0.2 and 0.3 all covered about 0.08 more of the square than 0 on the rock, 0.03-0.05 more on the
-icosphere, as much on the torus and cylinder (means within 0.002 of each other); 1 was worse."""
+0.1, 0.2 and 0.3 all covered 0.06-0.08 more of the square than 0 on the rock, 0.03-0.05 more on the
+icosphere, as much on the torus and cylinder (their means over the four meshes within 0.002); 1 was worse."""
 FINAL_GRID = 512
 """Most cells across the final grid: a larger texture is laid out in blocks of whole texels (1024: 2 x 2,
 4096: 8 x 8), and the padding, in blocks, rounds up. Measured on the unwrap bench meshes, 512 cells cover
