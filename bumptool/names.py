@@ -1,8 +1,8 @@
 """Every choice name bumptool accepts, written once. Imports nothing (the CLI's --help and the scene
 parser read it without numpy).
 
-Techniques come from one table, :data:`TECHNIQUE_TABLE`: its order is the contact sheet's and each
-technique's kernel id is its index (:data:`TECHNIQUE_ID`). The family says what a technique reads:
+Techniques come from one table, :data:`TECHNIQUE_TABLE`: its order is the contact sheet's, and each
+technique has a fixed kernel id (:data:`TECHNIQUE_ID`). The family says what a technique reads:
 
 ``flat``      nothing but the base colour;
 ``height``    a height map (bump, emboss: derivatives of the height);
@@ -13,35 +13,40 @@ technique's kernel id is its index (:data:`TECHNIQUE_ID`). The family says what 
 """
 
 TECHNIQUE_TABLE = (
-    ("flat", "flat"),
-    ("bump", "height"),
-    ("emboss", "height"),
-    ("normal", "normal"),
-    ("parallax", "parallax"),
-    ("offset-limited", "parallax"),
-    ("steep", "layered"),
-    ("relief", "layered"),
-    ("pom", "layered"),
-    ("pom-zink", "layered"),
-    ("reference", "reference"),
+    ("flat", "flat", 0),
+    ("bump", "height", 1),
+    ("emboss", "height", 2),
+    ("normal", "normal", 3),
+    ("parallax", "parallax", 4),
+    ("offset-limited", "parallax", 5),
+    ("steep", "layered", 6),
+    ("relief", "layered", 7),
+    ("pom", "layered", 8),
+    ("pom-zink", "layered", 9),
+    ("reference", "reference", 10),
 )
-"""(technique, family) in the order of the contact sheet; a technique's kernel id is its index."""
+"""(technique, family, kernel id) in the order of the contact sheet.
 
-TECHNIQUE_FAMILY = dict(TECHNIQUE_TABLE)
-TECHNIQUE_ID = {name: i for i, (name, _family) in enumerate(TECHNIQUE_TABLE)}
+A kernel id is written here, not taken from the order, and is never renumbered or reused: numba
+caches the preview's render kernel with the ids compiled in, and renews that cache only when the
+kernel's own file changes, so a renumbered id would dispatch to the wrong technique from an old cache.
+A new technique takes the next unused id wherever it goes in the table."""
+
+TECHNIQUE_FAMILY = {name: family for name, family, _id in TECHNIQUE_TABLE}
+TECHNIQUE_ID = {name: kernel_id for name, _family, kernel_id in TECHNIQUE_TABLE}
 """Technique -> the integer the preview's render kernel dispatches on."""
 
-PREVIEW_TECHNIQUES = tuple(name for name, _family in TECHNIQUE_TABLE)
+PREVIEW_TECHNIQUES = tuple(name for name, _family, _id in TECHNIQUE_TABLE)
 """What ``bumptool preview --techniques`` accepts (besides ``all``)."""
-TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family != "reference")
+TECHNIQUES = tuple(name for name, family, _id in TECHNIQUE_TABLE if family != "reference")
 """Techniques a material (scene, bench) can ask for: the preview's, without ``reference``."""
-LAYERED_TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family == "layered")
+LAYERED_TECHNIQUES = tuple(name for name, family, _id in TECHNIQUE_TABLE if family == "layered")
 """Techniques that march the relief in layers (their layer count is an option)."""
-PARALLAX_TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family in ("parallax", "layered"))
+PARALLAX_TECHNIQUES = tuple(name for name, family, _id in TECHNIQUE_TABLE if family in ("parallax", "layered"))
 """Techniques that shift the UV and read a packed normal + depth texture."""
 NORMAL_MAP_TECHNIQUES = ("normal",) + PARALLAX_TECHNIQUES
 """Techniques that shade with a tangent-space normal map (and so need tangents)."""
-HEIGHT_ONLY_TECHNIQUES = tuple(name for name, family in TECHNIQUE_TABLE if family == "height")
+HEIGHT_ONLY_TECHNIQUES = tuple(name for name, family, _id in TECHNIQUE_TABLE if family == "height")
 """Techniques that read a height and no normal map (bump, emboss)."""
 HEIGHT_TECHNIQUES = HEIGHT_ONLY_TECHNIQUES + PARALLAX_TECHNIQUES
 """Techniques that cannot work without a height (or depth) map; what ``bumptool gltf --technique`` records."""

@@ -64,15 +64,17 @@ def test_names_module_imports_nothing():
 
 def test_technique_lists_come_from_the_table():
     """Every technique list is a family selection of the one table, in the table's (contact-sheet) order."""
-    order = [name for name, _ in TECHNIQUE_TABLE]
+    order = [name for name, _family, _id in TECHNIQUE_TABLE]
     assert list(PREVIEW_TECHNIQUES) == order and list(TECHNIQUE_ID) == order
-    assert [TECHNIQUE_ID[n] for n in order] == list(range(len(order)))
+    ids = [kernel_id for _name, _family, kernel_id in TECHNIQUE_TABLE]
+    assert len(set(ids)) == len(ids) and all(isinstance(i, int) and i >= 0 for i in ids)  # written, unique
+    assert [TECHNIQUE_ID[n] for n in order] == ids
     for subset in (TECHNIQUES, LAYERED_TECHNIQUES, PARALLAX_TECHNIQUES, NORMAL_MAP_TECHNIQUES, HEIGHT_TECHNIQUES):
         assert sorted(subset, key=order.index) == list(subset), subset
     assert set(TECHNIQUES) == set(order) - {"reference"}
     assert {TECHNIQUE_FAMILY[n] for n in LAYERED_TECHNIQUES} == {"layered"}
-    assert set(NORMAL_MAP_TECHNIQUES) == {n for n, f in TECHNIQUE_TABLE if f in ("normal", "parallax", "layered")}
-    assert set(HEIGHT_TECHNIQUES) == {n for n, f in TECHNIQUE_TABLE if f in ("height", "parallax", "layered")}
+    assert set(NORMAL_MAP_TECHNIQUES) == {n for n, f, _ in TECHNIQUE_TABLE if f in ("normal", "parallax", "layered")}
+    assert set(HEIGHT_TECHNIQUES) == {n for n, f, _ in TECHNIQUE_TABLE if f in ("height", "parallax", "layered")}
     assert CHANNEL_CHOICES == ("auto",) + CHANNELS
     assert set(MESH_OUTPUT_SUFFIXES) <= set(MESH_SUFFIXES)
 
