@@ -65,6 +65,17 @@ def split_faces(positions: np.ndarray, faces: np.ndarray, part_faces: int) -> li
     return parts
 
 
+def _generate(atlas, chart_options, pack_options):
+    """Run xatlas on ``atlas`` (kept alive in a forked child); (vmap, faces, uv, width, height) of its one
+    mesh as xatlas returns them, or None if it made no chart or atlas."""
+    atlas.generate(chart_options, pack_options)
+    _keep(atlas)
+    if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
+        return None
+    vmap, idx, uv = atlas.get_mesh(0)
+    return vmap, idx, uv, int(atlas.width), int(atlas.height)
+
+
 def chart_part(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarray | None,
                chart: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """xatlas charts of one part: vmap (V',) int64, faces (F, 3) int64, uv (V', 2) float64 in chart units,
@@ -87,12 +98,10 @@ def chart_part(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndarr
     po.rotate_charts = False
     po.resolution = 64  # every chart is packed again (bumptool.chart_packing): this packing only has to be quick
     po.padding = 1
-    atlas.generate(co, po)
-    _keep(atlas)
-    if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
+    got = _generate(atlas, co, po)
+    if got is None:
         return None
-    vmap, idx, uv = atlas.get_mesh(0)
-    w, h = int(atlas.width), int(atlas.height)
+    vmap, idx, uv, w, h = got
     face_chart = np.full(len(faces32), -1, dtype=np.int64)
     for k in range(int(atlas.get_mesh_chart_count(0))):
         face_chart[np.asarray(atlas.get_mesh_chart(0, k).faces, dtype=np.int64)] = k
@@ -124,12 +133,10 @@ def pack_charts(positions32: np.ndarray, faces32: np.ndarray, normals32: np.ndar
     po.padding = int(pack["padding"])
     po.resolution = int(pack["resolution"])
     po.texels_per_unit = float(pack["texels_per_unit"])
-    atlas.generate(co, po)
-    _keep(atlas)
-    if int(atlas.chart_count) == 0 or int(atlas.atlas_count) == 0:
+    got = _generate(atlas, co, po)
+    if got is None:
         return None
-    vmap, idx, uv = atlas.get_mesh(0)
-    w, h = int(atlas.width), int(atlas.height)
+    vmap, idx, uv, w, h = got
     idx = idx.astype(np.int64).reshape(-1, 3)
     uv = uv.astype(np.float64) * np.array([w, h]) / float(max(w, h, 1))  # undo the separate u/v normalisation
     placed = idx[(idx != 0xFFFFFFFF).all(axis=1)]
