@@ -440,3 +440,68 @@ def test_cage_bake_agrees_with_the_normal_rays(tmp_path, cli):
     diff = angle_deg(a, b)
     assert diff.mean() < 0.2 and np.percentile(diff, 99) < 1.0, (diff.mean(), np.percentile(diff, 99))
     assert angle_deg(a, np.array([0.0, 0.0, 1.0])).mean() > 3.0  # relief to agree on
+
+
+@pytest.mark.parametrize("case, scale, flip, shift, expect", [
+    ("pushed out", 1.08, False, 0.0, None),
+    ("shrunk inside", 0.92, False, 0.0, "cage corners (100.0%) are on or inside the LOW"),
+    ("coincident", 1.0, False, 0.0, "no ray from the LOW reached HIGH within the cage"),
+    ("winding reversed", 1.08, True, 0.0, "cage faces face against the LOW's"),
+    ("moved away", 1.08, False, 3.0, "it does not follow the LOW"),
+])
+def test_bake_checks_the_cage_it_is_given(tmp_path, cli, case, scale, flip, shift, expect):
+    """``bake --cage`` runs the cage checks (where its corners lie against the LOW's faces) and warns in one
+    line each; a good cage (the LOW pushed out along its normals) gets none."""
+    from bumptool.triangle_mesh import Mesh
+
+    write_ply(bumpy_sphere(40, 80), tmp_path / "high.ply")
+    low = mirrored_sphere(8, 16)
+    write_obj(low, tmp_path / "low.obj")
+    faces = low.faces[:, ::-1] if flip else low.faces
+    write_obj(Mesh(low.positions * scale + [shift, 0.0, 0.0], np.ascontiguousarray(faces), None, low.uvs),
+              tmp_path / "cage.obj")
+    r = cli("bake", tmp_path / "high.ply", tmp_path / "low.obj", "-o", tmp_path / "out", "--size", "32",
+            "--maps", "normal,mask", "--cage", tmp_path / "cage.obj")
+    cage_lines = [line for line in r.err.splitlines() if line.startswith(f"bumptool: warning: {tmp_path / 'cage.obj'}")]
+    if expect is None:
+        assert r.code == 0, r.err
+        assert cage_lines == [], r.err
+    elif case == "coincident":  # every ray has length 0: nothing is baked, so no map exists
+        assert r.code == 1 and r.err.count("\n") == 1 and expect in r.err, r.err
+        assert not (tmp_path / "out").exists()
+    else:
+        assert len([line for line in cage_lines if expect in line]) == 1, (case, r.err)
+        assert "Traceback" not in r.err
+
+
+def test_cage_warnings_against_an_analytic_face():
+    """One unit right triangle in z = 0 (normal +Z): corners pushed +Z are outside, -Z inside; a face
+    paired in the other winding faces against it; a cage 10 diagonals away does not follow it."""
+    from bumptool.bake.files import cage_warnings
+
+    low = np.array([[[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]])
+    assert cage_warnings(low + [0, 0, 0.1], low, "c") == []
+    inside = cage_warnings(low + [[0, 0, 0.1], [0, 0, -0.1], [0, 0, 0.1]], low, "c")
+    assert inside == ["c: 1 of 3 cage corners (33.3%) are on or inside the LOW (along its face normals): rays "
+                      "there start on or under its surface; push the cage out"]
+    turned = cage_warnings(low[:, ::-1] + [0, 0, 0.1], low, "c")  # corners paired 0-2, 1-1, 2-0
+    assert turned[0].startswith("c: 1 of 1 cage faces face against the LOW's")
+    far = cage_warnings(low + [0, 0, 14.2], low, "c")
+    assert len(far) == 1 and "does not follow the LOW" in far[0]
+    degenerate = np.zeros((1, 3, 3))
+    assert cage_warnings(degenerate + 1.0, degenerate, "c") == []
+
+
+def test_a_bake_whose_rays_all_miss_is_an_error(tmp_path, cli):
+    """HIGH far from LOW: every texel is covered but no ray reaches HIGH, so no map exists: exit 1, one line,
+    nothing written."""
+    from bumptool.triangle_mesh import Mesh
+
+    high = bumpy_sphere(20, 40)
+    write_ply(Mesh(high.positions + [10.0, 0.0, 0.0], high.faces, high.normals), tmp_path / "high.ply")
+    write_obj(mirrored_sphere(6, 12), tmp_path / "low.obj")
+    r = cli("bake", tmp_path / "high.ply", tmp_path / "low.obj", "-o", tmp_path / "out", "--size", "16",
+            "--max-distance", "0.05")
+    assert r.code == 1 and r.err.count("\n") == 1, r.err
+    assert r.err.startswith(f"bumptool: error: {tmp_path / 'high.ply'}: no ray from the LOW reached HIGH")
+    assert not (tmp_path / "out").exists()

@@ -81,14 +81,54 @@ def prepare_low(low, *, unwrap: str, size: int, path) -> tuple[Any, dict, list[s
     return low, info, warnings
 
 
-def _cage_corners(cage_path, low):
+def cage_warnings(cage_corners: np.ndarray, low_corners: np.ndarray, where: str) -> list[str]:
+    """``inspect``-style checks of a cage against its LOW, one warning line each.
+
+    cage_corners, low_corners : (F, 3, 3) corner positions, paired by face and corner (a cage is the LOW
+    with its vertices moved). Lines: corners on or behind the LOW face (along its geometric normal: the
+    ray there starts on or under the surface), cage faces turned against the LOW's (the pairing or the
+    winding is wrong), and a cage far from its LOW (median push over a quarter of the LOW's diagonal).
+    Degenerate LOW faces (no normal) are not judged.
+    """
+    cage, low = np.asarray(cage_corners, np.float64), np.asarray(low_corners, np.float64)
+    if len(low) == 0:
+        return []
+    n_low = np.cross(low[:, 1] - low[:, 0], low[:, 2] - low[:, 0])
+    area = np.linalg.norm(n_low, axis=1)
+    good = area > 0
+    if not good.any():
+        return []
+    unit = n_low[good] / area[good, None]
+    span = low.reshape(-1, 3)
+    diag = float(np.linalg.norm(span.max(axis=0) - span.min(axis=0))) or 1.0
+    push = np.einsum("fcj,fj->fc", cage[good] - low[good], unit)
+    out = []
+    inside = int(np.count_nonzero(push <= 1e-9 * diag))
+    if inside:
+        out.append(f"{where}: {inside} of {push.size} cage corners ({inside / push.size:.1%}) are on or inside "
+                   "the LOW (along its face normals): rays there start on or under its surface; push the cage out")
+    n_cage = np.cross(cage[good, 1] - cage[good, 0], cage[good, 2] - cage[good, 0])
+    turned = int(np.count_nonzero(np.einsum("fj,fj->f", n_cage, unit) < 0))
+    if turned:
+        out.append(f"{where}: {turned} of {len(unit)} cage faces face against the LOW's: its faces are not the "
+                   "LOW's in the same order and winding (a cage is the LOW with its vertices moved)")
+    far = float(np.median(np.linalg.norm(cage[good] - low[good], axis=2)))
+    if far > 0.25 * diag:
+        out.append(f"{where}: the cage's corners lie a median {far:.3g} from the LOW's (over a quarter of its "
+                   f"{diag:.3g} diagonal): it does not follow the LOW")
+    return out
+
+
+def _cage_corners(cage_path, low) -> tuple[np.ndarray, list[str]]:
+    """The cage's (F, 3, 3) corners, paired with ``low``'s faces, and :func:`cage_warnings` on them."""
     from bumptool.meshes import load_mesh
 
     cage = load_mesh(cage_path)
     if cage.face_count != low.face_count:
         raise BumptoolError(f"the cage has {cage.face_count} faces, the LOW {low.face_count}; a cage is the "
                             "LOW with its vertices moved (same faces)", cage_path)
-    return cage.positions[cage.faces]
+    corners = cage.positions[cage.faces]
+    return corners, cage_warnings(corners, low.positions[low.faces], os.fspath(cage_path))
 
 
 def _write_low(low, low_path, glb: Path, normal: str | None, *, unwrapped: bool) -> dict[str, Any]:
@@ -161,8 +201,9 @@ def bake_files(high_path, low_path, out_dir, options: BakeOptions = BAKE_DEFAULT
     low_in = load_mesh(low_path)
     seconds["read"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cage = None if cage_path is None else _cage_corners(cage_path, low_in)
+    cage, cage_lines = (None, []) if cage_path is None else _cage_corners(cage_path, low_in)
     low, info, warnings = prepare_low(low_in, unwrap=unwrap, size=int(size), path=low_path)
+    warnings = cage_lines + warnings
     seconds["prepare"] = time.perf_counter() - t0
     import dataclasses
 
@@ -188,8 +229,12 @@ def bake_files(high_path, low_path, out_dir, options: BakeOptions = BAKE_DEFAULT
     if st["texels_covered"] == 0:
         raise BumptoolError(f"the UV layout covers no texel of the {size} x {size} map in tile {name}, so "
                             "nothing was baked (check the UVs, or --uv-tile)", low_path)
+    reach = "the cage" if cage is not None else f"--max-distance {st['max_distance']:.6g}"
+    if st["texels_missed"] == st["texels_covered"]:
+        raise BumptoolError(f"no ray from the LOW reached HIGH within {reach}: none of the "
+                            f"{st['texels_covered']} texels was baked (check that HIGH and LOW overlap, or "
+                            "widen the reach)", high_path)
     if st["texels_missed"] > 0:
-        reach = "the cage" if cage is not None else f"--max-distance {st['max_distance']:.6g}"
         warnings.append(f"{high_path}: HIGH does not enclose LOW within {reach}: {st['miss_share']:.2%} of the "
                         f"baked texels ({st['texels_missed']} of {st['texels_covered']}) found no hit and took "
                         "their nearest neighbour's value (they are 0 in the mask)")
