@@ -16,8 +16,12 @@ from bumptool.errors import BumptoolError
 from bumptool.gpu.dds import dds_bytes, read_dds
 from bumptool.gpu.formats import FORMATS, full_level_count, level_bytes, level_sizes
 
-OIIO_FORMATS = ["bc1", "bc1-srgb", "bc3", "bc3-srgb", "bc4", "bc5", "bc7", "bc7-srgb", "rgba8", "rgba8-srgb", "r16"]
-"""Our formats OIIO's DDS reader opens (checked with OIIO 3.2: it refuses DXGI R8G8_UNORM and R8_UNORM)."""
+OIIO_FORMATS = list(FORMATS)
+"""Every format: OIIO's DDS reader opens them all (rg8 and r8 because they are written with the legacy
+luminance pixel formats; OIIO 3.2 refuses DXGI R8G8_UNORM and R8_UNORM in a DX10 header)."""
+LUMINANCE = {"r8": (0x20000, 8, (0xFF, 0, 0, 0)), "rg8": (0x20001, 16, (0xFF, 0, 0, 0xFF00))}
+"""The DDS_PIXELFORMAT (flags, RGB bit count, R/G/B/A masks) that DirectXTex writes for R8_UNORM (L8) and
+R8G8_UNORM (A8L8), which DirectX's DDSTextureLoader reads back as those DXGI formats."""
 
 
 def test_header_fields_as_texconv_writes_them():
@@ -49,7 +53,18 @@ def test_round_trip_every_format(fmt, size):
     levels = sample_levels(fmt, w, h, n)
     tex = read_dds(dds_bytes(levels, width=w, height=h, fmt=fmt))
     assert (tex.fmt, tex.width, tex.height, tex.levels) == (fmt, w, h, levels)
-    assert tex.metadata["dxgi_format"] == FORMATS[fmt].dxgi
+    assert tex.metadata["dxgi_format"] == (None if fmt in LUMINANCE else FORMATS[fmt].dxgi)
+
+
+@pytest.mark.parametrize("fmt", sorted(LUMINANCE))
+def test_luminance_formats_have_the_legacy_pixel_format(fmt):
+    """r8 and rg8: no DX10 header; DDS_PIXELFORMAT is L8 / A8L8; the levels follow the 128-byte header."""
+    levels = sample_levels(fmt, 6, 5, 3)
+    data = dds_bytes(levels, width=6, height=5, fmt=fmt)
+    flags, fourcc, bits, *masks = struct.unpack_from("<I4s5I", data, 80)
+    assert (flags, bits, tuple(masks)) == LUMINANCE[fmt] and fourcc == b"\0\0\0\0"
+    assert struct.unpack_from("<I", data, 20)[0] == 6 * FORMATS[fmt].block_bytes  # pitch of level 0
+    assert data[128:] == b"".join(levels)
 
 
 @pytest.mark.parametrize("fmt", OIIO_FORMATS)
