@@ -14,7 +14,8 @@ reader refuses DXGI R8_UNORM and R8G8_UNORM in a DX10 header. DirectX's DDSTextu
 load these masks as R8_UNORM and R8G8_UNORM; the payload is the same bytes either way.
 
 :func:`read_dds` also takes the legacy FourCC headers texconv writes without ``-dx10`` for our formats
-(``DXT1``, ``DXT5``, ``ATI1``/``BC4U``, ``ATI2``/``BC5U``) and the two luminance formats above. Anything else (a cube map, a volume, an array,
+(``DXT1``, ``DXT5``, ``ATI1``/``BC4U``, ``ATI2``/``BC5U``) and the two luminance formats above.
+Anything else (a cube map, a volume, an array,
 a format not in :data:`~bumptool.gpu.formats.FORMATS`, a size or level count out of range, missing or
 trailing bytes) is one :class:`~bumptool.errors.BumptoolError` line.
 """
