@@ -51,6 +51,26 @@ def test_cone_techniques_find_the_first_hit(technique, tilt, rng):
         assert got.fetches.mean() < relief.fetches.mean()
 
 
+@pytest.mark.parametrize("technique", ["cone", "relaxed-cone"])
+def test_search_stops_within_its_bracket_of_the_full_search(technique, rng):
+    """The binary search stops once its bracket is under CONE_SEARCH_TEXELS: every later halving picks a part of
+    that bracket, so the full search (cone_search_texels=0: all CONE_SEARCHES halvings) ends within that many
+    texels of it, and never with fewer fetches."""
+    from bumptool.preview.defaults import CONE_SEARCH_TEXELS, CONE_SEARCHES
+
+    depth = _walls()
+    uv, view = _rays(2000, 70.0, rng)
+    mode = "relaxed" if technique == "relaxed-cone" else "conservative"
+    cones = {technique: bake_preview_cone(depth, 0.05, mode)}
+    early = trace_rays(technique, depth, uv, view, scale=0.05, cones=cones)
+    full = trace_rays(technique, depth, uv, view, scale=0.05, cones=cones, cone_search_texels=0.0)
+    apart = np.hypot(*((early.uv[0] - full.uv[0]) * depth.shape[1]).T)
+    assert apart.max() <= CONE_SEARCH_TEXELS + 1e-6, apart.max()
+    saved = full.fetches[0] - early.fetches[0]
+    assert (saved >= 0).all() and (saved <= CONE_SEARCHES).all()
+    assert saved.mean() > 1.0  # it does stop early on most rays
+
+
 def test_cone_march_without_cone_help_still_ends_at_the_surface(rng):
     """A zero cone map (no step but the minimum) still reaches the hit: the minimum step and the search."""
     depth = _walls(48)

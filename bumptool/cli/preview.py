@@ -28,6 +28,7 @@ def _light(text: str) -> tuple[float, float, float]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from bumptool.names import ALPHA_MODES, NORMAL_CONVENTIONS, PREVIEW_TECHNIQUES, SHADINGS
     from bumptool.preview.defaults import (
+        CONE_SEARCH_TEXELS,
         CONE_SEARCHES,
         CONE_STEPS,
         DEFAULT_DISTANCE,
@@ -82,7 +83,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cone-steps", type=int, default=CONE_STEPS, metavar="N",
                    help=f"iteration cap of cone and relaxed-cone (default {CONE_STEPS})")
     p.add_argument("--cone-searches", type=int, default=CONE_SEARCHES, metavar="N",
-                   help=f"binary-search steps of relaxed-cone (default {CONE_SEARCHES}; --layers auto: from "
+                   help=f"most binary-search steps of cone and relaxed-cone, stopping once the bracket is "
+                        f"under {CONE_SEARCH_TEXELS:g} texel (default {CONE_SEARCHES}; --layers auto: under "
                         "--target-texels)")
     p.add_argument("--mesh", metavar="M",
                    help="render this mesh (OBJ/PLY/glTF/GLB with UVs; tangents computed if absent) "

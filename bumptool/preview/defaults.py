@@ -17,8 +17,14 @@ DEFAULT_TARGET_TEXELS = 0.5
 CONE_STEPS = 256
 """Iteration cap of the cone techniques' stepping loop (both); see docs/cone.md for the bench figures."""
 CONE_SEARCHES = 8
-"""Binary-search steps of relaxed-cone after the step that crossed the surface (``layers='auto'``: from
-the bracket's length in texels and ``target_texels``)."""
+"""Most binary-search steps of the cone techniques after the step that crossed the surface; they stop once
+the bracket is under :data:`CONE_SEARCH_TEXELS` (``layers='auto'``: under ``target_texels``, at most 24)."""
+CONE_SEARCH_TEXELS = 0.25
+"""Bracket length, in texels (horizontal, as the error is measured), under which the cone techniques' binary
+search stops. Measured (bench ``cone``, 512² texture, 256² image; relaxed-cone fetches a pixel, p99 in
+texels): against 8 fixed halvings, bricks 18.6 -> 11.5 at 70° (p99 0.000 -> 0.013) and 22.2 -> 15.1 at 80°
+(p99 0.033), pillars 41.3 -> 34.0 at 70° (p99 0.058) and 56.9 -> 49.8 at 80° (p99 0.076); the shares over a
+texel do not change. 0.125 costs one fetch more (p99 <= 0.03), 0.5 one less (p99 up to 0.16)."""
 
 CONE_MIN_TEXELS = 0.25
 """Shortest cone step, in texels along the ray (see :func:`bumptool.preview.techniques.cone_march`)."""

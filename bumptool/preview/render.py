@@ -23,7 +23,7 @@ from numba import njit
 
 from bumptool.names import CONE_TECHNIQUES
 from bumptool.preview import techniques as tq
-from bumptool.preview.defaults import CONE_MIN_TEXELS, CONE_SEARCHES, CONE_STEPS, SEED_LAYERS
+from bumptool.preview.defaults import CONE_MIN_TEXELS, CONE_SEARCH_TEXELS, CONE_SEARCHES, CONE_STEPS, SEED_LAYERS
 from bumptool.preview.reference import reference_hit
 from bumptool.preview.sampler import sample, sample3
 from bumptool.preview.shading import emboss_factor, light_factor, normalize3
@@ -71,7 +71,7 @@ class Textures:
 
 @njit(cache=True, nogil=True, fastmath=False)
 def _kernel(tech, depth, normals, diffuse, cone, uv0, view, light, mask, scale,
-            layer_mode, lo, hi, target, shading, cone_steps, cone_searches, cone_min_texels,
+            layer_mode, lo, hi, target, shading, cone_steps, cone_searches, cone_min_texels, cone_search_texels,
             out_rgba, out_uv, out_fetch, i0, i1):
     h, w = mask.shape
     dh, dw = depth.shape
@@ -131,8 +131,9 @@ def _kernel(tech, depth, normals, diffuse, cone, uv0, view, light, mask, scale,
                 texels_per_k = math.sqrt((ou * dw) ** 2 + (ov * dh) ** 2)
                 tr = texels_per_k / (scale * dw)
                 min_k = cone_min_texels / texels_per_k if texels_per_k > 0.0 else 1.0
-                searches = -1 if layer_mode == tq.M_AUTO else cone_searches
-                u, v, f = tq.cone_march(depth, cone, tu, tv, ou, ov, tr, cone_steps, searches, min_k, target,
+                searches = 24 if layer_mode == tq.M_AUTO else cone_searches
+                stop = target if layer_mode == tq.M_AUTO else cone_search_texels
+                u, v, f = tq.cone_march(depth, cone, tu, tv, ou, ov, tr, cone_steps, searches, min_k, stop,
                                         texels_per_k)
                 fetches += f
             elif tech == tq.T_REFERENCE:
@@ -194,16 +195,18 @@ def layer_rule(technique: str, layers: str | tuple[int, int]) -> tuple[int, floa
 def render_technique(technique: str, gbuf: GBuffer, tex: Textures, *, layers="seed",
                      target_texels: float = tq.DEFAULT_TARGET_TEXELS, shading: str = "seed",
                      cone_steps: int = CONE_STEPS, cone_searches: int = CONE_SEARCHES,
-                     cone_min_texels: float = CONE_MIN_TEXELS) -> Rendered:
+                     cone_min_texels: float = CONE_MIN_TEXELS,
+                     cone_search_texels: float = CONE_SEARCH_TEXELS) -> Rendered:
     """Run ``technique`` over every covered pixel of ``gbuf``.
 
     layers : 'seed' (the seed's per-technique rules), 'auto' (from the texels
         the ray crosses, for ``target_texels``), or a (MIN, MAX) pair used in
-        the seed's ``mix(MAX, MIN, |v.z|)``. For the cone techniques, 'auto' sets the binary-search
-        steps from the bracket's length and ``target_texels``.
-    cone_steps, cone_searches, cone_min_texels : the cone techniques' iteration cap, binary-search
-        steps and shortest step (texels along the ray). A cone technique reads ``tex.cones[technique]``,
-        baked there first if missing.
+        the seed's ``mix(MAX, MIN, |v.z|)``. For the cone techniques, 'auto' runs the binary search
+        until the bracket is under ``target_texels`` (at most 24 halvings).
+    cone_steps, cone_searches, cone_min_texels, cone_search_texels : the cone techniques' iteration cap,
+        most binary-search steps, shortest step (texels along the ray) and the bracket length (texels) at
+        which the search stops early (0: always ``cone_searches``). A cone technique reads
+        ``tex.cones[technique]``, baked there first if missing.
     Returns a :class:`Rendered`. Deterministic: each pixel is computed
     independently, so the thread count never changes a value.
     """
@@ -226,7 +229,8 @@ def render_technique(technique: str, gbuf: GBuffer, tex: Textures, *, layers="se
     args = (tech, np.ascontiguousarray(tex.depth, np.float32), np.ascontiguousarray(tex.normals, np.float32),
             np.ascontiguousarray(tex.diffuse, np.float32), np.ascontiguousarray(cone, np.float32), gbuf.uv,
             gbuf.view, gbuf.light, gbuf.mask, float(tex.scale), mode, lo, hi, float(target_texels),
-            SHADINGS.index(shading), int(cone_steps), int(cone_searches), float(cone_min_texels), rgba, uv, fetch)
+            SHADINGS.index(shading), int(cone_steps), int(cone_searches), float(cone_min_texels),
+            float(cone_search_texels), rgba, uv, fetch)
     run_bands(_kernel, args, h, chunk=4)
     return Rendered(rgba, uv, fetch, time.perf_counter() - t0)
 
@@ -249,7 +253,8 @@ def trace_rays(technique: str, depth: np.ndarray, uv: np.ndarray, view: np.ndarr
     uv : (N, 2) entry UVs; view : (N, 3) unit tangent-space vectors to the eye;
     light : (N, 3) unit vectors to the light (default +Z). normals default to
     +Z everywhere and diffuse to white. cones: as :attr:`Textures.cones`. ``render``: the keywords of
-    :func:`render_technique` (layers, target_texels, shading, cone_steps, cone_searches, cone_min_texels),
+    :func:`render_technique` (layers, target_texels, shading, cone_steps, cone_searches, cone_min_texels,
+    cone_search_texels),
     with its defaults. Returns a :class:`Rendered` of shape (1, N).
     """
     uv = np.ascontiguousarray(np.asarray(uv, np.float64).reshape(1, -1, 2))

@@ -14,6 +14,7 @@ from bumptool import progress
 from bumptool.errors import BumptoolError, UsageError
 from bumptool.names import CONE_TECHNIQUES, LAYERED_TECHNIQUES, PARALLAX_TECHNIQUES, SHADINGS
 from bumptool.preview.defaults import (
+    CONE_SEARCH_TEXELS,
     DEFAULT_DISTANCE,
     DEFAULT_LIGHT,
     MAX_SIZE,
@@ -173,6 +174,7 @@ def render_preview(out_dir, options: PreviewOptions = DEFAULTS) -> dict:
                 entry["cone_map"] = cone_info[name]
                 entry["cone_steps"] = cone_steps
                 entry["cone_searches"] = "auto" if layer_rule == "auto" else cone_searches
+                entry["cone_search_texels"] = target_texels if layer_rule == "auto" else CONE_SEARCH_TEXELS
             if name == "reference":
                 entry["error_texels"] = None
                 entry.pop("error_absent", None)

@@ -225,9 +225,10 @@ def cone_march(depth, cone, tu, tv, ou, ov, tr, steps, searches, min_k, target_t
     texels per texel of depth, and at least ``min_k`` (a fixed fraction of a texel along the ray: it
     ends the Zeno crawl of cone stepping beside walls, where cones are narrow). Stops under the
     surface or after ``steps`` steps. A crossing is bracketed between the last point above and the
-    first below: ``searches`` halvings (< 0: as many as take the bracket, ``texels_per_k`` texels per
-    unit of k, under ``target_texels``), then one secant step. One fetch per step (depth and cone are
-    one two-channel texel, as the papers pack them), one per halving. Returns (u, v, fetches).
+    first below: halvings until the bracket (``texels_per_k`` texels per unit of k) is under
+    ``target_texels`` texels, at most ``searches`` (``target_texels`` <= 0: exactly ``searches``), then
+    one secant step. One fetch per step (depth and cone are one two-channel texel, as the papers pack
+    them), one per halving. Returns (u, v, fetches).
     """
     k = 0.0
     ka = 0.0
@@ -252,9 +253,9 @@ def cone_march(depth, cone, tu, tv, ou, ov, tr, steps, searches, min_k, target_t
         return tu - k * ou, tv - k * ov, fetches
     kb = k
     n = searches
-    if n < 0:
+    if target_texels > 0.0:  # stop once the bracket is under target_texels (each halving halves it)
         length = (kb - ka) * texels_per_k
-        n = min(int(math.ceil(math.log2(length / target_texels))), 24) if length > target_texels else 0
+        n = min(int(math.ceil(math.log2(length / target_texels))), n) if length > target_texels else 0
     for _ in range(n):
         km = 0.5 * (ka + kb)
         gm = sample(depth, tu - km * ou, tv - km * ov) - km
