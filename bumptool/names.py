@@ -107,6 +107,8 @@ BENCH_SUBJECTS = ("normal", "io", "tangents", "unwrap", "parallax", "cone", "bui
 
 CONE_MODES = ("conservative", "relaxed")
 """Cone maps ``bumptool cone`` bakes: Dummer's conservative cones, or relaxed cones (Policarpo & Oliveira)."""
+CONE_TECHNIQUE_MODE = {"cone": "conservative", "relaxed-cone": "relaxed"}
+"""Cone technique -> the :data:`CONE_MODES` map it steps by (the preview, scene builds)."""
 CONE_BITS = (8, 16)
 """Bits of a stored cone map (integer codes only)."""
 

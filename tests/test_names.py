@@ -18,6 +18,7 @@ from bumptool.names import (
     BENCH_SUBJECTS,
     CHANNEL_CHOICES,
     CHANNELS,
+    CONE_MODES,
     EDGE_MODES,
     HEIGHT_TECHNIQUES,
     KERNELS,
@@ -77,6 +78,8 @@ def test_technique_lists_come_from_the_table():
     assert set(NORMAL_MAP_TECHNIQUES) == {n for n, f, _ in TECHNIQUE_TABLE if f in ("normal",) + shifting}
     assert set(HEIGHT_TECHNIQUES) == {n for n, f, _ in TECHNIQUE_TABLE if f in ("height",) + shifting}
     assert CHANNEL_CHOICES == ("auto",) + CHANNELS
+    assert tuple(names.CONE_TECHNIQUE_MODE) == names.CONE_TECHNIQUES  # each cone technique steps by one mode
+    assert sorted(names.CONE_TECHNIQUE_MODE.values()) == sorted(CONE_MODES)
     assert set(MESH_OUTPUT_SUFFIXES) <= set(MESH_SUFFIXES)
 
 
@@ -140,7 +143,8 @@ def test_scene_schema_uses_the_names():
     from bumptool.pipeline import scene
 
     expected = {"technique": TECHNIQUES, "kernel": KERNELS, "edges": EDGE_MODES, "convention": NORMAL_CONVENTIONS,
-                "alpha": ALPHA_MODES, "unwrap": UNWRAP_MODES, "weighting": WEIGHTINGS, "channel": CHANNEL_CHOICES}
+                "alpha": ALPHA_MODES, "unwrap": UNWRAP_MODES, "weighting": WEIGHTINGS, "channel": CHANNEL_CHOICES,
+                "cone": CONE_MODES}
     seen = set()
     for table in (scene._DEFAULT_KEYS, scene._MATERIAL_KEYS, scene._MESH_KEYS):
         for key, (kind, choices) in table.items():

@@ -7,6 +7,9 @@ Rules (docs/scene.md):
   bring its own (``normal = "..."`` is used as it is);
 * a packed normal + depth texture (``textures/<m>_packed.png``) only for the
   parallax techniques;
+* a cone map (``textures/<m>_cone.png``) only for a material with ``cone = "conservative" | "relaxed"``,
+  baked from its height (or depth) map as ``bumptool cone`` bakes it; the preview steps by it when it
+  renders the cone technique of that mode (the other cone technique's map is baked on the fly);
 * previews (``previews/<m>/<technique>.png``) only for the technique in use,
   every technique the material's inputs allow with ``previews = "all"``, none
   with ``"none"``;
@@ -30,6 +33,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bumptool.names import CONE_TECHNIQUE_MODE as TECHNIQUE_MODE
+from bumptool.names import CONE_TECHNIQUES
 from bumptool.pipeline.scene import (
     HEIGHT_TECHNIQUES,
     NORMAL_MAP_TECHNIQUES,
@@ -40,7 +45,7 @@ from bumptool.pipeline.scene import (
     check_outputs,
 )
 
-STEP_KINDS = ("normal", "pack", "preview", "gltf", "bake", "gpu")
+STEP_KINDS = ("normal", "pack", "cone", "preview", "gltf", "bake", "gpu")
 BAKE_MAPS_BUILT = ("normal", "height")
 """What a bake step writes besides ``low.glb`` (``baked/<mesh>/``); the glTF takes the normal map."""
 
@@ -170,6 +175,7 @@ def _plan_material(plan: Plan, m: Material, mode: str, owners: list[tuple[str, s
     else:
         plan.skip(f"packed texture for material {m.name!r}", f"technique {t!r} is not a parallax technique")
     _plan_gpu(plan, m, owners)
+    _plan_cone(plan, m, owners)
     techniques = preview_techniques(m, mode)
     if not techniques:
         reason = "previews = none" if mode == "none" else "the material sets previews = false"
@@ -189,12 +195,13 @@ def _plan_material(plan: Plan, m: Material, mode: str, owners: list[tuple[str, s
             inputs["normal"] = str(m.normal)
         elif f"normal:{m.name}" in plan.by_id():
             deps["normal"] = f"normal:{m.name}"
+    notes = _preview_cone(m, techniques, deps)
     outputs = [f"{folder}/{x}.png" for x in techniques]
     plan.steps.append(Step(
         id=f"preview:{m.name}", kind="preview", owner=owner, inputs=inputs, deps=deps, outputs=outputs, folder=folder,
         options=_preview_options(plan, m, techniques, packed="packed" in deps),
         why=(f"preview of technique {m.technique!r}, the one in use" if mode == "used"
-             else "previews = all: every technique its inputs allow")))
+             else "previews = all: every technique its inputs allow"), notes=notes))
     for rel in outputs:
         owners.append((rel, owner))
 
@@ -228,6 +235,45 @@ def _plan_gpu(plan: Plan, m: Material, owners: list[tuple[str, str]]) -> None:
                           f"but technique {m.technique!r} gives this material none")
         plan.steps.append(step)
         owners.append((rel, owner))
+
+
+def _plan_cone(plan: Plan, m: Material, owners: list[tuple[str, str]]) -> None:
+    """``cone:<m>`` writes ``textures/<m>_cone.png`` for ``cone = MODE``: ``bumptool cone HEIGHT --MODE --depth S``.
+
+    Its options are those of the command: the material's depth S, edges, channel, bits (8 unless the
+    material sets 16) and whether the map is read as a depth (a depth map, or ``invert``).
+    """
+    if m.cone is None:
+        if m.technique in CONE_TECHNIQUES:
+            plan.skip(f"cone map for material {m.name!r}",
+                      "no cone key: the preview bakes the cone map it steps by on the fly")
+        return
+    owner = f"materials.{m.name}"
+    rel = f"textures/{m.name}_cone.png"
+    plan.steps.append(Step(
+        id=f"cone:{m.name}", kind="cone", owner=owner, inputs={"height": _source(m)}, outputs=[rel],
+        options={"mode": m.cone, "depth": m.depth, "edges": m.edges, "channel": m.channel, "bits": m.bits or 8,
+                 "invert": bool(m.invert) != bool(m.height_is_depth)},
+        why=f"cone = {m.cone!r}: the {m.cone} cone map of {Path(_source(m)).name} at depth {m.depth:g}"))
+    owners.append((rel, owner))
+
+
+def _preview_cone(m: Material, techniques, deps: dict[str, str]) -> dict[str, str]:
+    """Feed the material's cone map to its preview (role ``cone``) when a previewed technique steps by its mode.
+
+    Returns the step's notes: where each previewed cone technique's map comes from.
+    """
+    cone_techniques = [t for t in techniques if t in CONE_TECHNIQUES]
+    if not cone_techniques:
+        return {}
+    served = [t for t in cone_techniques if m.cone is not None and TECHNIQUE_MODE[t] == m.cone]
+    if served:
+        deps["cone"] = f"cone:{m.name}"
+    why = [f"{t} steps by textures/{m.name}_cone.png (cone:{m.name})" if t in served
+           else f"{t} bakes its {TECHNIQUE_MODE[t]} map on the fly"
+           + (f" (the material's cone map is {m.cone})" if m.cone else " (no cone key)")
+           for t in cone_techniques]
+    return {"cone map": "; ".join(why)}
 
 
 def _preview_options(plan: Plan, m: Material, techniques, *, packed: bool) -> dict[str, Any]:

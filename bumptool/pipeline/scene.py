@@ -31,6 +31,7 @@ from bumptool.names import (  # noqa: F401 (re-exported)
     ALPHA_MODES,
     CHANNEL_CHOICES,
     COMPRESS_FORMATS,
+    CONE_MODES,
     EDGE_MODES,
     HEIGHT_TECHNIQUES,
     KERNELS,
@@ -91,6 +92,7 @@ _MATERIAL_KEYS: dict[str, tuple[str, Any]] = {
     "bits": ("bits", None),
     "previews": ("bool", None),
     "gpu": ("gpu", None),
+    "cone": ("str", CONE_MODES),
 }
 _MESH_KEYS: dict[str, tuple[str, Any]] = {
     "source": ("path", None),
@@ -143,6 +145,8 @@ class Material:
     previews: bool | None = None
     gpu: tuple[str, ...] = ()
     """GPU files asked for, each ``[normal/|packed/]FORMAT.ktx2|dds`` (:func:`parse_gpu_entry`)."""
+    cone: str | None = None
+    """A cone map to write (``textures/<m>_cone.png``): a :data:`bumptool.names.CONE_MODES` name, or None."""
     line: int = 0
 
 
@@ -361,7 +365,7 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
             invert=vals.get("invert", False), channel=vals.get("channel", "auto"),
             convention=vals.get("convention", defaults.convention), alpha=vals.get("alpha", defaults.alpha),
             bits=vals.get("bits", defaults.bits), previews=vals.get("previews"), gpu=vals.get("gpu", ()),
-            line=ck.line_of(key),
+            cone=vals.get("cone"), line=ck.line_of(key),
         )
         if technique in HEIGHT_TECHNIQUES and m.height is None:
             ck.error(key + ("technique",),
@@ -369,6 +373,9 @@ def parse_scene(data: dict, *, text: str = "", path: Path = Path("scene.toml")) 
         elif technique == "normal" and m.height is None and m.normal is None:
             ck.error(key + ("technique",),
                      """technique 'normal' needs a normal map (normal = "...") or a height map (height = "...")""")
+        if m.cone is not None and m.height is None:
+            ck.error(key + ("cone",), f'cone = {m.cone!r} bakes the cone map from the relief: the material needs '
+                     'a height map (height = "...") or a depth map (depth = "...")')
         scene.materials[name] = m
 
     raw_meshes = _table(ck, ("meshes",), data.get("meshes", {}))

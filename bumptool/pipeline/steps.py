@@ -8,9 +8,10 @@ operations it calls inside the function and must be picklable by name.
 
 * normal  -> :func:`bumptool.textures.make_normal_map`
 * pack    -> :func:`bumptool.textures.make_packed`
+* cone    -> :func:`bumptool.cone_files.make_cone_map` (the bytes ``bumptool cone`` writes)
 * preview -> :func:`bumptool.preview.render_preview`. The preview's own
   ``report.json`` holds timings, so it is not kept: its content is in
-  ``build-report.json``.
+  ``build-report.json``. A ``cone`` input is passed as ``preview --cone``.
 
 Every step writes into its own work folder (``spec["outputs"]`` and
 ``spec["folder"]`` point there); the runner checks each file and only then
@@ -26,12 +27,13 @@ is rebuilt.
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
 # gltf 2: stored tangents kept when good; 3: bump/emboss heights; preview 2: W:H surface, sheet cells fit labels;
 # preview 3: heat maps with a colour bar on the sheet, 384 px tiles, "—" where nothing is measured
-ALGORITHMS = {"normal": 1, "pack": 1, "preview": 3, "gltf": 3, "bake": 1, "gpu": 1}
+ALGORITHMS = {"normal": 1, "pack": 1, "cone": 1, "preview": 3, "gltf": 3, "bake": 1, "gpu": 1}
 """Per-kind algorithm versions; part of every step key."""
 
 PREVIEW_DROPPED = ("report.json",)
@@ -64,6 +66,16 @@ def pack_step(spec: dict) -> dict:
     return make_packed(spec["inputs"]["height"], spec["outputs"][0], PackOptions(
         normal_path=spec["inputs"].get("normal"), alpha=o["alpha"], convention=o["convention"], bits=o["bits"],
         **_relief_kwargs(o)))
+
+
+def cone_step(spec: dict) -> dict:
+    """Write ``textures/<material>_cone.png``: ``bumptool cone HEIGHT --<mode> --depth S`` with the material's
+    edges, channel, bits and ``--invert`` for a depth map (white = deep)."""
+    from bumptool.cone_files import make_cone_map
+
+    o = spec["options"]
+    return make_cone_map(spec["inputs"]["height"], spec["outputs"][0], mode=o["mode"], depth=o["depth"],
+                         edges=o["edges"], invert=o["invert"], bits=o["bits"], channel=o["channel"], make_dirs=True)
 
 
 def _flat_height(path: Path, like: str | None) -> None:
@@ -104,6 +116,8 @@ def preview_step(spec: dict) -> dict:
         scratch.mkdir()
         kw: dict = {"diffuse": inp.get("diffuse"), "techniques": tuple(o["techniques"]), "size": o["size"],
                     "tilt": o["tilt"], "convention": o["convention"]}
+        if "cone" in inp:
+            kw["cone"] = inp["cone"]
         if "packed" in inp:
             kw["packed"] = inp["packed"]
         else:
@@ -124,6 +138,11 @@ def preview_step(spec: dict) -> dict:
     result = dict(result)
     result["outputs"] = sorted(str(p) for p in final.iterdir() if p.is_file())
     result.pop("textures", None)  # names scratch files
+    if "cone" in inp:  # the cone map is one of the build's outputs: named as in the report's outputs
+        rel = Path(os.path.relpath(inp["cone"], spec.get("out_dir") or ".")).as_posix()
+        for entry in result.get("techniques", {}).values():
+            if entry.get("cone_map", {}).get("source") == str(inp["cone"]):
+                entry["cone_map"] = {**entry["cone_map"], "source": rel}
     return result
 
 
@@ -169,6 +188,6 @@ def gpu_step(spec: dict) -> dict:
                             CompressOptions(fmt=o["format"], mips=o["mips"], quality=o["quality"]))
 
 
-STEP_FUNCTIONS = {"normal": normal_step, "pack": pack_step, "preview": preview_step, "gltf": gltf_step,
-                  "bake": bake_step, "gpu": gpu_step}
+STEP_FUNCTIONS = {"normal": normal_step, "pack": pack_step, "cone": cone_step, "preview": preview_step,
+                  "gltf": gltf_step, "bake": bake_step, "gpu": gpu_step}
 """kind -> step function; the runner's default."""

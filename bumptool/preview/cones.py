@@ -13,9 +13,7 @@ import time
 import numpy as np
 
 from bumptool.errors import BumptoolError
-
-TECHNIQUE_MODE = {"cone": "conservative", "relaxed-cone": "relaxed"}
-"""Cone technique -> the cone map it steps by."""
+from bumptool.names import CONE_TECHNIQUE_MODE as TECHNIQUE_MODE
 
 
 def bake_preview_cone(depth: np.ndarray, scale: float, mode: str) -> np.ndarray:
