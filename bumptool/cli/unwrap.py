@@ -67,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
         done = [res["unwrap"]] if res.get("unwrap") is not None else []
         done += [p["unwrap"] for p in res.get("primitives", []) if p.get("unwrapped")]
         head = f"wrote {', '.join(report.outputs)}"
-        return _summary(head, done) if done else f"{head}: nothing unwrapped (the UVs were kept; --force replaces them)"
+        reused = sum(1 for p in res.get("primitives", []) if p.get("charted_like"))
+        if not done:
+            return f"{head}: nothing unwrapped (the UVs were kept; --force replaces them)"
+        return _summary(head, done, reused)
 
     return run_files(args, "unwrap", args.inputs, args.output, work, summary=summary,
                      default_output=lambda i: str(Path(i).with_name(Path(i).stem + "_uv.glb")))
@@ -85,8 +88,9 @@ def _draw_layout(mesh_path: str, png_path: str, size: int) -> str:
     return png_path
 
 
-def _summary(inp: str, done: list[dict]) -> str:
-    """One line for a file: its unwrap, or all of its primitives' unwraps together (each its own square)."""
+def _summary(inp: str, done: list[dict], reused: int = 0) -> str:
+    """One line for a file: its unwrap, or all of its primitives' unwraps together (each its own square;
+    ``reused`` of them took the UVs of an earlier primitive of the same geometry)."""
     if len(done) == 1:
         r = done[0]
         return (f"{inp}: {r['charts']} charts, {r['atlases']} atlas, coverage {r['coverage']:.1%} of the square "
@@ -96,7 +100,8 @@ def _summary(inp: str, done: list[dict]) -> str:
                 f"{r['seconds']:.2f} s")
     cover = [r["coverage"] for r in done]
     packers = sorted({r["options"]["packer"] for r in done})
-    return (f"{inp}: {len(done)} primitives, each its own square: {sum(r['charts'] for r in done)} charts, "
+    same = f" ({reused} repeat an earlier one's geometry and share its UVs)" if reused else ""
+    return (f"{inp}: {len(done)} primitives, each its own square{same}: {sum(r['charts'] for r in done)} charts, "
             f"coverage {min(cover):.1%}-{max(cover):.1%} (packed by {', '.join(packers)}), "
             f"stretch L2 <= {max(r['stretch_l2'] for r in done):.4f} Linf <= "
             f"{max(r['stretch_linf'] for r in done):.3f}, flipped {sum(r['flipped'] for r in done)}, "

@@ -63,7 +63,7 @@ def edit_gltf_file(in_path, out_path, job: MeshJob) -> dict[str, Any]:
 
     Returns a JSON-safe dict: outputs, warnings, primitives (one entry per
     primitive: mesh, primitive, tangents, tangents_reason, unwrapped,
-    unwrap_reason, split_vertices, ...), tangents / tangents_reason (the
+    unwrap_reason, split_vertices, charted_like, ...), tangents / tangents_reason (the
     document's summary), unwrapped (any primitive), materials (count),
     materials_changed, images_added, relief (the extras record, if any).
     """
@@ -125,6 +125,8 @@ def edit_gltf_file(in_path, out_path, job: MeshJob) -> dict[str, Any]:
                 entry[k] = t[k]
         if u["unwrapped"]:
             entry["unwrap"] = u["unwrap"]
+        if "charted_like" in u:
+            entry["charted_like"] = u["charted_like"]
         prims.append(entry)
     tangents, reason = summary(tan_reports)
     unwrapped = bool(changed)

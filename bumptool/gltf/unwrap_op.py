@@ -7,6 +7,13 @@ UVs are replaced only with ``force``, and then with a warning. The unwrap
 splits vertices along chart seams; every attribute and morph target of the
 primitive is re-indexed with them (:func:`bumptool.gltf.edit.split_primitive`).
 Geometry stays in mesh space; a mesh used by several nodes is unwrapped once.
+
+Repeated geometry is charted once (:func:`repeat_of`): a primitive whose
+triangles are the same index triples as an earlier one's and whose positions
+(and normals) are the same up to a translation, within
+:data:`REPEAT_TOLERANCE`, takes the earlier one's UVs and seams (the first in
+document order is charted); its report says ``charted_like`` and its
+measures (flips, stretch) are its own.
 """
 
 from __future__ import annotations
@@ -19,6 +26,51 @@ import numpy as np
 from bumptool.errors import BumptoolError
 from bumptool.forked import run_forked
 from bumptool.gltf.tangents_op import TRIANGLE_MODES
+
+REPEAT_TOLERANCE = 1e-5
+"""Repeated geometry: the largest difference of a position, after the two primitives' mean positions are
+made to coincide, as a fraction of the earlier primitive's bounding-box diagonal (normals: of their unit
+length). float32 positions translated by 10x a primitive's size differ by about 1e-6 of it."""
+
+
+def repeat_of(meshes: list) -> list[int | None]:
+    """For each mesh (:class:`~bumptool.triangle_mesh.Mesh`, in document order), the index of the first
+    earlier mesh it repeats, or None (it is charted itself).
+
+    A mesh repeats an earlier one when their faces are the same (T, 3) index arrays, their vertex counts
+    are equal, and their positions, each minus its mean, and their normals (both or neither) differ by
+    at most :data:`REPEAT_TOLERANCE` (positions: of the earlier one's bounding-box diagonal). Only a mesh
+    that is charted itself is compared against, so the answer depends on the order only.
+    """
+    import hashlib
+
+    firsts: dict[tuple, list[int]] = {}
+    out: list[int | None] = []
+    for k, mesh in enumerate(meshes):
+        faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        key = (faces.shape, len(mesh.positions), mesh.normals is None, hashlib.blake2b(faces.tobytes()).digest())
+        found = next((j for j in firsts.get(key, []) if _same_shape(meshes[j], mesh)
+                      and np.array_equal(meshes[j].faces, mesh.faces)), None)
+        if found is None:
+            firsts.setdefault(key, []).append(k)
+        out.append(found)
+    return out
+
+
+def _same_shape(a, b) -> bool:
+    """Positions equal up to a translation, and normals equal, within REPEAT_TOLERANCE (see repeat_of)."""
+    pa, pb = np.asarray(a.positions, dtype=np.float64), np.asarray(b.positions, dtype=np.float64)
+    if not len(pa):
+        return not len(pb)
+    diag = float(np.linalg.norm(np.ptp(pa, axis=0)))
+    if not np.isfinite(diag) or diag <= 0:
+        return False
+    if np.abs((pa - pa.mean(axis=0)) - (pb - pb.mean(axis=0))).max() > REPEAT_TOLERANCE * diag:
+        return False
+    if a.normals is None:
+        return True
+    na, nb = np.asarray(a.normals, dtype=np.float64), np.asarray(b.normals, dtype=np.float64)
+    return bool(np.abs(na - nb).max(initial=0.0) <= REPEAT_TOLERANCE)
 
 
 def texture_sets(material: dict) -> set[int]:
@@ -73,7 +125,8 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
     Report: mesh, primitive, unwrapped (bool), reason, and for unwrapped ones
     unwrap (xatlas report), vertices_in, vertices_out, split_vertices (output
     vertices beyond the input vertices the triangles use; vertices no triangle
-    uses are dropped).
+    uses are dropped), and ``charted_like`` ({"mesh", "primitive"}) for one
+    that took an earlier primitive's UVs (:func:`repeat_of`).
     """
     from bumptool.conventions import uv_to_gltf
     from bumptool.gltf.compression import decode_compressed, is_compressed
@@ -116,27 +169,38 @@ def add_uvs(doc, *, mode: str = "auto", command: bool = False, source: str | Non
             pos = doc.accessor(attrs["POSITION"]).astype(np.float64)
             nrm = doc.accessor(attrs["NORMAL"]).astype(np.float64) if "NORMAL" in attrs else None
             todo.append((mi, pi, prim, rep, has, tri, len(pos), Mesh(pos, tri, nrm, source=src)))
-    # every primitive's unwrap in one parallel pass (each its own atlas; the result does not depend on it)
-    jobs = [(t[-1], options or {}) for t in todo]
+    # every primitive's unwrap in one parallel pass (each its own atlas; the result does not depend on it);
+    # a primitive that repeats an earlier one's geometry takes its UVs (repeat_of)
+    like = repeat_of([t[-1] for t in todo])
+    charted = [k for k, first in enumerate(like) if first is None]
+    jobs = [(todo[k][-1], options or {}) for k in charted]
     if len(jobs) > 1:
         results = run_forked(_unwrap_or_error, jobs, workers=os.cpu_count() or 1, source=src, crashed="xatlas",
                              label="unwrap: primitives")
     else:
         results = [_unwrap_or_error(*job) for job in jobs]
-    for (mi, pi, prim, rep, has, tri, n_pos, _), result in zip(todo, results, strict=True):
-        at = f"mesh {mi} primitive {pi}"  # errors name the file once (their path), warnings carry it
-        where = f"{src}: {at}"
+    layouts: dict[int, tuple] = {}  # charted todo index -> (source map, triangles, UVs v up, report)
+    for k, result in zip(charted, results, strict=True):
+        mi, pi, _, _, _, tri, _, _ = todo[k]
         if isinstance(result, BumptoolError):
-            raise BumptoolError(f"{at}: {result.message}", src) from None
+            raise BumptoolError(f"mesh {mi} primitive {pi}: {result.message}", src) from None
         out, report = result
         source_map = source_from_corners(tri, out.faces, out.vertex_count)
         keep, source_map, triangles = compact_vertices(source_map, out.faces)
-        uv = uv_to_gltf(out.uvs[keep]).astype(np.float32)
+        uv = out.uvs[keep]
         if not np.isfinite(uv).all():
-            raise BumptoolError(f"{at}: the unwrap gave non-finite UVs", src)
+            raise BumptoolError(f"mesh {mi} primitive {pi}: the unwrap gave non-finite UVs", src)
+        layouts[k] = (source_map, triangles, uv, report)
+    for k, (mi, pi, prim, rep, has, tri, n_pos, mesh) in enumerate(todo):
+        first = like[k]
+        source_map, triangles, uv, report = layouts[k if first is None else first]
+        if first is not None:
+            report = _reused_report(report, mesh.positions[source_map], uv, triangles)
+            rep["charted_like"] = {"mesh": todo[first][0], "primitive": todo[first][1]}
         if has:
-            rep["warnings"].append(f"{where}: --force: its own UVs (TEXCOORD_0) were replaced by the unwrap")
-        split_primitive(doc, prim, source_map, triangles, {"TEXCOORD_0": uv})
+            rep["warnings"].append(f"{src}: mesh {mi} primitive {pi}: --force: its own UVs (TEXCOORD_0) were "
+                                   "replaced by the unwrap")
+        split_primitive(doc, prim, source_map, triangles, {"TEXCOORD_0": uv_to_gltf(uv).astype(np.float32)})
         changed.add((mi, pi))
         if mode == "force":
             why = "forced"
@@ -171,6 +235,16 @@ def _per_primitive_warnings(reports: list[dict[str, Any]], src: str) -> list[str
             more = ", ..." if len(hit) > 3 else ""
             out.append(f"{src}: {len(hit)} primitives: {total} {what} in all ({first}{more})")
     return out
+
+
+def _reused_report(report: dict, positions: np.ndarray, uv: np.ndarray, triangles: np.ndarray) -> dict:
+    """The charted primitive's unwrap report for a primitive that took its UVs: its own flips and stretch
+    (over its own positions), no seconds of its own."""
+    from bumptool.uv_measures import uv_stats
+
+    stats = uv_stats(positions, uv, triangles)
+    return {**report, **{key: stats[key] for key in ("flipped", "zero_area", "stretch_l2", "stretch_linf")},
+            "seconds": 0.0, "seconds_chart": 0.0, "seconds_pack": 0.0}
 
 
 def _unwrap_or_error(mesh, options: dict):
