@@ -15,8 +15,8 @@ at depth scale S):
 
 The bake (``s`` = 1 / ratio, the steepest slope the cone must clear):
 
-1. **Near disc, exact.** Every texel q with |q - p| < R (``radius``, default 8) is visited along the
-   primitive lattice rays of the disc (about pi·R² ≈ 200 texels): the largest slope (conservative) and the
+1. **Near disc, exact.** Every texel q with |q - p| < R (``radius``, default 5) is visited along the
+   primitive lattice rays of the disc (about pi·R² ≈ 80 texels): the largest slope (conservative) and the
    largest non-record slope (relaxed), O(R²·N²).
 2. **Far, by depth levels.** The depth range is cut into L equal levels (``levels``, default 32). For
    each level one exact 2-D Euclidean distance transform gives d_l(p), the distance to the level's
@@ -56,7 +56,11 @@ RELAXED_WIDENING = 1.5
 """A relaxed cone is at most this many times as wide as the conservative one. The relaxed definition holds
 for rays from the top through the apex; a cone step starts on the axis at any depth, and on the bilinear
 surface between texel centres. Measured on sharp 3×3 pillars at 70° (512², bench ``cone``): uncapped,
-2.1 % of pixels were over a texel off (p99 49 texels); capped at 1.5, 0.18 % (p99 0) for 3 % more fetches."""
+2.1 % of pixels were over a texel off (p99 49 texels); capped at 1.5, 0.18 % (p99 0) for 3 % more fetches.
+With the search stopping at a quarter texel (512², 256² image), a cap of 2 saves 1-2 % of the fetches
+(pillars 34.0 -> 33.5 at 70°, 49.8 -> 49.0 at 80°) and raises the pillars' share over a texel
+(0.19 -> 0.27 % at 70°, 0.35 -> 0.54 % at 80°), 3 takes it past relief's; a near disc of radius 8 instead of
+5 saves under 1 %."""
 DEFAULT_LEVELS = 32
 """Depth levels of the far bound (one distance transform each)."""
 DEFAULT_RADIUS = 5.0
