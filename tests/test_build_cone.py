@@ -205,3 +205,19 @@ def test_cone_without_a_relief_is_one_line(cli, tmp_path):
     assert r.err.startswith(f"bumptool: error: {scene}: line 4: materials.metal.cone: ")
     assert "needs a height map" in r.err
     assert not (tmp_path / "out").exists()
+
+
+def test_sample_scene_writes_each_cone_map_once():
+    """samples/scene.toml: bricks_cone and sine_relaxed_cone each get a cone step their preview steps by."""
+    from bumptool.names import CONE_TECHNIQUE_MODE
+    from bumptool.pipeline.plan import make_plan
+    from bumptool.pipeline.scene import load_scene
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "samples" / "scene.toml")
+    steps = make_plan(scene, Path("/nonexistent/out")).by_id()
+    cones = {sid for sid in steps if sid.startswith("cone:")}
+    assert cones == {f"cone:{m.name}" for m in scene.materials.values() if m.technique in CONE_TECHNIQUE_MODE}
+    for sid in cones:
+        m = scene.materials[sid[5:]]
+        assert steps[sid].options["mode"] == m.cone == CONE_TECHNIQUE_MODE[m.technique]
+        assert steps[f"preview:{m.name}"].deps["cone"] == sid
