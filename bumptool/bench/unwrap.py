@@ -19,11 +19,28 @@ Two kinds of rows, both measured in the same run:
   turns (script, fast, balanced, max, script, ...) so that a change of load falls on all alike.
   ``ratio`` = bumptool's time / the script's.
 
-* **many primitives** (series "many primitives, whole process"): a generated GLB of the shape of
-  the Khronos MetalRoughSpheresNoTextures (issue 22: 123 primitives, 1.0 M triangles, 7 mm across;
-  :func:`many_primitives_scene`), ``bumptool unwrap`` against the plain script on the merged mesh,
-  best of :data:`WHOLE_PROCESS_REPEATS`. Speed rows (no ``error``); ``flipped`` and ``nan_uvs``
-  over every primitive, ``summary_lines`` the lines bumptool printed on stdout.
+* **many primitives** (series "many primitives, 1 m, whole process" and "many primitives, 7 mm,
+  whole process"): a generated GLB of the shape of the Khronos MetalRoughSpheresNoTextures (issue 22:
+  123 identical UV spheres, one primitive each, 1.09 M triangles; :func:`many_primitives_scene`),
+  ``bumptool unwrap`` against the plain script on the merged mesh, best of 2 run in turns, at two sizes:
+
+  - **1 m across**: the row the goal is judged on (``goal_ratio``: bumptool at most half of the
+    script's time). At this size xatlas really charts the merged mesh (7231 charts in a 1194 x 1197
+    atlas, 23 s of ``generate`` on this 2-core machine).
+  - **7 mm across**, the asset's real size: xatlas's tolerances are absolute (it drops faces of area
+    below FLT_EPSILON), so it charts nothing: ``chart_count`` 0, a 0 x 0 atlas, and the script writes
+    NaN for every UV, in about 3 s. A time against that is a time against a failure, so the bumptool
+    row there has no ``ratio``; it shows that bumptool (which divides by
+    :func:`bumptool.unwrap.model_scale` first) unwraps the millimetre asset.
+
+  Both sides' outputs are measured, not assumed. Script rows: ``charts`` (connected UV pieces of
+  the OBJ it wrote, corners of one position and UV joined: each is one of xatlas's charts; 7231 at 1 m,
+  what ``Atlas.chart_count`` gives on the merged mesh), ``made_atlas`` (some UV triangle has a finite,
+  non-zero area), ``nan_uvs`` (non-finite UV components), ``flipped`` and ``coverage`` of its finite
+  triangles. bumptool rows: ``flipped`` and ``nan_uvs`` over every primitive, ``summary_lines`` (the
+  lines it printed on stdout), ``charted_primitives`` (those not ``charted_like`` another: the
+  spheres repeat, so one is charted; :func:`bumptool.gltf.unwrap_op.repeat_of`), ``peer_made_atlas``
+  and ``same_bytes_again`` (a second run, with ``--json``, wrote the same bytes).
 
 ``error`` = 1 - coverage, where coverage is the share of the unit UV square
 that the UV triangles cover as written. For xatlas's own UVs (normalised
@@ -35,6 +52,7 @@ isometric; :func:`bumptool.uv_measures.uv_stats`).
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -286,40 +304,96 @@ def _glb_layout(path: Path) -> dict:
     return {"flipped": flipped, "nan_uvs": nan}
 
 
+MANY_PRIMITIVE_SIZES = {"1 m": 1.0, "7 mm": 0.007}
+"""Across (model units, metres) of the many-primitive asset per row series: the judged one first."""
+MANY_PRIMITIVES_GOAL = 0.5
+"""Issue 22: bumptool's time at most this share of the plain script's, where the script makes an atlas."""
+
+
+def _plain_obj_layout(path: Path) -> dict:
+    """What the plain script wrote (an OBJ with one ``vt`` per ``v``, xatlas's charts split at seams):
+    charts, made_atlas, nan_uvs, flipped and coverage (of its finite UV triangles)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from bumptool.uv_measures import UV_ZERO_AREA, uv_coverage, uv_stats
+
+    lines = path.read_text(encoding="utf-8").splitlines()
+
+    def numbers(prefix: str, dtype) -> np.ndarray:
+        body = " ".join(line[len(prefix):] for line in lines if line.startswith(prefix))
+        return np.array(body.replace("/", " ").split(), dtype=dtype)
+
+    positions = numbers("v ", np.float64).reshape(-1, 3)
+    uv = numbers("vt ", np.float64).reshape(-1, 2)
+    faces = numbers("f ", np.int64).reshape(-1, 3, 2)[:, :, 1] - 1  # v/vt: the UV corners
+    nan = int(np.count_nonzero(~np.isfinite(uv)))
+    finite = faces[np.isfinite(uv[faces]).all(axis=(1, 2))]
+    area = uv_coverage(uv, finite) if len(finite) else 0.0
+    out = {"charts": 0, "made_atlas": bool(area > UV_ZERO_AREA), "nan_uvs": nan, "flipped": 0,
+           "coverage": area, "uv_vertices": len(uv)}
+    if len(finite) and len(positions) == len(uv):
+        # one chart = faces joined by shared corners; xatlas splits an input vertex per chart, and an input
+        # split into colocal vertices (a UV sphere's poles and seam) has one corner per chart there: those
+        # corners have the same position and the same UV, so they are one corner
+        corner = np.unique(np.concatenate([positions, uv], axis=1), axis=0, return_inverse=True)[1].reshape(-1)
+        tri = corner[finite]
+        edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]]])
+        n = int(corner.max()) + 1
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        labels = connected_components(graph, directed=False)[1]
+        out["charts"] = int(len(np.unique(labels[tri.reshape(-1)])))
+        out["flipped"] = uv_stats(positions, uv, finite)["flipped"]
+    return out
+
+
 def _many_primitives_rows(quick: bool, progress) -> list[dict]:
+    """The many-primitive asset at each size of :data:`MANY_PRIMITIVE_SIZES`: the plain script's row and
+    bumptool's (module docstring)."""
     primitives, sections = (6, 16) if quick else (123, 47)
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     repeats = 1 if quick else 2
+    rows = []
     with tempfile.TemporaryDirectory(prefix="bumptool-bench-unwrap-") as tmp:
         tmp = Path(tmp)
-        scene = many_primitives_scene(primitives, sections)
-        triangles = int(sum(len(g.faces) for g in scene.geometry.values()))
-        src = tmp / "spheres.glb"
-        src.write_bytes(scene.export(file_type="glb"))
         script = tmp / "plain_xatlas.py"
         script.write_text(PLAIN_SCRIPT, encoding="utf-8")
-        commands = {"plain": [sys.executable, str(script), str(src), str(tmp / "plain.obj")],
-                    "bumptool": [sys.executable, "-m", "bumptool", "unwrap", str(src), "-o", str(tmp / "out.glb")]}
-        best = {key: float("inf") for key in commands}
-        out = None
-        for _ in range(repeats):  # in turns, so a change of machine load falls on both alike
-            for key, cmd in commands.items():
-                seconds, proc = _timed(cmd, 1, env, timeout=3600)  # a million triangles on a busy machine
-                best[key] = min(best[key], seconds)
-                if key == "bumptool":
-                    out = proc.stdout
-        series = "many primitives, whole process"
-        common = {"kind": "whole process", "triangles": triangles, "primitives": primitives,
-                  "peer_seconds": best["plain"], "repeats": repeats}
-        rows = [{"series": series, "setting": "plain xatlas.parametrize script (merged mesh)", "seconds": best["plain"],
-                 "ratio": 1.0, **common},
-                {"series": series, "setting": "bumptool unwrap (every primitive its own square)",
-                 "seconds": best["bumptool"], "ratio": best["bumptool"] / best["plain"],
-                 "summary_lines": len([line for line in (out or "").splitlines() if line.strip()]),
-                 **_glb_layout(tmp / "out.glb"), **common}]
-    if progress:
-        progress()
-        progress()
+        for label, across in MANY_PRIMITIVE_SIZES.items():
+            scene = many_primitives_scene(primitives, sections, across=across)
+            triangles = int(sum(len(g.faces) for g in scene.geometry.values()))
+            src = tmp / "spheres.glb"
+            src.write_bytes(scene.export(file_type="glb"))
+            commands = {"plain": [sys.executable, str(script), str(src), str(tmp / "plain.obj")],
+                        "bumptool": [sys.executable, "-m", "bumptool", "unwrap", str(src), "-o", str(tmp / "out.glb")]}
+            best = {key: float("inf") for key in commands}
+            out = ""
+            for _ in range(repeats):  # in turns, so a change of machine load falls on both alike
+                for key, cmd in commands.items():
+                    seconds, proc = _timed(cmd, 1, env, timeout=3600)  # a million triangles on a busy machine
+                    best[key] = min(best[key], seconds)
+                    if key == "bumptool":
+                        out = proc.stdout
+            peer = _plain_obj_layout(tmp / "plain.obj")
+            report = _timed([*commands["bumptool"][:-1], str(tmp / "again.glb"), "--json"], 1, env, timeout=3600)[1]
+            prims = json.loads(report.stdout.splitlines()[-1])["results"]["primitives"]
+            series = f"many primitives, {label}, whole process"
+            common = {"kind": "whole process", "triangles": triangles, "primitives": primitives, "across_m": across,
+                      "peer_seconds": best["plain"], "repeats": repeats}
+            rows.append({"series": series, "setting": "plain xatlas.parametrize script (merged mesh)",
+                         "seconds": best["plain"], "ratio": 1.0 if peer["made_atlas"] else None, **peer, **common})
+            judged = peer["made_atlas"] and across == next(iter(MANY_PRIMITIVE_SIZES.values()))
+            rows.append({"series": series, "setting": "bumptool unwrap (every primitive its own square)",
+                         "seconds": best["bumptool"],
+                         "ratio": best["bumptool"] / best["plain"] if peer["made_atlas"] else None,
+                         "goal_ratio": MANY_PRIMITIVES_GOAL if judged else None,
+                         "peer_made_atlas": peer["made_atlas"], "peer_charts": peer["charts"],
+                         "summary_lines": len([line for line in out.splitlines() if line.strip()]),
+                         "charted_primitives": sum(1 for p in prims if p["unwrapped"] and not p.get("charted_like")),
+                         "same_bytes_again": (tmp / "out.glb").read_bytes() == (tmp / "again.glb").read_bytes(),
+                         **_glb_layout(tmp / "out.glb"), **common})
+            if progress:
+                progress()
+                progress()
     return rows
 
 
