@@ -44,27 +44,46 @@ def repeat_of(meshes: list) -> list[int | None]:
     """
     import hashlib
 
-    firsts: dict[tuple, list[int]] = {}
+    firsts: dict[tuple, tuple[list[int], list[np.ndarray]]] = {}  # key -> (charted meshes, their signatures)
     out: list[int | None] = []
     for k, mesh in enumerate(meshes):
         faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         key = (faces.shape, len(mesh.positions), mesh.normals is None, hashlib.blake2b(faces.tobytes()).digest())
-        found = next((j for j in firsts.get(key, []) if _same_shape(meshes[j], mesh)
-                      and np.array_equal(meshes[j].faces, mesh.faces)), None)
-        if found is None:
-            firsts.setdefault(key, []).append(k)
+        sig = _signature(mesh)
+        ids, sigs = firsts.setdefault(key, ([], []))
+        found = None
+        if ids and sig is not None:
+            # a necessary condition, all at once: signatures within twice the tolerance (extent, corners)
+            near = np.flatnonzero(np.abs(np.array(sigs)[:, :-1] - sig[:-1]).max(axis=1)
+                                   <= 2 * REPEAT_TOLERANCE * np.array(sigs)[:, -1])
+            found = next((ids[j] for j in near if np.array_equal(meshes[ids[j]].faces, mesh.faces)
+                          and _same_shape(meshes[ids[j]], mesh)), None)
+        if found is None and sig is not None:
+            ids.append(k)
+            sigs.append(sig)
         out.append(found)
     return out
 
 
-def _same_shape(a, b) -> bool:
-    """Positions equal up to a translation, and normals equal, within REPEAT_TOLERANCE (see repeat_of)."""
-    pa, pb = np.asarray(a.positions, dtype=np.float64), np.asarray(b.positions, dtype=np.float64)
-    if not len(pa):
-        return not len(pb)
-    diag = float(np.linalg.norm(np.ptp(pa, axis=0)))
+def _signature(mesh) -> np.ndarray | None:
+    """Extent, first and last position minus the mean, and the bounding-box diagonal; None if there is
+    no finite, non-zero extent (such a mesh repeats nothing and is repeated by nothing)."""
+    p = np.asarray(mesh.positions, dtype=np.float64)
+    if not len(p):
+        return None
+    extent = np.ptp(p, axis=0)
+    diag = float(np.linalg.norm(extent))
     if not np.isfinite(diag) or diag <= 0:
-        return False
+        return None
+    centre = p.mean(axis=0)
+    return np.concatenate([extent, p[0] - centre, p[-1] - centre, [diag]])
+
+
+def _same_shape(a, b) -> bool:
+    """Positions equal up to a translation, and normals equal, within REPEAT_TOLERANCE (see repeat_of);
+    ``a`` has a finite, non-zero extent."""
+    pa, pb = np.asarray(a.positions, dtype=np.float64), np.asarray(b.positions, dtype=np.float64)
+    diag = float(np.linalg.norm(np.ptp(pa, axis=0)))
     if np.abs((pa - pa.mean(axis=0)) - (pb - pb.mean(axis=0))).max() > REPEAT_TOLERANCE * diag:
         return False
     if a.normals is None:
