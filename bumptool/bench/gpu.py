@@ -16,11 +16,25 @@ level (fixed seed; :func:`sample_size`), the same texels for every chain. The ch
 * ``renormalised + vMF roughness, float`` - plus :mod:`bumptool.gpu.roughness`'s widened alpha.
 * ``renormalised + vMF roughness, BC5 + BC4`` - the same as ``bumptool compress`` stores it: normals
   BC5 (angle metric), perceptual roughness BC4, both decoded back.
+* ``NVTT 3 normal-map chain ...`` - the measured peer: NVIDIA Texture Tools 3 on the CPU
+  (:func:`bumptool.bench.nvtt_peer.chain_dds`: a normal-map surface, box mips each made from the level
+  above and renormalised, BC5 written to a DDS), at NVTT's default quality ``normal`` and (full mode)
+  ``production``, read back from that file with our DDS reader and decoded (Z rebuilt); alpha0 kept, as
+  NVTT makes no roughness. Without pynvtt these chains are left out and one speed-only row says why.
 
-``seconds`` of a chain row is the time to build and (for stored chains) encode that whole chain. The
-``whole command`` row times ``bumptool compress MAP -o OUT.ktx2 --roughness 0.548 --roughness-out R.ktx2``
-(perceptual 0.548 = alpha0 0.3) as a user runs it (a new process), speed only. The block-encoder rows come from
-:func:`bumptool.bench.gpu_blocks.block_rows`.
+``seconds`` of a chain row is the time to build and (for stored chains) encode that whole chain (NVTT's:
+from the pixels in memory to the DDS on disk). The speed rows (``kind = "command"``) time, as a user runs
+them (a new process, best of 2 after a warm-up run; 1 in quick mode), on the same 8-bit PNG:
+
+* ``bumptool compress MAP -o OUT.ktx2 --roughness 0.548 --roughness-out R.ktx2`` (perceptual 0.548 =
+  alpha0 0.3): BC5 chain + BC4 roughness chain;
+* ``bumptool compress MAP -o OUT.dds``: the BC5 chain only, like NVTT's;
+* ``python -m bumptool.bench.nvtt_peer MAP OUT.dds``: NVTT loading the PNG with its own loader and
+  writing its chain at quality ``normal`` (the process start includes Python, numpy and loading libnvtt,
+  as ours includes Python and numba's cache);
+
+and NVTT's chains in-process (the chain rows' seconds again, as speed rows). The block-encoder rows come
+from :func:`bumptool.bench.gpu_blocks.block_rows`.
 """
 
 from __future__ import annotations
@@ -44,6 +58,13 @@ DEPTH = 0.02
 PEER = "box average, not renormalised, BC5 (texconv-like)"
 CHAINS = (PEER, "renormalised mean, float, alpha0 kept", "renormalised + vMF roughness, float",
           "renormalised + vMF roughness, BC5 + BC4")
+NVTT_QUALITIES = ("normal", "production")
+"""NVTT's chain is built at its default quality and (full mode) at ``production``, its best for BC5."""
+
+
+def nvtt_chain_name(quality: str) -> str:
+    """The series name of NVTT's chain at ``quality``."""
+    return f"NVTT 3 normal-map chain: box mips renormalised, BC5 (quality {quality}), alpha0 kept"
 
 
 def test_map(n: int) -> np.ndarray:
@@ -66,8 +87,30 @@ def _bc5_normals(xy: np.ndarray, *, metric: str) -> np.ndarray:
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def chains(rgb: np.ndarray) -> dict[str, tuple[list[np.ndarray], list, float]]:
-    """Per chain name: (normals per level 0..LEVELS, alpha per level, seconds to build it)."""
+def nvtt_chain(rgb: np.ndarray, out: Path, quality: str = "normal") -> tuple[list[np.ndarray], float]:
+    """NVTT's BC5 chain of ``rgb`` at ``quality`` written to the DDS ``out`` (in-process wall seconds), read
+    back with our reader: (unit normals per level 0..LEVELS, seconds)."""
+    from bumptool.bench.nvtt_peer import chain_dds
+    from bumptool.gpu.dds import read_dds
+    from bumptool.gpu.decode import decode_level, level_normals
+
+    t0 = time.perf_counter()
+    chain_dds(rgb, str(out), quality=quality)
+    seconds = time.perf_counter() - t0
+    tex = read_dds(out.read_bytes(), path=str(out))
+    if tex.fmt != "bc5" or (tex.width, tex.height) != rgb.shape[1::-1] or len(tex.levels) <= LEVELS:
+        raise RuntimeError(f"{out}: NVTT wrote {tex.fmt} {tex.width}x{tex.height}, {len(tex.levels)} levels")
+    normals = []
+    for k in range(LEVELS + 1):
+        n = level_normals(decode_level(tex, k), "bc5")
+        normals.append(n / np.linalg.norm(n, axis=-1, keepdims=True))
+    return normals, seconds
+
+
+def chains(rgb: np.ndarray, work: Path | None = None,
+           nvtt_qualities: tuple[str, ...] = NVTT_QUALITIES) -> dict[str, tuple[list[np.ndarray], list, float]]:
+    """Per chain name: (normals per level 0..LEVELS, alpha per level, seconds to build it). NVTT's chains (one
+    per quality) are included when ``work`` (a folder for their DDS) is given and pynvtt is installed."""
     from bumptool.gpu.blocks import encode_bc4
     from bumptool.gpu.decode import bc4_decode
     from bumptool.gpu.mips import normal_chain, unit_normals
@@ -97,26 +140,54 @@ def chains(rgb: np.ndarray) -> dict[str, tuple[list[np.ndarray], list, float]]:
         h, w = r.shape
         stored_a.append(bc4_decode(encode_bc4(r), w, h).astype(np.float64) ** 2)
     out[CHAINS[3]] = (stored_n, stored_a, t_mips + time.perf_counter() - t0)
+    from bumptool.bench.nvtt_peer import missing
+
+    for q in nvtt_qualities if work is not None and missing() is None else ():
+        normals, seconds = nvtt_chain(rgb, work / f"nvtt_chain_{q}.dds", q)
+        out[nvtt_chain_name(q)] = (normals, [ALPHA0] * (LEVELS + 1), seconds)
     return out
 
 
-def _command_row(rgb: np.ndarray, work: Path, *, repeats: int) -> dict:
-    """The whole ``bumptool compress`` command with mips and a roughness chain, in a new process."""
-    from bumptool.images import write_image
-
-    src = work / "n.png"
-    write_image(src, rgb, bits=8, metadata={"kind": "normal", "convention": "opengl"})
-    cmd = [sys.executable, "-m", "bumptool", "compress", str(src), "-o", str(work / "n.ktx2"), "--roughness",
-           str(np.sqrt(ALPHA0)), "--roughness-out", str(work / "r.ktx2"), "-q"]
-    subprocess.run(cmd, check=True, capture_output=True)  # warm: numba's cache, the page cache
+def _best_process_seconds(cmd: list[str], repeats: int) -> float:
+    """Best wall seconds of ``cmd`` run as a new process ``repeats`` times, after one warm-up run (numba's
+    cache, the page cache)."""
+    subprocess.run(cmd, check=True, capture_output=True)
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True)
         best = min(best, time.perf_counter() - t0)
+    return round(best, 4)
+
+
+def command_rows(rgb: np.ndarray, work: Path, *, repeats: int, nvtt_seconds: dict[str, float]) -> list[dict]:
+    """The speed rows (module docstring): bumptool compress with and without the roughness chain, NVTT's
+    chain as a process (default quality) and in-process (``nvtt_seconds``, per quality); one skipped row
+    when pynvtt is missing."""
+    from bumptool.bench.nvtt_peer import missing
+    from bumptool.images import write_image
+
+    src = work / "n.png"
+    write_image(src, rgb, bits=8, metadata={"kind": "normal", "convention": "opengl"})
     n = rgb.shape[0]
-    return {"series": "bumptool compress: BC5 chain + BC4 roughness chain, KTX2", "setting": f"{n} px, whole command",
-            "seconds": round(best, 4), "kind": "command", "size": n}
+    tool = [sys.executable, "-m", "bumptool", "compress", str(src), "-q"]
+    runs = {"bumptool compress: BC5 chain + BC4 roughness chain, KTX2":
+            [*tool, "-o", str(work / "n.ktx2"), "--roughness", str(np.sqrt(ALPHA0)), "--roughness-out",
+             str(work / "r.ktx2")],
+            "bumptool compress: BC5 chain, DDS": [*tool, "-o", str(work / "n.dds")]}
+    why = missing()
+    if why is None:
+        runs["NVTT 3: BC5 normal-map chain, DDS, quality normal"] = [
+            sys.executable, "-m", "bumptool.bench.nvtt_peer", str(src), str(work / "nvtt.dds")]
+    rows = [{"series": series, "setting": f"{n} px, whole command", "seconds": _best_process_seconds(cmd, repeats),
+             "kind": "command", "size": n} for series, cmd in runs.items()]
+    for q, seconds in nvtt_seconds.items():
+        rows.append({"series": f"NVTT 3: BC5 normal-map chain, DDS, quality {q}, in-process",
+                     "setting": f"{n} px, in-process", "seconds": round(seconds, 4), "kind": "command", "size": n})
+    if why is not None:
+        rows.append({"series": f"NVTT 3 (skipped: {why})", "setting": f"{n} px", "seconds": 0.0,
+                     "kind": "command", "size": n, "note": f"skipped: {why}"})
+    return rows
 
 
 def sample_size(k: int, directions: int) -> int:
@@ -126,10 +197,10 @@ def sample_size(k: int, directions: int) -> int:
 
 
 def sweep(*, quick: bool, progress=None) -> list[dict]:
-    """Chain rows (4 chains x levels 1-6), the whole-command row and the block-encoder rows."""
+    """Chain rows (4 chains, and NVTT's, x levels 1-6), the speed rows and the block-encoder rows."""
     from bumptool.bench.gpu_blocks import block_rows
     from bumptool.gpu.blocks import encode_bc4, encode_bc5
-    from bumptool.gpu.roughness import half_vectors, lobe_error, reference_lobes, sample_texels
+    from bumptool.gpu.roughness import half_vectors
 
     encode_bc5(np.zeros((4, 4, 2), np.float32))  # numba's kernels loaded before anything is timed
     encode_bc4(np.zeros((4, 4), np.float32))
@@ -138,7 +209,20 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
     n0 = rgb.astype(np.float64) / 255 * 2 - 1
     n0 /= np.linalg.norm(n0, axis=-1, keepdims=True)
     half = half_vectors()
-    built = chains(rgb)
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = _chain_and_command_rows(rgb, n0, half, Path(tmp), quick=quick, progress=progress)
+    rows += block_rows(quick, progress)
+    return rows
+
+
+def _chain_and_command_rows(rgb, n0, half, work: Path, *, quick: bool, progress) -> list[dict]:
+    """The chain rows (levels 1-6) and the speed rows, with ``work`` as the scratch folder."""
+    from bumptool.gpu.roughness import lobe_error, reference_lobes, sample_texels
+
+    n = rgb.shape[0]
+    nvtt_qualities = NVTT_QUALITIES[:1] if quick else NVTT_QUALITIES
+    built = chains(rgb, work, nvtt_qualities)
+    nvtt_names = {q: nvtt_chain_name(q) for q in nvtt_qualities}
     rows = []
     for k in range(1, LEVELS + 1):
         shape = (n >> k, n >> k)
@@ -148,12 +232,12 @@ def sweep(*, quick: bool, progress=None) -> list[dict]:
             err = lobe_error(ref, normals[k], alphas[k], texels, half)
             rows.append({"series": name, "setting": f"level {k}", "level": k, "seconds": round(seconds, 4),
                          "error": round(err, 5), "error_unit": "specular L1 (relative)", "size": n,
-                         "texels": int(len(texels)), "kind": "chain", "peer": name == PEER})
+                         "texels": int(len(texels)), "kind": "chain",
+                         "peer": name == PEER or name in nvtt_names.values()})
             if progress:
                 progress()
-    with tempfile.TemporaryDirectory() as tmp:
-        rows.append(_command_row(rgb, Path(tmp), repeats=1 if quick else 2))
+    rows += command_rows(rgb, work, repeats=1 if quick else 2,
+                         nvtt_seconds={q: built[name][2] for q, name in nvtt_names.items() if name in built})
     if progress:
         progress()
-    rows += block_rows(quick, progress)
     return rows

@@ -9,9 +9,14 @@ on its map) and ``bricks``, ``samples/textures/bricks_height.png`` resampled (cu
 map's normals (codes decoded and renormalised) are the truth. BC4 rows encode the fbm height itself.
 
 Encoders: ``bumptool`` (``encode_bc5`` with the angle metric, or ``encode_bc4``, at each quality) and the
-peer, ``etcpak`` (``compress_bc5`` / ``compress_bc4`` of the same values rounded to 8 bits, as it takes them),
-timed in the same run on the same input: best wall time of ``REPEATS`` runs after a warm-up (numba's compile
-excluded), and the process CPU time of that run. numba uses all its threads; etcpak is single-threaded.
+peers, ``etcpak`` (``compress_bc5`` / ``compress_bc4`` of the same values rounded to 8 bits, as it takes them)
+and, for BC5, ``nvtt`` (NVIDIA Texture Tools 3 on the CPU, :mod:`bumptool.bench.nvtt_peer`: the same X, Y
+as float ``xy * 0.5 + 0.5``, at each of its quality levels ``NVTT_QUALITIES``; without pynvtt each setting
+gets one speed-only row whose series says it was skipped), timed in the same run on the same input: best
+wall time of ``REPEATS`` runs after a warm-up (numba's compile excluded), and the process CPU time of that
+run (one run for bumptool ``max`` and NVTT ``production``, the slow settings; NVTT's without a warm-up, as
+it compiles nothing). numba uses all its threads; etcpak is single-threaded; NVTT's CPU path runs threads of
+its own (``cpu_seconds`` above ``seconds``), so its rows carry no ``threads``.
 
 Errors: ``error`` is the mean angle (deg) between the truth and the normal decoded with the exact D3D palette
 (``(a*e0 + b*e1)/7`` in float, as the D3D10 spec and DirectXTex decode BC4/BC5), Z rebuilt as
@@ -33,6 +38,8 @@ from bumptool.names import COMPRESS_QUALITIES
 REPEATS = 3
 SIZE, QUICK_SIZE = 2048, 512
 QUALITIES_FULL = COMPRESS_QUALITIES
+NVTT_QUALITIES = ("fastest", "normal", "production")
+"""NVTT's quality levels in full mode (quick: ``normal``, its default); ``highest`` adds nothing for BC5."""
 BRICKS = Path(__file__).resolve().parents[2] / "samples" / "textures" / "bricks_height.png"
 
 
@@ -111,9 +118,10 @@ def bc5_figures(data: bytes, truth: np.ndarray) -> dict[str, float]:
             "t2d_max": float(trunc.max())}
 
 
-def _timed(fn: Callable[[], bytes], repeats: int = REPEATS) -> tuple[bytes, float, float]:
-    """(result, best wall seconds, CPU seconds of that run) over ``repeats`` runs after one warm-up."""
-    out = fn()
+def _timed(fn: Callable[[], bytes], repeats: int = REPEATS, *, warm: bool = True) -> tuple[bytes, float, float]:
+    """(result, best wall seconds, CPU seconds of that run) over ``repeats`` runs after one warm-up (none when
+    not ``warm``: NVTT has no compile step)."""
+    out = fn() if warm else b""
     best, cpu = float("inf"), float("inf")
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -137,12 +145,13 @@ def _rgba8(channels: list[np.ndarray]) -> bytes:
 def block_rows(quick: bool, progress: Callable[[], None] | None = None) -> list[dict]:
     """The block-encoder rows (see the module docstring): BC5 per field, bit depth and encoder; BC4 on fbm.
 
-    ``quick``: 512^2, fbm only, balanced and etcpak, one timed run. Full: 2048^2, both fields, every
-    quality, best of REPEATS (one run for ``max``, which takes about 7 CPU-seconds a map).
+    ``quick``: 512^2, fbm only, balanced, etcpak and NVTT normal, one timed run. Full: 2048^2, both fields,
+    every quality, best of REPEATS (one run for ``max`` and NVTT ``production``, about 7 CPU-seconds a map).
     """
     import etcpak
     import numba
 
+    from bumptool.bench import nvtt_peer
     from bumptool.gpu.blocks import encode_bc4, encode_bc5
 
     n = QUICK_SIZE if quick else SIZE
@@ -154,6 +163,8 @@ def block_rows(quick: bool, progress: Callable[[], None] | None = None) -> list[
             fields["bricks"] = bricks
     threads = numba.get_num_threads()
     repeats = 1 if quick else REPEATS
+    nvtt_missing = nvtt_peer.missing()
+    nvtt_qualities = ("normal",) if quick else NVTT_QUALITIES
     rows: list[dict] = []
 
     def row(series, setting, seconds, cpu, figures, **extra):
@@ -175,6 +186,14 @@ def block_rows(quick: bool, progress: Callable[[], None] | None = None) -> list[
             data, wall, cpu = _timed(lambda rgba=rgba: etcpak.compress_bc5(rgba, n, n), repeats)
             row("bc5 etcpak", setting, wall, cpu, {**bc5_figures(data, truth), "error_unit": "deg"},
                 format="bc5", encoder="etcpak", quality="", field=name, bits=bits, threads=1)
+            if nvtt_missing:
+                row(f"bc5 nvtt (skipped: {nvtt_missing})", setting, 0.0, 0.0, {}, format="bc5", encoder="nvtt",
+                    field=name, bits=bits, note=f"skipped: {nvtt_missing}")
+            for q in () if nvtt_missing else nvtt_qualities:
+                data, wall, cpu = _timed(lambda q=q, xy=xy: nvtt_peer.bc5_level0(xy, q),
+                                         1 if q == "production" else repeats, warm=q != "production")
+                row(f"bc5 nvtt {q}", setting, wall, cpu, {**bc5_figures(data, truth), "error_unit": "deg"},
+                    format="bc5", encoder="nvtt", quality=q, field=name, bits=bits)
     height = fields["fbm"]
     for encoder in (*(f"bumptool {q}" for q in qualities), "etcpak"):
         if encoder == "etcpak":
