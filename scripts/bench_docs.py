@@ -235,7 +235,25 @@ def subject_block(record: dict, figures: list[str]) -> list[str]:
         lines += ["", *_table(shown, columns, _units(rows)), ""]
     if record["subject"] in BUDGET_SUBJECTS:
         lines += budget_table(rows)
-    return lines
+    return lines + speed_table(record["rows"])
+
+
+def speed_table(rows: list[dict]) -> list[str]:
+    """The speed-only rows (seconds, no error: whole commands, peers, first runs) as their own table, with
+    their common extra fields (peer seconds, ratios, counts); no lines when there are none."""
+    speed = [r for r in rows if isinstance(r.get("seconds"), (int, float)) and not isinstance(r.get("error"),
+                                                                                             (int, float))]
+    if not speed:
+        return []
+    columns = _extra_columns(speed)
+    head = ["series", "setting", "seconds", *columns]
+    out = [f"Speed-only rows ({len(speed)}):", "", "| " + " | ".join(head) + " |",
+           "|" + "|".join("---" if i < 2 else "--:" for i in range(len(head))) + "|"]
+    for r in speed:
+        cells = [_cell(r.get("series")), _cell(r.get("setting")), _cell(r.get("seconds")),
+                 *(_cell(r.get(c)) for c in columns)]
+        out.append("| " + " | ".join(cells) + " |")
+    return out + [""]
 
 
 def accuracy_block(record: dict, figures: list[str]) -> list[str]:

@@ -274,6 +274,22 @@ def test_bench_docs_fills_markers_and_keeps_prose(tmp_path, fakes, monkeypatch):
     assert new.count("<!-- bench:parallax -->") == 1 and "8 steps" not in new and "All 1 settings" in new
 
 
+def test_speed_only_rows_get_their_own_table():
+    """Rows with seconds and no error (whole commands, first runs, peers) are not dropped from the subject page:
+    they get their own table, with the extra fields that most of them carry; error rows stay out of it."""
+    tool = _bench_docs()
+    rows = [{"series": "first run", "setting": "empty cache", "seconds": 11.8, "compile_seconds": 10.1},
+            {"series": "first run", "setting": "filled cache", "seconds": 1.7, "compile_seconds": 10.1},
+            {"series": "exact", "setting": "8 steps", "seconds": 0.2, "error": 0.01, "error_unit": "texels"}]
+    lines = tool.subject_block(_record(rows, "build"), [])
+    at = lines.index("Speed-only rows (2):")
+    assert lines[at + 2] == "| series | setting | seconds | compile_seconds |"
+    assert lines[at + 4:at + 6] == ["| first run | empty cache | 11.8 | 10.1 |",
+                                   "| first run | filled cache | 1.7 | 10.1 |"]
+    assert not any("| exact |" in line for line in lines[at:])
+    assert tool.speed_table(rows[2:]) == []
+
+
 def test_cli_usage_errors_are_one_line(cli, tmp_path, fakes):
     """An unknown --only subject is a usage error (exit 2); an output that is a file fails with one line (exit 1)."""
     r = cli("bench", "--only", "nope", "-o", tmp_path / "b")
