@@ -20,6 +20,23 @@ by themselves): the surface is marked a normal map and expanded to [-1, 1]; each
 level above with the mip filter (``buildNextMipmap``, box by default: the filter of ``nvcompress`` and of our
 footprint means), renormalised in place (``normalizeNormalMap``), and a packed copy of it is compressed to
 BC5 (X, Y) and written to a DDS file with a DX10 header, every level down to 1x1.
+
+Height to normal map (:func:`height_png_to_normal_png`, the peer of the ``io`` bench's whole-command rows): NVTT 3's
+``Surface::toNormalMap(sm, medium, big, large)`` differentiates the *alpha* channel with one 9x9 kernel, the
+blend of its 3x3, 5x5, 7x7 and 9x9 Sobel kernels by those four weights, divided by its sum of absolute taps, and
+gives ``normalize(du, dv, 1/16)`` in [-1, 1] (the 1/16 is fixed in ``nvimage/NormalMap.cpp``). With the weights
+:data:`NORMAL_WEIGHTS` = (1, 0, 0, 0) the kernel is the 3x3 Sobel / 8, which is bumptool's default ``sobel``
+kernel tap for tap (difference (-1, 0, 1)/2 times smoothing (1, 2, 1)/4): du is the per-texel slope. So bumptool's
+default map comes out of NVTT when the height is scaled by ``depth * width / 16`` before it (the depth S of
+docs/normal.md: slope S * W per unit of height per texel), the surface wraps (bumptool's ``--edges wrap``) and red
+is negated: NVTT's du is +dh/dx where OpenGL's red is -dh/dx; its dv (+dh/d row, rows going down) is already
+OpenGL's green. The remaining differences are float rounding and the 8-bit encoding.
+
+NVTT's own PNG loader (stb_image) reads a 16-bit PNG as 8 bits (the high byte); a 16-bit height loaded that
+way is a height of 256 levels, and its normal map is terraced. The peer therefore decodes the height with libpng
+(OpenImageIO) at 16 bits and hands NVTT the float values (``loader="nvtt"`` keeps NVTT's loader, to show the
+difference). NVTT's writer (``Surface::save``, stb_image_write) writes an 8-bit RGBA PNG whatever ``hasAlpha``
+says; alpha is set to 1 (opaque) before it.
 """
 
 from __future__ import annotations
@@ -32,14 +49,24 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from bumptool.names import DEFAULT_DEPTH
+
 QUALITIES = {"fastest": 0, "normal": 1, "production": 2}
 """NVTT's quality levels (``nvtt::Quality``) the bench runs; ``highest`` is left out (BC5 has no more modes)."""
 FILTERS = {"box": 0, "triangle": 1, "kaiser": 2, "mitchell": 3}
 """NVTT's mip filters (``nvtt::MipmapFilter``)."""
 FORMAT_BC5 = 9
 INPUT_RGBA_32F = 3
+INPUT_R_32F = 4
 CONTAINER_DDS10 = 1
 WRAP_REPEAT = 1
+NORMAL_WEIGHTS = (1.0, 0.0, 0.0, 0.0)
+"""toNormalMap's (sm, medium, big, large) weights for the whole-command peer: its 3x3 Sobel alone, which is
+bumptool's default kernel (module docstring); the larger Sobels would smooth more than bumptool does."""
+NVTT_Z = 1.0 / 16.0
+"""The z that ``createNormalMap`` gives every normal before normalising: ``normalize(du, dv, 1/16)``."""
+LOADERS = ("libpng", "nvtt")
+"""Who decodes the height PNG for :func:`height_png_to_normal_png`: OpenImageIO/libpng (16 bits) or NVTT (8)."""
 INSTALL_HINT = "pynvtt is not installed (pip install pynvtt==0.0.2; `make setup` installs it)"
 
 
@@ -81,6 +108,12 @@ def api() -> SimpleNamespace:
         getattr(lib, name).argtypes = [surf, ctypes.c_float, ctypes.c_float, void]
     lib.nvttSurfaceNormalizeNormalMap.restype = None
     lib.nvttSurfaceNormalizeNormalMap.argtypes = [surf, void]
+    lib.nvttSurfaceToNormalMap.restype = None
+    lib.nvttSurfaceToNormalMap.argtypes = [surf, *([ctypes.c_float] * 4), void]
+    lib.nvttSurfaceSwizzle.restype = None
+    lib.nvttSurfaceSwizzle.argtypes = [surf, *([ctypes.c_int] * 4), void]
+    lib.nvttSurfaceScaleBias.restype = None
+    lib.nvttSurfaceScaleBias.argtypes = [surf, ctypes.c_int, ctypes.c_float, ctypes.c_float, void]
     lib.nvttSurfaceBuildNextMipmapDefaults.restype = ctypes.c_int
     lib.nvttSurfaceBuildNextMipmapDefaults.argtypes = [surf, ctypes.c_int, ctypes.c_int, void]
     lib.nvttCreateSurfaceSet.restype = void
@@ -221,5 +254,86 @@ def read_dds_levels(path: str | Path) -> list[np.ndarray]:
         lib.nvttDestroySurfaceSet(ss)
 
 
-if __name__ == "__main__":  # the bench's whole-process row: python -m bumptool.bench.nvtt_peer SRC.png OUT.dds
-    chain_dds(sys.argv[1], sys.argv[2], **dict(a.split("=", 1) for a in sys.argv[3:]))
+def read_height_png(path: str | Path) -> np.ndarray:
+    """(h, w) float32 height in [0, 1] (code / (2^b - 1), row 0 the top row): channel 0 of a PNG, by libpng (OIIO)."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise RuntimeError(f"{path}: {oiio.geterror()}")
+    try:
+        pixels = inp.read_image(0, 0, 0, 1, oiio.FLOAT)
+    finally:
+        inp.close()
+    if pixels is None:
+        raise RuntimeError(f"{path}: OpenImageIO could not decode it")
+    return np.ascontiguousarray(pixels.reshape(pixels.shape[:2]), dtype=np.float32)
+
+
+def _height_surface(height: np.ndarray):
+    """An NVTT Surface holding ``height`` ((h, w) float32) in its alpha channel, where toNormalMap reads it."""
+    nv = api()
+    height = np.ascontiguousarray(height, dtype=np.float32)
+    h, w = height.shape
+    s = nv.Surface()
+    if not nv.lib.nvttSurfaceSetImageData(s._ptr, INPUT_R_32F, w, h, 1, height.ctypes.data, 0, None):
+        raise RuntimeError("nvttSurfaceSetImageData failed")
+    nv.lib.nvttSurfaceSwizzle(s._ptr, 0, 1, 2, 0, None)
+    return s
+
+
+def to_normal_map(s, *, depth: float = DEFAULT_DEPTH, weights: tuple[float, float, float, float] = NORMAL_WEIGHTS):
+    """Make the NVTT Surface ``s`` (height in alpha, in [0, 1]) bumptool's OpenGL normal map, in place.
+
+    ``depth``: S, bumptool's ``--depth`` (a fraction of the width); ``weights``: toNormalMap's four filter weights.
+    Afterwards RGB = n * 0.5 + 0.5 and alpha = 1 (module docstring: the height scale, wrap and red's sign).
+    """
+    lib = api().lib
+    width = lib.nvttSurfaceWidth(s._ptr)
+    lib.nvttSurfaceScaleBias(s._ptr, 3, float(depth) * width * NVTT_Z, 0.0, None)
+    s.wrap_mode = WRAP_REPEAT
+    lib.nvttSurfaceToNormalMap(s._ptr, *(float(x) for x in weights), None)
+    lib.nvttSurfaceScaleBias(s._ptr, 0, -1.0, 0.0, None)  # NVTT's red is +dh/dx; OpenGL's is -dh/dx
+    lib.nvttSurfacePackNormals(s._ptr, 0.5, 0.5, None)
+    lib.nvttSurfaceScaleBias(s._ptr, 3, 0.0, 1.0, None)
+    return s
+
+
+def height_normal_map(height: np.ndarray, *, depth: float = DEFAULT_DEPTH) -> np.ndarray:
+    """(h, w, 3) float32 RGB in [0, 1] of NVTT's normal map of ``height`` ((h, w) in [0, 1]), before any encoding."""
+    return surface_pixels(to_normal_map(_height_surface(height), depth=depth))[..., :3]
+
+
+def height_png_to_normal_png(src: str | Path, out: str | Path, *, depth: float = DEFAULT_DEPTH,
+                             loader: str = "libpng") -> None:
+    """NVTT's whole "height PNG -> 8-bit normal PNG": decode ``src``, :func:`to_normal_map`, NVTT writes ``out``.
+
+    ``loader``: a key of :data:`LOADERS` (``libpng`` decodes 16-bit heights at 16 bits, ``nvtt`` at 8).
+    ``out`` is an 8-bit RGBA PNG (alpha 255) as NVTT's writer makes it.
+    """
+    nv = api()
+    if loader == "nvtt":
+        s = nv.Surface()
+        s.load(str(src))
+        nv.lib.nvttSurfaceSwizzle(s._ptr, 0, 1, 2, 0, None)
+    elif loader == "libpng":
+        s = _height_surface(read_height_png(src))
+    else:
+        raise ValueError(f"loader {loader!r}: expected one of {', '.join(LOADERS)}")
+    to_normal_map(s, depth=depth)
+    if not nv.lib.nvttSurfaceSave(s._ptr, str(out).encode(), False, False, None):
+        raise RuntimeError(f"NVTT could not write {out}")
+
+
+def main(argv: list[str]) -> None:
+    """The bench's whole processes: ``normal SRC.png OUT.png [depth=S] [loader=libpng|nvtt]`` (a height to an
+    8-bit normal PNG), or ``SRC.png OUT.dds [filt=box] [quality=normal]`` (the normal-map chain)."""
+    if argv and argv[0] == "normal":
+        opts = dict(a.split("=", 1) for a in argv[3:])
+        height_png_to_normal_png(argv[1], argv[2], depth=float(opts.pop("depth", DEFAULT_DEPTH)), **opts)
+    else:
+        chain_dds(argv[0], argv[1], **dict(a.split("=", 1) for a in argv[2:]))
+
+
+if __name__ == "__main__":  # python -m bumptool.bench.nvtt_peer ... (main)
+    main(sys.argv[1:])
