@@ -346,6 +346,17 @@ def _write_block(out, at, e0, e1, mode, pos8, pos6):
         out[at + 2 + k] = np.uint8((bits >> np.uint64(8 * k)) & np.uint64(0xFF))
 
 
+@numba.njit(cache=True, nogil=True)
+def _encode_channel_block(src, r, c, p, work, pos, out, at):
+    """Fit the BC4 block of 4x4 block (r, c) of ``src`` (H, W) float32 in [0, 1], unit weights; write its 8 bytes
+    at ``out[at:]``. ``work`` is a float64[2, 16] scratch (targets, weights = 1), ``pos`` an int32[3, 16] one."""
+    t = work[0]
+    for j in range(16):
+        t[j] = src[4 * r + j // 4, 4 * c + j % 4] * 255.0
+    _, e0, e1, mode = fit_block(t, work[1], p, pos[0], pos[1], pos[2])
+    _write_block(out, at, e0, e1, mode, pos[1], pos[2])
+
+
 @numba.njit(cache=True, parallel=True)
 def encode_bc4_blocks(v, p):
     """BC4 blocks of ``v`` (H, W) float32 in [0, 1], H and W multiples of 4; returns uint8[(H/4)*(W/4)*8]."""
@@ -353,16 +364,10 @@ def encode_bc4_blocks(v, p):
     bx = v.shape[1] // 4
     out = np.empty(by * bx * 8, dtype=np.uint8)
     for r in numba.prange(by):
-        t = np.empty(16)
-        w = np.ones(16)
-        scratch = np.empty(16, dtype=np.int32)
-        pos8 = np.empty(16, dtype=np.int32)
-        pos6 = np.empty(16, dtype=np.int32)
+        work = np.ones((2, 16))
+        pos = np.empty((3, 16), dtype=np.int32)
         for c in range(bx):
-            for j in range(16):
-                t[j] = v[4 * r + j // 4, 4 * c + j % 4] * 255.0
-            _, e0, e1, mode = fit_block(t, w, p, scratch, pos8, pos6)
-            _write_block(out, (r * bx + c) * 8, e0, e1, mode, pos8, pos6)
+            _encode_channel_block(v, r, c, p, work, pos, out, (r * bx + c) * 8)
     return out
 
 
@@ -373,18 +378,11 @@ def encode_bc5_channel_blocks(u, v, p):
     bx = u.shape[1] // 4
     out = np.empty(by * bx * 16, dtype=np.uint8)
     for r in numba.prange(by):
-        t = np.empty(16)
-        w = np.ones(16)
-        scratch = np.empty(16, dtype=np.int32)
-        pos8 = np.empty(16, dtype=np.int32)
-        pos6 = np.empty(16, dtype=np.int32)
+        work = np.ones((2, 16))
+        pos = np.empty((3, 16), dtype=np.int32)
         for c in range(bx):
-            for ch in range(2):
-                src = u if ch == 0 else v
-                for j in range(16):
-                    t[j] = src[4 * r + j // 4, 4 * c + j % 4] * 255.0
-                _, e0, e1, mode = fit_block(t, w, p, scratch, pos8, pos6)
-                _write_block(out, (r * bx + c) * 16 + 8 * ch, e0, e1, mode, pos8, pos6)
+            _encode_channel_block(u, r, c, p, work, pos, out, (r * bx + c) * 16)
+            _encode_channel_block(v, r, c, p, work, pos, out, (r * bx + c) * 16 + 8)
     return out
 
 
@@ -406,14 +404,41 @@ def _angle_cost(wx, wy, cxy, dx, dy):
 
 
 @numba.njit(cache=True, nogil=True)
+def _refit_given_other(s, st, ip, p, cost):
+    """Refit channel ``s`` (0 = X, 1 = Y) of :func:`fit_bc5_angle` with the other channel's decoded error
+    fixed: minimising ``w (d + c d_other / w)^2`` moves the target to ``t - c d_other / w``.
+
+    The refit is kept (its positions and decoded error written into the channel's rows of ``st`` / ``ip``)
+    only when the block's cost falls below ``cost``. Returns (kept, cost, e0, e1, mode): the block's cost
+    after the step and the refit's endpoints and mode (the channel's when kept).
+    """
+    t, w, cxy, d, d_other, t2, d2 = st[s], st[2 + s], st[4], st[5 + s], st[6 - s], st[7], st[8 + s]
+    scratch, p8, p6, q8, q6 = ip[0], ip[1 + 2 * s], ip[2 + 2 * s], ip[5], ip[6]
+    for j in range(16):
+        t2[j] = t[j] - cxy[j] * d_other[j] / w[j]
+    _, e0, e1, mode = fit_block(t2, w, p, scratch, q8, q6)
+    _decode_errors(t, e0, e1, mode, q8, q6, d2)
+    if s == 0:
+        c2 = _angle_cost(st[2], st[3], cxy, d2, d_other)
+    else:
+        c2 = _angle_cost(st[2], st[3], cxy, d_other, d2)
+    if not c2 < cost:
+        return False, cost, e0, e1, mode
+    p8[:] = q8
+    p6[:] = q6
+    d[:] = d2
+    return True, c2, e0, e1, mode
+
+
+@numba.njit(cache=True, nogil=True)
 def fit_bc5_angle(x, y, p, st, ip, out, at):
     """Fit one BC5 block of normals' x, y (float64[16] each, in [-1, 1]) for the angle; write 16 bytes at ``at``.
 
     ``st`` is a float64[10, 16] scratch (tx, ty, wx, wy, cxy, dx, dy, t2, dx2, dy2), ``ip`` an int32[7, 16]
     one (positions). Returns the block's first-order squared-angle cost (codes^2).
     """
-    tx, ty, wx, wy, cxy, dx, dy, t2 = st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7]
-    scratch, px8, px6, py8, py6, q8, q6 = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6]
+    tx, ty, wx, wy, cxy, dx, dy = st[0], st[1], st[2], st[3], st[4], st[5], st[6]
+    scratch, px8, px6, py8, py6 = ip[0], ip[1], ip[2], ip[3], ip[4]
     for j in range(16):
         z2 = 1.0 - x[j] * x[j] - y[j] * y[j]
         if z2 < 0.01:
@@ -427,38 +452,15 @@ def fit_bc5_angle(x, y, p, st, ip, out, at):
     _, y0, y1, ym = fit_block(ty, wy, p, scratch, py8, py6)
     _decode_errors(tx, x0, x1, xm, px8, px6, dx)
     _decode_errors(ty, y0, y1, ym, py8, py6, dy)
-    rounds = p[3]
     cost = _angle_cost(wx, wy, cxy, dx, dy)
-    for _ in range(rounds):
-        changed = False
-        # X given Y's decoded error: minimise wx (dx + c dy / wx)^2 -> target tx - c dy / wx.
-        for j in range(16):
-            t2[j] = tx[j] - cxy[j] * dy[j] / wx[j]
-        _, a0, a1, am = fit_block(t2, wx, p, scratch, q8, q6)
-        dx2 = st[8]
-        _decode_errors(tx, a0, a1, am, q8, q6, dx2)
-        c2 = _angle_cost(wx, wy, cxy, dx2, dy)
-        if c2 < cost:
-            cost = c2
+    for _ in range(p[3]):
+        kept_x, cost, a0, a1, am = _refit_given_other(0, st, ip, p, cost)
+        if kept_x:
             x0, x1, xm = a0, a1, am
-            px8[:] = q8
-            px6[:] = q6
-            dx[:] = dx2
-            changed = True
-        for j in range(16):
-            t2[j] = ty[j] - cxy[j] * dx[j] / wy[j]
-        _, b0, b1, bm = fit_block(t2, wy, p, scratch, q8, q6)
-        dy2 = st[9]
-        _decode_errors(ty, b0, b1, bm, q8, q6, dy2)
-        c2 = _angle_cost(wx, wy, cxy, dx, dy2)
-        if c2 < cost:
-            cost = c2
+        kept_y, cost, b0, b1, bm = _refit_given_other(1, st, ip, p, cost)
+        if kept_y:
             y0, y1, ym = b0, b1, bm
-            py8[:] = q8
-            py6[:] = q6
-            dy[:] = dy2
-            changed = True
-        if not changed:
+        if not (kept_x or kept_y):
             break
     _write_block(out, at, x0, x1, xm, px8, px6)
     _write_block(out, at + 8, y0, y1, ym, py8, py6)
