@@ -15,7 +15,7 @@ import math
 import numba
 import numpy as np
 
-from bumptool._tangent_kernels import corner_angle
+from bumptool._tangent_kernels import corner_angle, project, rows_equal
 
 
 @numba.njit(cache=True, nogil=True)
@@ -88,6 +88,16 @@ def neighbours(wf, order, nb_out):
             j += 1
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _corner_at(wf, f, v):
+    """The corner (0, 1 or 2) of triangle f of wf (G, 3) at welded vertex v (0 when v is not a corner)."""
+    if wf[f, 1] == v:
+        return 1
+    if wf[f, 2] == v:
+        return 2
+    return 0
+
+
 @numba.njit(cache=True, nogil=True)
 def groups(wf, nb, usable, orient, group_of, group_rep, group_orient, visit_face, group_start):
     """MikkTSpace's Build4RuleGroups: per corner the group (fan of one orientation around a welded vertex).
@@ -114,27 +124,14 @@ def groups(wf, nb, usable, orient, group_of, group_rep, group_orient, visit_face
             group_rep[g] = v
             group_orient[g] = orient[f]
             group_start[g] = n_visit
-            group_of[f, i] = g
-            visit_face[n_visit] = f
-            n_visit += 1
-            top = 0
-            # AssignRecur on the left neighbour, then the right one: a stack popping left first
-            right = nb[f, (i + 2) % 3]
-            left = nb[f, i]
-            if right >= 0:
-                stack[top] = right
-                top += 1
-            if left >= 0:
-                stack[top] = left
-                top += 1
+            # AssignRecur from f (whose corner at v is i: a good triangle's welded vertices differ): a triangle
+            # joins, then its left neighbour around v is visited before its right one (a stack: right pushed first)
+            stack[0] = f
+            top = 1
             while top > 0:
                 top -= 1
                 t = stack[top]
-                k = 0
-                if wf[t, 1] == v:
-                    k = 1
-                elif wf[t, 2] == v:
-                    k = 2
+                k = _corner_at(wf, t, v)
                 if group_of[t, k] != -1:
                     continue
                 if not usable[t] and group_of[t, 0] == -1 and group_of[t, 1] == -1 and group_of[t, 2] == -1:
@@ -165,11 +162,11 @@ def corner_frames(faces, p, nrm, vos, vot, usable, area2, use_angle, ps_out, pt_
         for k in range(3):
             c = 3 * f + k
             v = faces[f, k]
-            x, y, z, _ = _proj(nrm, v, vos[f, 0], vos[f, 1], vos[f, 2])
+            x, y, z, _ = project(nrm, v, vos[f, 0], vos[f, 1], vos[f, 2])
             ps_out[c, 0] = x
             ps_out[c, 1] = y
             ps_out[c, 2] = z
-            x, y, z, _ = _proj(nrm, v, vot[f, 0], vot[f, 1], vot[f, 2])
+            x, y, z, _ = project(nrm, v, vot[f, 0], vot[f, 1], vot[f, 2])
             pt_out[c, 0] = x
             pt_out[c, 1] = y
             pt_out[c, 2] = z
@@ -212,12 +209,7 @@ def subgroups(wf, usable, ps, pt, w, thres_cos, g, v, members, ts_out, ts_len, n
     corner = np.empty(m, np.int64)
     for q in range(m):
         f = members[q]
-        k = 0
-        if wf[f, 1] == v:
-            k = 1
-        elif wf[f, 2] == v:
-            k = 2
-        corner[q] = 3 * f + k
+        corner[q] = 3 * f + _corner_at(wf, f, v)
     member = np.empty((m, m), np.bool_)
     for q in range(m):
         cq = corner[q]
@@ -231,12 +223,7 @@ def subgroups(wf, usable, ps, pt, w, thres_cos, g, v, members, ts_out, ts_len, n
     for q in range(m):
         found = -1
         for r in range(q):
-            same = True
-            for s in range(m):
-                if member[q, s] != member[r, s]:
-                    same = False
-                    break
-            if same:
+            if rows_equal(member, q, r):
                 found = sub_of[r]
                 break
         if found < 0:
@@ -265,21 +252,6 @@ def subgroups(wf, usable, ps, pt, w, thres_cos, g, v, members, ts_out, ts_len, n
         sub_of[q] = found
         corner_ts[corner[q] // 3, corner[q] % 3] = found
     return n_ts
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _proj(nrm, v, x, y, z):
-    nx = nrm[v, 0]
-    ny = nrm[v, 1]
-    nz = nrm[v, 2]
-    d = nx * x + ny * y + nz * z
-    gx = x - nx * d
-    gy = y - ny * d
-    gz = z - nz * d
-    gl = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if gl > 0.0:
-        return gx / gl, gy / gl, gz / gl, gl
-    return gx, gy, gz, gl
 
 
 @numba.njit(cache=True, nogil=True)

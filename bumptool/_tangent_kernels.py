@@ -9,6 +9,11 @@ across edges of the welded mesh, per-vertex groups grown across those edges
 (fans of one orientation), and per group the angle-weighted tangent. The
 grouping itself is :mod:`bumptool._tangent_group_kernels`. The slow
 reference they must agree with is in tests/test_tangents.py.
+
+The small inlined pieces of a tangent frame (:func:`edges`, :func:`cross`,
+:func:`reject`, :func:`project`, :func:`corner_angle`, :func:`rows_equal`)
+are defined here once; the grouping kernels and the bake's
+(:mod:`bumptool.bake._kernels`) import them.
 """
 
 from __future__ import annotations
@@ -27,6 +32,15 @@ def _mix(h, x):
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     return z ^ (z >> np.uint64(31))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def rows_equal(a, i, j):
+    """True when rows i and j of the 2-D array ``a`` are equal element for element (``!=``: NaN never equal)."""
+    for c in range(a.shape[1]):
+        if a[i, c] != a[j, c]:
+            return False
+    return True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -54,15 +68,31 @@ def weld(keys, rep_out):
                 table[slot] = i
                 rep_out[i] = i
                 break
-            same = True
-            for c in range(k):
-                if keys[j, c] != keys[i, c]:
-                    same = False
-                    break
-            if same:
+            if rows_equal(keys, j, i):
                 rep_out[i] = j
                 break
             slot = (slot + np.uint64(1)) & mask
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def edges(p, i0, i1, i2):
+    """The two edge vectors of triangle (i0, i1, i2) from its first corner: (e1x, e1y, e1z, e2x, e2y, e2z) with
+    e1 = p[i1] - p[i0], e2 = p[i2] - p[i0]; p (N, 3) float64, in the positions' units."""
+    return (p[i1, 0] - p[i0, 0], p[i1, 1] - p[i0, 1], p[i1, 2] - p[i0, 2],
+            p[i2, 0] - p[i0, 0], p[i2, 1] - p[i0, 1], p[i2, 2] - p[i0, 2])
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def cross(ax, ay, az, bx, by, bz):
+    """The cross product a x b, (x, y, z) (right-handed: +X x +Y = +Z)."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def reject(nx, ny, nz, x, y, z):
+    """(x, y, z) minus its component along the unit n (eq. 17: T' = T - N (N . T)): its part in n's plane."""
+    d = nx * x + ny * y + nz * z
+    return x - nx * d, y - ny * d, z - nz * d
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -70,20 +100,13 @@ def _triangle(p, uv, i0, i1, i2, uv_eps, dir_eps):
     """(sx, sy, sz, tx, ty, tz, sign, usable, area2): unit dP/du * sign, unit dP/dv * sign, sign (+1
     orientation preserving, else -1), whether the triangle is usable (MikkTSpace: UV area and both
     derivatives non-zero; zeros where not) and twice its 3D area."""
-    e1x = p[i1, 0] - p[i0, 0]
-    e1y = p[i1, 1] - p[i0, 1]
-    e1z = p[i1, 2] - p[i0, 2]
-    e2x = p[i2, 0] - p[i0, 0]
-    e2y = p[i2, 1] - p[i0, 1]
-    e2z = p[i2, 2] - p[i0, 2]
+    e1x, e1y, e1z, e2x, e2y, e2z = edges(p, i0, i1, i2)
     s1 = uv[i1, 0] - uv[i0, 0]
     t1 = uv[i1, 1] - uv[i0, 1]
     s2 = uv[i2, 0] - uv[i0, 0]
     t2 = uv[i2, 1] - uv[i0, 1]
     det = s1 * t2 - s2 * t1  # eq. 15 denominator, twice the signed UV area
-    cx = e1y * e2z - e1z * e2y
-    cy = e1z * e2x - e1x * e2z
-    cz = e1x * e2y - e1y * e2x
+    cx, cy, cz = cross(e1x, e1y, e1z, e2x, e2y, e2z)
     area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
     sign = 1.0 if det > 0.0 else -1.0
     # MikkTSpace's vOs = t31y d1 - t21y d2 and vOt = -t31x d1 + t21x d2 (eq. 15 times det), times sign(det)
@@ -162,7 +185,7 @@ def corner_terms(p, uv, faces, nrm, use_angle, uv_eps, dir_eps, t_out, w_out, s_
                 ok_out[c] = False
                 continue
             v = faces[f, k]
-            gx, gy, gz, gl = _project(nrm, v, sx, sy, sz)
+            gx, gy, gz, gl = project(nrm, v, sx, sy, sz)
             ok = gl > 1e-12
             if not ok:
                 gx = 0.0
@@ -181,15 +204,10 @@ def corner_terms(p, uv, faces, nrm, use_angle, uv_eps, dir_eps, t_out, w_out, s_
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _project(nrm, v, x, y, z):
-    """(x, y, z) minus its component along nrm[v], normalised when non-zero: (gx, gy, gz, length before)."""
-    nx = nrm[v, 0]
-    ny = nrm[v, 1]
-    nz = nrm[v, 2]
-    d = nx * x + ny * y + nz * z  # eq. 17: T' = T - N (N . T)
-    gx = x - nx * d
-    gy = y - ny * d
-    gz = z - nz * d
+def project(nrm, v, x, y, z):
+    """(x, y, z) minus its component along the unit normal nrm[v] (nrm (N, 3)), normalised when non-zero:
+    (gx, gy, gz, length before normalising). A zero result stays zero."""
+    gx, gy, gz = reject(nrm[v, 0], nrm[v, 1], nrm[v, 2], x, y, z)
     gl = math.sqrt(gx * gx + gy * gy + gz * gz)
     if gl > 0.0:
         return gx / gl, gy / gl, gz / gl, gl
@@ -200,23 +218,9 @@ def _project(nrm, v, x, y, z):
 def corner_angle(p, nrm, v, va, vb):
     """The angle at vertex v between its edges to va and vb, both projected on v's tangent plane (radians;
     pi/2 when an edge vanishes, as MikkTSpace's dot with a zero vector gives)."""
-    nx = nrm[v, 0]
-    ny = nrm[v, 1]
-    nz = nrm[v, 2]
-    ax = p[va, 0] - p[v, 0]
-    ay = p[va, 1] - p[v, 1]
-    az = p[va, 2] - p[v, 2]
-    bx = p[vb, 0] - p[v, 0]
-    by = p[vb, 1] - p[v, 1]
-    bz = p[vb, 2] - p[v, 2]
-    da = nx * ax + ny * ay + nz * az
-    ax -= nx * da
-    ay -= ny * da
-    az -= nz * da
-    db = nx * bx + ny * by + nz * bz
-    bx -= nx * db
-    by -= ny * db
-    bz -= nz * db
+    ax, ay, az, bx, by, bz = edges(p, v, va, vb)
+    ax, ay, az = reject(nrm[v, 0], nrm[v, 1], nrm[v, 2], ax, ay, az)
+    bx, by, bz = reject(nrm[v, 0], nrm[v, 1], nrm[v, 2], bx, by, bz)
     la = math.sqrt(ax * ax + ay * ay + az * az)
     lb = math.sqrt(bx * bx + by * by + bz * bz)
     cosang = 0.0

@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from bumptool._tangent_kernels import cross, edges
+
 
 @njit(cache=True, parallel=True)
 def low_frames(face, bary, lpos, lnrm, ltan, lfaces, P, T, B, N):
@@ -43,9 +45,10 @@ def low_frames(face, bary, lpos, lnrm, ltan, lfaces, P, T, B, N):
                 T[s, k] /= tl
         w = b0 * ltan[i0, 3] + b1 * ltan[i1, 3] + b2 * ltan[i2, 3]
         sign = 1.0 if w >= 0.0 else -1.0
-        B[s, 0] = (N[s, 1] * T[s, 2] - N[s, 2] * T[s, 1]) * sign
-        B[s, 1] = (N[s, 2] * T[s, 0] - N[s, 0] * T[s, 2]) * sign
-        B[s, 2] = (N[s, 0] * T[s, 1] - N[s, 1] * T[s, 0]) * sign
+        bx, by, bz = cross(N[s, 0], N[s, 1], N[s, 2], T[s, 0], T[s, 1], T[s, 2])
+        B[s, 0] = bx * sign
+        B[s, 1] = by * sign
+        B[s, 2] = bz * sign
 
 
 @njit(cache=True, parallel=True)
@@ -67,15 +70,8 @@ def nearest_refined(P, N, prim_f, tfar_f, prim_b, tfar_b, hpos, hfaces, hnrm, pr
             a = hfaces[p, 0]
             b = hfaces[p, 1]
             c = hfaces[p, 2]
-            e1x = hpos[b, 0] - hpos[a, 0]
-            e1y = hpos[b, 1] - hpos[a, 1]
-            e1z = hpos[b, 2] - hpos[a, 2]
-            e2x = hpos[c, 0] - hpos[a, 0]
-            e2y = hpos[c, 1] - hpos[a, 1]
-            e2z = hpos[c, 2] - hpos[a, 2]
-            nx = e1y * e2z - e1z * e2y
-            ny = e1z * e2x - e1x * e2z
-            nz = e1x * e2y - e1y * e2x
+            e1x, e1y, e1z, e2x, e2y, e2z = edges(hpos, a, b, c)
+            nx, ny, nz = cross(e1x, e1y, e1z, e2x, e2y, e2z)
             den = sg * (nx * N[s, 0] + ny * N[s, 1] + nz * N[s, 2])
             num = nx * (hpos[a, 0] - P[s, 0]) + ny * (hpos[a, 1] - P[s, 1]) + nz * (hpos[a, 2] - P[s, 2])
             nlen = math.sqrt(nx * nx + ny * ny + nz * nz)
@@ -140,16 +136,13 @@ def tangent_space(world, T, B, N, prim, out):
         if prim[s] < 0:
             continue
         # rows of the inverse: b x n, n x t, t x b, over det = t . (b x n)
-        bcx = B[s, 1] * N[s, 2] - B[s, 2] * N[s, 1]
-        bcy = B[s, 2] * N[s, 0] - B[s, 0] * N[s, 2]
-        bcz = B[s, 0] * N[s, 1] - B[s, 1] * N[s, 0]
-        cax = N[s, 1] * T[s, 2] - N[s, 2] * T[s, 1]
-        cay = N[s, 2] * T[s, 0] - N[s, 0] * T[s, 2]
-        caz = N[s, 0] * T[s, 1] - N[s, 1] * T[s, 0]
-        abx = T[s, 1] * B[s, 2] - T[s, 2] * B[s, 1]
-        aby = T[s, 2] * B[s, 0] - T[s, 0] * B[s, 2]
-        abz = T[s, 0] * B[s, 1] - T[s, 1] * B[s, 0]
-        det = T[s, 0] * bcx + T[s, 1] * bcy + T[s, 2] * bcz
+        tx, ty, tz = T[s, 0], T[s, 1], T[s, 2]
+        bx, by, bz = B[s, 0], B[s, 1], B[s, 2]
+        nx, ny, nz = N[s, 0], N[s, 1], N[s, 2]
+        bcx, bcy, bcz = cross(bx, by, bz, nx, ny, nz)
+        cax, cay, caz = cross(nx, ny, nz, tx, ty, tz)
+        abx, aby, abz = cross(tx, ty, tz, bx, by, bz)
+        det = tx * bcx + ty * bcy + tz * bcz
         if not abs(det) > 1e-12:
             out[s, 0] = 0.0
             out[s, 1] = 0.0
