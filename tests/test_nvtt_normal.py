@@ -109,3 +109,20 @@ def test_process_entry_point_writes_the_same_file(tmp_path):
                            str(tmp_path / "b.png")], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+
+
+def test_normal_png_angles_measures_a_known_tilt(tmp_path):
+    """The bench's angle figure: +Z against normals tilted by 0 and 12 degrees (16-bit codes), RGB against RGBA."""
+    h, w = 10, 12
+    tilt = np.where(np.arange(w) < 4, 0.0, np.radians(12.0))[None, :].repeat(h, 0)
+    n = np.stack([np.sin(tilt), np.zeros_like(tilt), np.cos(tilt)], axis=-1)
+    write_image(tmp_path / "a.png", np.rint((n * 0.5 + 0.5) * 65535).astype(np.uint16), bits=16)
+    flat = np.full((h, w, 4), 255, np.uint8)
+    flat[..., :2] = 128  # 0.3 degrees off +Z, towards +x and +y
+    write_image(tmp_path / "b.png", flat, bits=8)
+    got = nvtt_peer.normal_png_angles(tmp_path / "a.png", tmp_path / "b.png", band=3)
+    m = unit(np.full((h, w), 1 / 255), np.full((h, w), 1 / 255))  # b: 128 / 255 * 2 - 1 = 1 / 255, z = 1
+    want = np.degrees(np.arccos(np.clip((n * m).sum(-1), -1, 1)))
+    assert 11 < want.max() < 13
+    assert abs(got["max"] - want.max()) < 0.01 and abs(got["mean"] - want.mean()) < 0.01
+    assert nvtt_peer.normal_png_angles(tmp_path / "a.png", tmp_path / "a.png")["max"] < 0.01

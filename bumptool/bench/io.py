@@ -39,6 +39,12 @@ Rows:
   a ``texconv`` binary is on PATH (``texconv_seconds``, ``time_ratio``,
   ``size_ratio``); otherwise the row carries bumptool's figures and a note.
   ``error`` = output MB (0 for --help); ``target`` = the issue's bound.
+  The one-file rows (4096^2, 512^2) also time NVTT 3, the substitute peer (texconv cannot run here), on the
+  same file, as often: ``python -m bumptool.bench.nvtt_peer normal SRC OUT`` (:mod:`bumptool.bench.nvtt_peer`).
+  ``nvtt_seconds``: median, as ``seconds``; ``best_seconds``, ``nvtt_best_seconds``: the fastest runs;
+  ``time_ratio_nvtt`` = seconds / nvtt_seconds (``_best``: of the fastest), ``nvtt_mb``, ``size_ratio_nvtt`` =
+  our MB / NVTT's; ``angle_nvtt_{mean,p99,max}_deg``: angle between the two files' normals (read by OIIO);
+  ``nvtt_own_loader_*``: one run on NVTT's own PNG loader (8 bits of the height).
 * series ``png check``: the PNG structure/CRC walk that ``read_image`` does
   before OIIO, in seconds, ``error`` = its share of the read time.
 """
@@ -338,8 +344,12 @@ def _oiio_png(codes: np.ndarray) -> bytes:
 
 
 TARGETS = {"4096^2 end to end": "<= 0.6x texconv's time, file <= 1/4 of texconv's",
-           "20 x 512^2 batch": "<= 2x texconv's time", "--help": "< 0.3 s", "one 512^2 file": "<= 0.6 s"}
-"""The issue's bounds for the ``command`` rows (issue 10, "Done when")."""
+           "20 x 512^2 batch": "<= 2x texconv's time", "--help": "< 0.3 s", "one 512^2 file": "<= 0.6 s",
+           "NVTT": "substitute peer, not the issue's bound: texconv cannot run here, so NVTT 3's whole process "
+                   "(toNormalMap, 3x3 Sobel) is timed beside bumptool; the 0.6x and 1/4 bounds are against texconv"}
+"""The issue's bounds for the ``command`` rows (issue 10, "Done when"); ``NVTT``: the rows' ``target_nvtt``."""
+NVTT_CASES = ("4096^2 end to end", "one 512^2 file")
+"""The rows that time NVTT's height -> normal process on the same file."""
 
 
 def _bumptool_cmd(*args: str) -> list[str]:
@@ -363,14 +373,37 @@ def _run(cmd: list[str], cwd: Path) -> float:
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def _median_command(cmds: list[list[str]], cwd: Path, repeats: int) -> tuple[float, float]:
-    """Median wall seconds and median CPU seconds of running ``cmds`` one after the other, ``repeats`` times."""
+def _median_command(cmds: list[list[str]], cwd: Path, repeats: int) -> tuple[float, float, float]:
+    """Median wall s, median CPU s and fastest wall s of running ``cmds`` one after the other, ``repeats`` times."""
     walls, cpus = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
         cpus.append(sum(_run(c, cwd) for c in cmds))
         walls.append(time.perf_counter() - t0)
-    return float(np.median(walls)), float(np.median(cpus))
+    return float(np.median(walls)), float(np.median(cpus)), float(min(walls))
+
+
+def _nvtt_cmd(src: Path, out: Path, *options: str) -> list[str]:
+    return [_bumptool_cmd()[0], "-m", "bumptool.bench.nvtt_peer", "normal", str(src), str(out), *options]
+
+
+def nvtt_fields(src: Path, ours: Path, repeats: int, seconds: float, best: float) -> dict:
+    """NVTT 3's whole height -> normal process on ``src`` (bumptool wrote ``ours`` from it in ``seconds``, median,
+    ``best``, fastest), run ``repeats`` times; the fields of the module docstring (``nvtt_seconds``, ...)."""
+    from bumptool.bench.nvtt_peer import normal_png_angles
+
+    work = ours.parent.parent
+    out = work / "nvtt" / f"{src.stem}.png"
+    nv, nv_cpu, nv_best = _median_command([_nvtt_cmd(src, out)], work, repeats)
+    own = out.with_name(f"{src.stem}_own_loader.png")
+    own_seconds = _median_command([_nvtt_cmd(src, own, "loader=nvtt")], work, 1)[0]
+    angles, own_angles = normal_png_angles(out, ours), normal_png_angles(own, ours)
+    mb, nv_mb = ours.stat().st_size / 2**20, out.stat().st_size / 2**20
+    return {"nvtt_seconds": nv, "nvtt_cpu_seconds": nv_cpu, "best_seconds": best, "nvtt_best_seconds": nv_best,
+            "time_ratio_nvtt": seconds / nv, "time_ratio_nvtt_best": best / nv_best, "nvtt_mb": nv_mb,
+            "size_ratio_nvtt": mb / nv_mb, **{f"angle_nvtt_{k}_deg": v for k, v in angles.items()},
+            "nvtt_own_loader_seconds": own_seconds, "angle_nvtt_own_loader_mean_deg": own_angles["mean"],
+            "target_nvtt": TARGETS["NVTT"]}
 
 
 def _texconv_cmd(src: Path, outdir: Path) -> list[str] | None:
@@ -392,6 +425,7 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
     """Whole ``bumptool`` processes, each against texconv in the same run when it is on PATH."""
     import glob
 
+    from bumptool.bench.nvtt_peer import missing
     from bumptool.images import write_image
 
     repeats = 1 if quick else 3
@@ -401,6 +435,7 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
     (work / "batch").mkdir(parents=True)
     (work / "out").mkdir()
     (work / "tex").mkdir()
+    (work / "nvtt").mkdir()
     write_image(work / "big.png", detailed_height(big), bits=16)
     write_image(work / "one.png", detailed_height(512, seed=3), bits=16)
     for i in range(20):
@@ -428,11 +463,14 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
     # numba's cache filled, the inputs in the page cache:
     _run(_bumptool_cmd("normal", "one.png", "-o", "out/warm.png"), work)
     _run(_bumptool_cmd("normal", "big.png", "-o", "out/warm.png", "--bits", "8"), work)
+    nvtt_missing = missing()
+    if nvtt_missing is None:  # NVTT's library and modules read once, as bumptool's were
+        _run(_nvtt_cmd(work / "one.png", work / "nvtt" / "warm.png"), work)
     if quick:  # the CI smoke run: start-up and one small file only (the 10 s budget)
         cases = [c for c in cases if c[0] in ("--help", "one 512^2 file")]
     rows = []
     for case, setting, cmd, out, tex_inputs in cases:
-        seconds, cpu = _median_command([cmd], work, repeats)
+        seconds, cpu, best = _median_command([cmd], work, repeats)
         mb = (work / out).stat().st_size / 2**20 if out else 0.0
         size = {"4096^2 end to end": big, "20 x 512^2 batch": small, "one 512^2 file": 512}.get(case, 0)
         row = {"series": "command", "setting": setting, "seconds": seconds, "error": mb, "error_unit": "MB out",
@@ -445,13 +483,16 @@ def command_rows(tmp: Path, *, quick: bool, progress=None) -> list[dict]:
             if any(c is None for c in tex_cmds):
                 tex_cmds = None
         if tex_cmds:
-            tex, tex_cpu = _median_command(tex_cmds, work, repeats)
+            tex, tex_cpu, _ = _median_command(tex_cmds, work, repeats)
             tex_mb = (work / "tex" / (tex_inputs[0].stem + ".png")).stat().st_size / 2**20
             row.update({"texconv_seconds": tex, "texconv_cpu_seconds": tex_cpu, "time_ratio": seconds / tex,
                         "texconv_mb": tex_mb,
                         "size_ratio": mb / tex_mb if tex_mb else None})
         elif tex_inputs is not None or case != "--help":
             row["note"] = TEXCONV_NOTE if tex_inputs is not None else "texconv: compared on the default -j row"
+        if case in NVTT_CASES:
+            row.update(nvtt_fields(tex_inputs[0], work / out, repeats, seconds, best) if nvtt_missing is None
+                       else {"nvtt_note": nvtt_missing})
         rows.append(row)
         if progress:
             progress()

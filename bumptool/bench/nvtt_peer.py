@@ -325,6 +325,32 @@ def height_png_to_normal_png(src: str | Path, out: str | Path, *, depth: float =
         raise RuntimeError(f"NVTT could not write {out}")
 
 
+def normal_png_angles(a: str | Path, b: str | Path, *, band: int = 256) -> dict[str, float]:
+    """Angles in degrees between the normals of two normal-map PNGs of one size: ``mean``, ``p99`` and ``max``.
+
+    Both files are decoded by OpenImageIO (libpng; RGB of RGBA, any bit depth), each normal n = code * 2 - 1
+    normalised; OpenGL or not, both files must use one convention. Worked in bands of ``band`` rows.
+    """
+    import OpenImageIO as oiio
+
+    maps = []
+    for path in (a, b):
+        inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            raise RuntimeError(f"{path}: {oiio.geterror()}")
+        maps.append(inp.read_image(0, 0, 0, 3, oiio.FLOAT))
+        inp.close()
+    if maps[0] is None or maps[1] is None or maps[0].shape != maps[1].shape:
+        raise RuntimeError(f"{a} and {b}: not two decodable normal maps of one size")
+    angles = []
+    for r in range(0, maps[0].shape[0], band):
+        na, nb = (m[r:r + band].astype(np.float64) * 2 - 1 for m in maps)
+        cos = (na * nb).sum(-1) / (np.linalg.norm(na, axis=-1) * np.linalg.norm(nb, axis=-1))
+        angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).ravel())
+    every = np.concatenate(angles)
+    return {"mean": float(every.mean()), "p99": float(np.percentile(every, 99)), "max": float(every.max())}
+
+
 def main(argv: list[str]) -> None:
     """The bench's whole processes: ``normal SRC.png OUT.png [depth=S] [loader=libpng|nvtt]`` (a height to an
     8-bit normal PNG), or ``SRC.png OUT.dds [filt=box] [quality=normal]`` (the normal-map chain)."""
