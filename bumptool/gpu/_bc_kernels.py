@@ -346,43 +346,27 @@ def _write_block(out, at, e0, e1, mode, pos8, pos6):
         out[at + 2 + k] = np.uint8((bits >> np.uint64(8 * k)) & np.uint64(0xFF))
 
 
-@numba.njit(cache=True, nogil=True)
-def _encode_channel_block(src, r, c, p, work, pos, out, at):
-    """Fit the BC4 block of 4x4 block (r, c) of ``src`` (H, W) float32 in [0, 1], unit weights; write its 8 bytes
-    at ``out[at:]``. ``work`` is a float64[2, 16] scratch (targets, weights = 1), ``pos`` an int32[3, 16] one."""
-    t = work[0]
-    for j in range(16):
-        t[j] = src[4 * r + j // 4, 4 * c + j % 4] * 255.0
-    _, e0, e1, mode = fit_block(t, work[1], p, pos[0], pos[1], pos[2])
-    _write_block(out, at, e0, e1, mode, pos[1], pos[2])
-
-
 @numba.njit(cache=True, parallel=True)
 def encode_bc4_blocks(v, p):
-    """BC4 blocks of ``v`` (H, W) float32 in [0, 1], H and W multiples of 4; returns uint8[(H/4)*(W/4)*8]."""
+    """BC4 blocks of ``v`` (H, W) float32 in [0, 1], H and W multiples of 4; returns uint8[(H/4)*(W/4)*8].
+
+    Each block is fitted on its own with unit weights; BC5 for two-channel data that is not a normal is two of
+    these, one per channel (:func:`bumptool.gpu.blocks.encode_bc5`, ``metric="channel"``).
+    """
     by = v.shape[0] // 4
     bx = v.shape[1] // 4
     out = np.empty(by * bx * 8, dtype=np.uint8)
     for r in numba.prange(by):
-        work = np.ones((2, 16))
-        pos = np.empty((3, 16), dtype=np.int32)
+        t = np.empty(16)
+        w = np.ones(16)
+        scratch = np.empty(16, dtype=np.int32)
+        pos8 = np.empty(16, dtype=np.int32)
+        pos6 = np.empty(16, dtype=np.int32)
         for c in range(bx):
-            _encode_channel_block(v, r, c, p, work, pos, out, (r * bx + c) * 8)
-    return out
-
-
-@numba.njit(cache=True, parallel=True)
-def encode_bc5_channel_blocks(u, v, p):
-    """BC5 blocks of two UNORM channels ``u``, ``v`` (H, W) float32 in [0, 1], each fitted on its own."""
-    by = u.shape[0] // 4
-    bx = u.shape[1] // 4
-    out = np.empty(by * bx * 16, dtype=np.uint8)
-    for r in numba.prange(by):
-        work = np.ones((2, 16))
-        pos = np.empty((3, 16), dtype=np.int32)
-        for c in range(bx):
-            _encode_channel_block(u, r, c, p, work, pos, out, (r * bx + c) * 16)
-            _encode_channel_block(v, r, c, p, work, pos, out, (r * bx + c) * 16 + 8)
+            for j in range(16):
+                t[j] = v[4 * r + j // 4, 4 * c + j % 4] * 255.0
+            _, e0, e1, mode = fit_block(t, w, p, scratch, pos8, pos6)
+            _write_block(out, (r * bx + c) * 8, e0, e1, mode, pos8, pos6)
     return out
 
 
@@ -401,33 +385,6 @@ def _angle_cost(wx, wy, cxy, dx, dy):
     for j in range(16):
         s += wx[j] * dx[j] * dx[j] + wy[j] * dy[j] * dy[j] + 2.0 * cxy[j] * dx[j] * dy[j]
     return s
-
-
-@numba.njit(cache=True, nogil=True)
-def _refit_given_other(s, st, ip, p, cost):
-    """Refit channel ``s`` (0 = X, 1 = Y) of :func:`fit_bc5_angle` with the other channel's decoded error
-    fixed: minimising ``w (d + c d_other / w)^2`` moves the target to ``t - c d_other / w``.
-
-    The refit is kept (its positions and decoded error written into the channel's rows of ``st`` / ``ip``)
-    only when the block's cost falls below ``cost``. Returns (kept, cost, e0, e1, mode): the block's cost
-    after the step and the refit's endpoints and mode (the channel's when kept).
-    """
-    t, w, cxy, d, d_other, t2, d2 = st[s], st[2 + s], st[4], st[5 + s], st[6 - s], st[7], st[8 + s]
-    scratch, p8, p6, q8, q6 = ip[0], ip[1 + 2 * s], ip[2 + 2 * s], ip[5], ip[6]
-    for j in range(16):
-        t2[j] = t[j] - cxy[j] * d_other[j] / w[j]
-    _, e0, e1, mode = fit_block(t2, w, p, scratch, q8, q6)
-    _decode_errors(t, e0, e1, mode, q8, q6, d2)
-    if s == 0:
-        c2 = _angle_cost(st[2], st[3], cxy, d2, d_other)
-    else:
-        c2 = _angle_cost(st[2], st[3], cxy, d_other, d2)
-    if not c2 < cost:
-        return False, cost, e0, e1, mode
-    p8[:] = q8
-    p6[:] = q6
-    d[:] = d2
-    return True, c2, e0, e1, mode
 
 
 @numba.njit(cache=True, nogil=True)
@@ -453,14 +410,28 @@ def fit_bc5_angle(x, y, p, st, ip, out, at):
     _decode_errors(tx, x0, x1, xm, px8, px6, dx)
     _decode_errors(ty, y0, y1, ym, py8, py6, dy)
     cost = _angle_cost(wx, wy, cxy, dx, dy)
+    t2, q8, q6 = st[7], ip[5], ip[6]
     for _ in range(p[3]):
-        kept_x, cost, a0, a1, am = _refit_given_other(0, st, ip, p, cost)
-        if kept_x:
-            x0, x1, xm = a0, a1, am
-        kept_y, cost, b0, b1, bm = _refit_given_other(1, st, ip, p, cost)
-        if kept_y:
-            y0, y1, ym = b0, b1, bm
-        if not (kept_x or kept_y):
+        changed = False
+        for s in range(2):  # X given Y's decoded error, then Y given X's
+            t, w, d, d_other, d2 = st[s], st[2 + s], st[5 + s], st[6 - s], st[8 + s]
+            # minimise w (d + c d_other / w)^2: the target moves to t - c d_other / w
+            for j in range(16):
+                t2[j] = t[j] - cxy[j] * d_other[j] / w[j]
+            _, e0, e1, mode = fit_block(t2, w, p, scratch, q8, q6)
+            _decode_errors(t, e0, e1, mode, q8, q6, d2)
+            c2 = _angle_cost(wx, wy, cxy, d2, dy) if s == 0 else _angle_cost(wx, wy, cxy, dx, d2)
+            if c2 < cost:
+                cost = c2
+                if s == 0:
+                    x0, x1, xm = e0, e1, mode
+                else:
+                    y0, y1, ym = e0, e1, mode
+                ip[1 + 2 * s][:] = q8
+                ip[2 + 2 * s][:] = q6
+                d[:] = d2
+                changed = True
+        if not changed:
             break
     _write_block(out, at, x0, x1, xm, px8, px6)
     _write_block(out, at + 8, y0, y1, ym, py8, py6)

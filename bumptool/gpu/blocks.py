@@ -79,8 +79,8 @@ def encode_bc5(xy: np.ndarray, *, quality: str = "balanced", metric: str = "angl
                                                   np.ascontiguousarray(padded[..., 1]), level)
     else:
         unorm = padded * np.float32(0.5) + np.float32(0.5)
-        out = _bc_kernels.encode_bc5_channel_blocks(np.ascontiguousarray(unorm[..., 0]),
-                                                    np.ascontiguousarray(unorm[..., 1]), level)
+        x, y = (_bc_kernels.encode_bc4_blocks(np.ascontiguousarray(unorm[..., k]), level) for k in (0, 1))
+        out = np.stack([x.reshape(-1, 8), y.reshape(-1, 8)], axis=1)  # per block: X's BC4 block, then Y's
     return out.tobytes()
 
 
