@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from bumptool.preview.sampler import from_texel, to_texel, wrap_index
+from bumptool.preview.sampler import cell_corners, from_texel, to_texel
 
 _INF = math.inf
 
@@ -57,6 +57,18 @@ def _first_root(a2, b1, c0, s_len):
     return best
 
 
+@njit(cache=True, inline="always")
+def _axis_start(cell, t, d):
+    """One axis of the cell walk: the step (+1, -1 or 0) and the ray depth k at which the ray, at texel
+    coordinate ``t`` in the cell from ``cell`` = floor(t) and moving ``d`` per unit k, first crosses a cell
+    boundary (inf when d = 0)."""
+    if d > 0.0:
+        return 1, (cell + 1.0 - t) / d
+    if d < 0.0:
+        return -1, (cell - t) / d
+    return 0, _INF
+
+
 @njit(cache=True)
 def reference_hit(depth, tu, tv, dc, dr):
     """First intersection of the ray from UV ``(tu, tv)`` with the bilinear depth field.
@@ -78,34 +90,15 @@ def reference_hit(depth, tu, tv, dc, dr):
     iyf = math.floor(rt)
     ix = int(ixf)
     iy = int(iyf)
-    if dc > 0.0:
-        sx = 1
-        kx = (ixf + 1.0 - ct) / dc
-    elif dc < 0.0:
-        sx = -1
-        kx = (ixf - ct) / dc
-    else:
-        sx = 0
-        kx = _INF
-    if dr > 0.0:
-        sy = 1
-        ky = (iyf + 1.0 - rt) / dr
-    elif dr < 0.0:
-        sy = -1
-        ky = (iyf - rt) / dr
-    else:
-        sy = 0
-        ky = _INF
+    sx, kx = _axis_start(ixf, ct, dc)
+    sy, ky = _axis_start(iyf, rt, dr)
     k_in = 0.0
     cells = 0
     cap = int(abs(dc) + abs(dr)) + 8
     while True:
         cells += 1
         k_out = min(kx, ky, 1.0)
-        c0 = wrap_index(ix, w)
-        r0 = wrap_index(iy, h)
-        c1 = c0 + 1 if c0 + 1 < w else 0
-        r1 = r0 + 1 if r0 + 1 < h else 0
+        c0, c1, r0, r1 = cell_corners(ix, iy, w, h)
         a = np.float64(depth[r0, c0])
         b = np.float64(depth[r0, c1])
         cc = np.float64(depth[r1, c0])

@@ -41,17 +41,31 @@ def from_texel(c, r, width, height):
 
 
 @njit(cache=True, inline="always")
+def cell_corners(ix, iy, width, height):
+    """The wrapped columns and rows ``(c0, c1, r0, r1)`` of the bilinear cell whose top-left texel is the integer
+    ``(ix, iy)`` (any sign): c1 = c0 + 1 and r1 = r0 + 1, wrapped."""
+    c0 = wrap_index(ix, width)
+    r0 = wrap_index(iy, height)
+    c1 = c0 + 1 if c0 + 1 < width else 0
+    r1 = r0 + 1 if r0 + 1 < height else 0
+    return c0, c1, r0, r1
+
+
+@njit(cache=True, inline="always")
+def texel_cell(c, r, width, height):
+    """The bilinear cell under texel-space ``(c, r)``: ``(c0, c1, r0, r1, fx, fy)``, its wrapped columns and rows
+    (:func:`cell_corners` of ``floor(c), floor(r)``) and the fractions ``c - floor(c)``, ``r - floor(r)`` in [0, 1)."""
+    c0f = math.floor(c)
+    r0f = math.floor(r)
+    c0, c1, r0, r1 = cell_corners(int(c0f), int(r0f), width, height)
+    return c0, c1, r0, r1, c - c0f, r - r0f
+
+
+@njit(cache=True, inline="always")
 def texel_bilinear(tex, c, r):
     """Bilinear value of 2-D ``tex`` (H, W) at texel-space ``(c, r)``, wrap addressing."""
     h, w = tex.shape
-    c0f = math.floor(c)
-    r0f = math.floor(r)
-    fx = c - c0f
-    fy = r - r0f
-    c0 = wrap_index(int(c0f), w)
-    r0 = wrap_index(int(r0f), h)
-    c1 = c0 + 1 if c0 + 1 < w else 0
-    r1 = r0 + 1 if r0 + 1 < h else 0
+    c0, c1, r0, r1, fx, fy = texel_cell(c, r, w, h)
     a = np.float64(tex[r0, c0])  # float64 arithmetic whatever the texture dtype
     b = np.float64(tex[r0, c1])
     cc = np.float64(tex[r1, c0])
@@ -65,23 +79,16 @@ def texel_bilinear(tex, c, r):
 def sample(tex, u, v):
     """Bilinear, wrapped, level-0 value of 2-D ``tex`` (H, W) at UV ``(u, v)`` (v up)."""
     h, w = tex.shape
-    return texel_bilinear(tex, u * w - 0.5, (1.0 - v) * h - 0.5)
+    c, r = to_texel(u, v, w, h)
+    return texel_bilinear(tex, c, r)
 
 
 @njit(cache=True, inline="always")
 def sample3(tex, u, v):
     """Bilinear, wrapped, level-0 value of (H, W, C>=3) ``tex`` at ``(u, v)``: channels 0..2."""
     h, w = tex.shape[0], tex.shape[1]
-    c = u * w - 0.5
-    r = (1.0 - v) * h - 0.5
-    c0f = math.floor(c)
-    r0f = math.floor(r)
-    fx = c - c0f
-    fy = r - r0f
-    c0 = wrap_index(int(c0f), w)
-    r0 = wrap_index(int(r0f), h)
-    c1 = c0 + 1 if c0 + 1 < w else 0
-    r1 = r0 + 1 if r0 + 1 < h else 0
+    c, r = to_texel(u, v, w, h)
+    c0, c1, r0, r1, fx, fy = texel_cell(c, r, w, h)
     w00 = (1.0 - fx) * (1.0 - fy)
     w10 = fx * (1.0 - fy)
     w01 = (1.0 - fx) * fy

@@ -33,7 +33,7 @@ from numba import njit
 
 from bumptool.names import LAYER_MODES, TECHNIQUE_ID
 from bumptool.preview.defaults import DEFAULT_TARGET_TEXELS, MAX_LAYERS  # noqa: F401 (used by render)
-from bumptool.preview.sampler import sample, wrap_index
+from bumptool.preview.sampler import sample, texel_cell, to_texel
 
 RELIEF_SEARCHES = 5
 """Binary-search steps of the seed's reliefParallaxMapping."""
@@ -207,12 +207,8 @@ def footprint_min(tex, u, v):
     """The smallest of the four texels a bilinear lookup of ``tex`` at (u, v) reads (a GPU's textureGather):
     a cone that holds at every texel of the footprint, not an interpolated one wider than some of them."""
     h, w = tex.shape
-    c = u * w - 0.5
-    r = (1.0 - v) * h - 0.5
-    c0 = wrap_index(int(math.floor(c)), w)
-    r0 = wrap_index(int(math.floor(r)), h)
-    c1 = c0 + 1 if c0 + 1 < w else 0
-    r1 = r0 + 1 if r0 + 1 < h else 0
+    c, r = to_texel(u, v, w, h)
+    c0, c1, r0, r1, _, _ = texel_cell(c, r, w, h)
     return min(min(tex[r0, c0], tex[r0, c1]), min(tex[r1, c0], tex[r1, c1]))
 
 
