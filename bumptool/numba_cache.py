@@ -1,25 +1,38 @@
-"""Where numba keeps its on-disk cache of compiled kernels, so a read-only install still caches.
+"""Where numba keeps its on-disk cache of compiled kernels: a folder per state of the kernels' sources, so a
+cached kernel is never older than the code it was compiled from, and a read-only install still caches.
 
 Importing this module (``bumptool/__init__.py`` does) runs :func:`configure` once.
 
-numba (``cache=True``) writes next to each source file (``__pycache__``),
-then under ``~/.cache/numba``; where neither is writable it raises at import
-("no locator available"), so bumptool would not start. :func:`configure`
-runs when this module is imported, which ``bumptool/__init__.py`` does (before any kernel module imports numba,
-and without importing numba itself) and, only when the package folder is not
-writable and ``NUMBA_CACHE_DIR`` is unset, points ``NUMBA_CACHE_DIR`` to the
-first writable of ``$XDG_CACHE_HOME/bumptool/numba``, ``~/.cache/bumptool/numba``
-and ``<tempdir>/bumptool-numba-<uid>`` (a folder this user owns, mode 0700).
-A writable checkout keeps numba's default (``__pycache__`` beside the code).
+numba (``cache=True``) checks only the file that defines a kernel: a kernel that calls or inlines a
+function of another module, or reads a constant of another module at compile time, keeps its cached
+machine code after that other module changes (a stale kernel, silently). :func:`configure` therefore
+sets ``NUMBA_CACHE_DIR`` (when the user has not) to ``<base>/src-<stamp>``, where the stamp digests the
+size and modification time of every module that compiled code can depend on (:func:`source_stamp`:
+the package but ``cli``, ``pipeline``, ``gltf`` and ``meshio``, which hold no kernel and no
+constant a kernel reads); a change to any of them starts a new folder, and the folders of earlier
+stamps beside it are removed once idle for an hour. ``<base>`` is ``__pycache__/numba`` in the package
+folder when that is writable, else the first writable of ``$XDG_CACHE_HOME/bumptool/numba``,
+``~/.cache/bumptool/numba`` and ``<tempdir>/bumptool-numba-<uid>`` (a folder this user owns, mode 0700).
+numba raises at import ("no locator available") where it can write nowhere, so bumptool would not start
+without this.
+
+A ``NUMBA_CACHE_DIR`` the user sets is used as it is (and its invalidation is then theirs).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 import tempfile
+import time
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
+NO_KERNEL_PACKAGES = ("cli", "pipeline", "gltf", "meshio")
+"""Subpackages that hold no numba kernel and no constant a kernel reads: left out of the source stamp, so
+editing them does not recompile every kernel (``tests/test_numba_cache.py`` checks that they define none)."""
+STAMP_PREFIX = "src-"
 
 
 def _writable_dir(path: Path) -> bool:
@@ -63,18 +76,55 @@ def candidates() -> list[Path]:
     return out
 
 
-def configure() -> str | None:
-    """Set ``NUMBA_CACHE_DIR`` if it is unset and the package folder is read-only; return the folder used.
+def source_stamp(package_dir: Path = PACKAGE_DIR) -> str:
+    """16 hex digits of SHA-1 over (relative path, size, mtime in ns) of every ``.py`` file of the package
+    outside :data:`NO_KERNEL_PACKAGES`, in sorted order: what compiled kernels can depend on."""
+    digest = hashlib.sha1()
+    for path in sorted(package_dir.rglob("*.py")):
+        rel = path.relative_to(package_dir)
+        if rel.parts[0] in NO_KERNEL_PACKAGES:
+            continue
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        digest.update(f"{rel.as_posix()}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+    return digest.hexdigest()[:16]
 
-    Returns None when nothing was changed (already set, or the package folder
-    is writable, or no candidate is writable: numba's own rules then apply).
+
+PRUNE_AFTER_SECONDS = 3600.0
+"""A folder of another stamp is removed once it has not changed for this long (a process started before
+the sources changed may still be saving kernels into it)."""
+
+
+def _prune(base: Path, keep: str) -> None:
+    """Remove the ``src-*`` folders under ``base`` other than ``keep`` that have not changed for
+    :data:`PRUNE_AFTER_SECONDS`; best effort."""
+    now = time.time()
+    try:
+        old = [p for p in base.iterdir() if p.name.startswith(STAMP_PREFIX) and p.name != keep and p.is_dir()
+               and now - p.stat().st_mtime > PRUNE_AFTER_SECONDS]
+    except OSError:
+        return
+    for p in old:
+        shutil.rmtree(p, ignore_errors=True)
+
+
+def configure() -> str | None:
+    """Set ``NUMBA_CACHE_DIR`` to this source state's folder if it is unset; return the folder used.
+
+    Returns None when nothing was changed (already set by the user, or no candidate is writable:
+    numba's own rules then apply).
     """
-    if os.environ.get("NUMBA_CACHE_DIR") or _package_writable():
+    if os.environ.get("NUMBA_CACHE_DIR"):
         return None
-    for folder in candidates():
-        if _writable_dir(folder):
-            os.environ["NUMBA_CACHE_DIR"] = str(folder)
-            return str(folder)
+    bases = ([PACKAGE_DIR / "__pycache__" / "numba"] if _package_writable() else []) + candidates()
+    name = STAMP_PREFIX + source_stamp()
+    for base in bases:
+        if _writable_dir(base / name):
+            _prune(base, name)
+            os.environ["NUMBA_CACHE_DIR"] = str(base / name)
+            return str(base / name)
     return None
 
 

@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -96,3 +97,60 @@ def test_read_only_home_falls_back_to_the_temp_dir():
         assert list((tmp / f"bumptool-numba-{os.getuid()}").rglob("*.nbi"))
     finally:
         shutil.rmtree(base, ignore_errors=True)
+
+
+def _writable_copy(base: Path) -> Path:
+    site = base / "site"
+    shutil.copytree(Path(bumptool.__file__).parent, site / "bumptool",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return site
+
+
+def test_subpackages_left_out_of_the_stamp_define_no_kernel():
+    """The stamp may leave out cli/pipeline/gltf/meshio only because no kernel lives there (and no module
+    of theirs is imported by a kernel module)."""
+    from bumptool.numba_cache import NO_KERNEL_PACKAGES, PACKAGE_DIR
+
+    for sub in NO_KERNEL_PACKAGES:
+        for path in (PACKAGE_DIR / sub).rglob("*.py"):
+            text = path.read_text(encoding="utf-8")
+            assert "njit" not in text and "numba.jit" not in text and "vectorize" not in text, path
+    for path in PACKAGE_DIR.rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if "njit" in text:
+            for sub in NO_KERNEL_PACKAGES:
+                assert f"from bumptool.{sub}" not in text and f"import bumptool.{sub}" not in text, (path, sub)
+
+
+@pytest.mark.slow
+def test_a_change_to_another_module_of_the_kernels_recompiles_them(tmp_path):
+    """numba checks only a kernel's own file. Editing another module the kernels depend on (names.py here)
+    starts a new cache folder, so the kernel is compiled again (NUMBA_DEBUG_CACHE: saved, loaded, saved
+    again); a folder of an older stamp is removed once idle for an hour, never while fresh."""
+    site = _writable_copy(tmp_path)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "XDG_"))}
+    env.update({"PYTHONPATH": str(site), "PYTHONDONTWRITEBYTECODE": "1", "NUMBA_DEBUG_CACHE": "1"})
+
+    def run() -> str:
+        res = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600,
+                             cwd=str(tmp_path), check=False)
+        assert res.returncode == 0, res.stderr
+        return res.stdout + res.stderr
+
+    base = site / "bumptool" / "__pycache__" / "numba"
+    first = run()
+    assert "data saved to" in first and str(base) in first
+    second = run()
+    assert "data loaded from" in second and "data saved to" not in second
+    (folder_a,) = [p for p in base.iterdir() if p.name.startswith("src-")]
+    with open(site / "bumptool" / "names.py", "a", encoding="utf-8") as f:
+        f.write("\n# edited\n")
+    third = run()
+    assert "data saved to" in third, third[-2000:]
+    folders = sorted(p.name for p in base.iterdir())
+    assert len(folders) == 2 and folder_a.name in folders  # the fresh older folder is kept
+    two_hours_ago = time.time() - 7200
+    os.utime(folder_a, (two_hours_ago, two_hours_ago))
+    fourth = run()
+    assert "data loaded from" in fourth and "data saved to" not in fourth
+    assert not folder_a.exists() and len(list(base.iterdir())) == 1
