@@ -251,7 +251,7 @@ def fit_mode8(t, w, p, pos, best_pos):
         else:
             e1 = e0 - 1.0
     best = assign_mode8(t, w, e0, e1, best_pos)
-    return refine(t, w, 8, e0, e1, best, p, pos, best_pos)
+    return refine(t, w, np.int64(8), e0, e1, best, p, pos, best_pos)  # not a literal: one compile
 
 
 @numba.njit(cache=True, nogil=True)
@@ -292,7 +292,7 @@ def fit_mode6(t, w, p, pos, best_pos):
                     hi = max(hi, t[j])
             if hi < lo:
                 break
-    return refine(t, w, 6, e0, e1, best, p, pos, best_pos)
+    return refine(t, w, np.int64(6), e0, e1, best, p, pos, best_pos)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -346,28 +346,27 @@ def _write_block(out, at, e0, e1, mode, pos8, pos6):
         out[at + 2 + k] = np.uint8((bits >> np.uint64(8 * k)) & np.uint64(0xFF))
 
 
-@numba.njit(cache=True, parallel=True)
-def encode_bc4_blocks(v, p):
-    """BC4 blocks of ``v`` (H, W) float32 in [0, 1], H and W multiples of 4; returns uint8[(H/4)*(W/4)*8].
+@numba.njit(cache=True, nogil=True)
+def encode_bc4_rows(v, p, out, r0, r1):
+    """BC4 blocks of block rows ``[r0, r1)`` of ``v`` (H, W) float32 in [0, 1], H and W multiples of 4, into
+    ``out`` uint8[(H/4)*(W/4)*8] (block (r, c) at byte (r*(W/4)+c)*8). A nogil row kernel
+    (:func:`bumptool.row_bands.run_bands` runs the bands on threads).
 
     Each block is fitted on its own with unit weights; BC5 for two-channel data that is not a normal is two of
     these, one per channel (:func:`bumptool.gpu.blocks.encode_bc5`, ``metric="channel"``).
     """
-    by = v.shape[0] // 4
     bx = v.shape[1] // 4
-    out = np.empty(by * bx * 8, dtype=np.uint8)
-    for r in numba.prange(by):
-        t = np.empty(16)
-        w = np.ones(16)
-        scratch = np.empty(16, dtype=np.int32)
-        pos8 = np.empty(16, dtype=np.int32)
-        pos6 = np.empty(16, dtype=np.int32)
+    t = np.empty(16)
+    w = np.ones(16)
+    scratch = np.empty(16, dtype=np.int32)
+    pos8 = np.empty(16, dtype=np.int32)
+    pos6 = np.empty(16, dtype=np.int32)
+    for r in range(r0, r1):
         for c in range(bx):
             for j in range(16):
                 t[j] = v[4 * r + j // 4, 4 * c + j % 4] * 255.0
             _, e0, e1, mode = fit_block(t, w, p, scratch, pos8, pos6)
             _write_block(out, (r * bx + c) * 8, e0, e1, mode, pos8, pos6)
-    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -438,20 +437,18 @@ def fit_bc5_angle(x, y, p, st, ip, out, at):
     return cost
 
 
-@numba.njit(cache=True, parallel=True)
-def encode_bc5_angle_blocks(x, y, p):
-    """BC5 blocks of normals' ``x``, ``y`` (H, W) float32 in [-1, 1], H and W multiples of 4, for the angle."""
-    by = x.shape[0] // 4
+@numba.njit(cache=True, nogil=True)
+def encode_bc5_angle_rows(x, y, p, out, r0, r1):
+    """BC5 blocks of block rows ``[r0, r1)`` of normals' ``x``, ``y`` (H, W) float32 in [-1, 1], H and W
+    multiples of 4, fitted for the angle, into ``out`` uint8[(H/4)*(W/4)*16]. A nogil row kernel."""
     bx = x.shape[1] // 4
-    out = np.empty(by * bx * 16, dtype=np.uint8)
-    for r in numba.prange(by):
-        st = np.empty((10, 16))
-        ip = np.empty((7, 16), dtype=np.int32)
-        bxv = np.empty(16)
-        byv = np.empty(16)
+    st = np.empty((10, 16))
+    ip = np.empty((7, 16), dtype=np.int32)
+    bxv = np.empty(16)
+    byv = np.empty(16)
+    for r in range(r0, r1):
         for c in range(bx):
             for j in range(16):
                 bxv[j] = x[4 * r + j // 4, 4 * c + j % 4]
                 byv[j] = y[4 * r + j // 4, 4 * c + j % 4]
             fit_bc5_angle(bxv, byv, p, st, ip, out, (r * bx + c) * 16)
-    return out

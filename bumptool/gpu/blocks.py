@@ -41,6 +41,21 @@ _BC7_SETTINGS = {"fast": (0, 16), "balanced": (1, 64), "max": (4, 64)}
 """quality -> (bc7enc uber level, max partitions)."""
 
 
+BAND_BLOCK_ROWS = 4
+"""Block rows per band of the row kernels (16 texel rows)."""
+
+
+def _bc4_blocks(v: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """uint8 BC4 blocks of a padded (H, W) float32 plane in [0, 1], the bands on numba's threads."""
+    from bumptool.gpu import _bc_kernels
+    from bumptool.row_bands import run_bands
+
+    out = np.empty(v.shape[0] // 4 * (v.shape[1] // 4) * 8, np.uint8)
+    run_bands(_bc_kernels.encode_bc4_rows, (np.ascontiguousarray(v), level, out), v.shape[0] // 4,
+              chunk=BAND_BLOCK_ROWS)
+    return out
+
+
 def encode_bc4(values: np.ndarray, *, quality: str = "balanced") -> bytes:
     """BC4 (one UNORM channel) blocks of ``values``: (H, W) float in [0, 1], any H, W >= 1.
 
@@ -50,9 +65,7 @@ def encode_bc4(values: np.ndarray, *, quality: str = "balanced") -> bytes:
     """
     _check_quality(quality)
     v = _as_float(values, "bc4 values", ndim=2, lo=0.0, hi=1.0)
-    from bumptool.gpu import _bc_kernels
-
-    return _bc_kernels.encode_bc4_blocks(_pad4(v), _effort(quality)).tobytes()
+    return _bc4_blocks(_pad4(v), _effort(quality)).tobytes()
 
 
 def encode_bc5(xy: np.ndarray, *, quality: str = "balanced", metric: str = "angle") -> bytes:
@@ -75,11 +88,15 @@ def encode_bc5(xy: np.ndarray, *, quality: str = "balanced", metric: str = "angl
     padded = _pad4(v)
     level = _effort(quality)
     if metric == "angle":
-        out = _bc_kernels.encode_bc5_angle_blocks(np.ascontiguousarray(padded[..., 0]),
-                                                  np.ascontiguousarray(padded[..., 1]), level)
+        from bumptool.row_bands import run_bands
+
+        out = np.empty(padded.shape[0] // 4 * (padded.shape[1] // 4) * 16, np.uint8)
+        run_bands(_bc_kernels.encode_bc5_angle_rows, (np.ascontiguousarray(padded[..., 0]),
+                                                       np.ascontiguousarray(padded[..., 1]), level, out),
+                  padded.shape[0] // 4, chunk=BAND_BLOCK_ROWS)
     else:
         unorm = padded * np.float32(0.5) + np.float32(0.5)
-        x, y = (_bc_kernels.encode_bc4_blocks(np.ascontiguousarray(unorm[..., k]), level) for k in (0, 1))
+        x, y = (_bc4_blocks(np.ascontiguousarray(unorm[..., k]), level) for k in (0, 1))
         out = np.stack([x.reshape(-1, 8), y.reshape(-1, 8)], axis=1)  # per block: X's BC4 block, then Y's
     return out.tobytes()
 
