@@ -59,6 +59,16 @@ def encode_normals(normals: np.ndarray, *, convention: str = "opengl") -> np.nda
     return rgb
 
 
+def vector_lengths(v: np.ndarray) -> np.ndarray:
+    """Euclidean lengths of (..., 3) vectors, shape (...), in v's float dtype: sqrt((x² + y²) + z²).
+
+    The same bits as ``np.linalg.norm(v, axis=-1)`` (the same sums in the same order) at a tenth of its
+    time on images, whose strided reduction over a last axis of 3 is slow.
+    """
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.sqrt(x * x + y * y + z * z)
+
+
 def decode_normals(rgb: np.ndarray, *, convention: str = "opengl", normalize: bool = True) -> np.ndarray:
     """Map RGB in [0, 1] (..., >=3) to OpenGL tangent-space normals: n = rgb * 2 - 1.
 
@@ -69,7 +79,7 @@ def decode_normals(rgb: np.ndarray, *, convention: str = "opengl", normalize: bo
     if check_convention(convention) == "directx":
         n[..., 1] = -n[..., 1]
     if normalize:
-        length = np.linalg.norm(n, axis=-1, keepdims=True)
+        length = vector_lengths(n)[..., None]
         flat = length[..., 0] < 1e-12
         n = n / np.where(length < 1e-12, 1.0, length)
         n[flat] = (0.0, 0.0, 1.0)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bumptool.conventions import decode_normals
+from bumptool.conventions import decode_normals, vector_lengths
 
 CONVENTION_MIN_SCORE = 0.2
 """Below this curl score the convention is reported as 'unknown'."""
@@ -75,7 +75,7 @@ def looks_like_normal_map(pixels: np.ndarray) -> bool:
     n = np.asarray(px[::step, ::step, :3], dtype=np.float32) * 2.0 - 1.0
     if not np.all(np.isfinite(n)):
         return False
-    length = np.linalg.norm(n, axis=-1)
+    length = vector_lengths(n)
     return bool(np.median(np.abs(length - 1.0)) < 0.05 and np.mean(n[..., 2] > 0) > 0.9)
 
 
@@ -84,7 +84,7 @@ def non_unit_share(rgb: np.ndarray, *, tolerance: float) -> float:
     bad = 0
     for r0, r1 in _blocks(rgb.shape[0]):
         n = np.asarray(rgb[r0:r1, :, :3], dtype=np.float32) * 2.0 - 1.0
-        bad += int(np.count_nonzero(np.abs(np.linalg.norm(n, axis=-1) - 1.0) > tolerance))
+        bad += int(np.count_nonzero(np.abs(vector_lengths(n) - 1.0) > tolerance))
     return bad / float(rgb.shape[0] * rgb.shape[1])
 
 

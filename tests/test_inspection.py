@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from bumptool.conventions import decode_normals, encode_normals
 from bumptool.heightfield import height_to_normal
@@ -144,3 +147,18 @@ def test_compare_with_height_ignores_nan_texels():
     rgb[3, 3, 0] = np.nan
     r = compare_with_height(rgb, h, depth=0.05)
     assert all(np.isfinite(r[k]) and r[k] < 0.01 for k in ("mean_deg", "p95_deg", "max_deg")), r
+
+
+@settings(max_examples=80, deadline=None)
+@given(arrays(dtype=st.sampled_from([np.float32, np.float64]), shape=st.tuples(st.integers(1, 5), st.integers(1, 5),
+                                                                             st.just(3)),
+              elements=st.floats(allow_nan=True, allow_infinity=True, width=32)))
+def test_vector_lengths_are_the_bits_of_numpy_norm(v):
+    """conventions.vector_lengths (used on whole images) gives exactly np.linalg.norm(v, axis=-1), NaN, inf,
+    huge and subnormal components included, in float32 and float64."""
+    from bumptool.conventions import vector_lengths
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        got, ref = vector_lengths(v), np.linalg.norm(v, axis=-1)
+    assert got.dtype == ref.dtype
+    np.testing.assert_array_equal(got, ref)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from bumptool.conventions import vector_lengths
 from bumptool.names import NORMAL_CONVENTIONS
 
 UNIT_TOLERANCE_8BIT = 0.02
@@ -64,7 +65,7 @@ def inspect_gpu_file(path: str | os.PathLike) -> dict[str, Any]:
                 bad = (px[..., :2] * 2 - 1) ** 2
                 share = float(np.mean(bad.sum(-1) > 1.0 + UNIT_TOLERANCE_8BIT))
             else:
-                share = float(np.mean(np.abs(np.linalg.norm(n, axis=-1) - 1.0) > UNIT_TOLERANCE_8BIT))
+                share = float(np.mean(np.abs(vector_lengths(n) - 1.0) > UNIT_TOLERANCE_8BIT))
             ref, r = renormalise(means[k])
             unit, _ = renormalise(n)
             deg = np.degrees(np.arccos(np.clip((unit * ref).sum(-1), -1.0, 1.0)))
