@@ -116,6 +116,14 @@ def error_mode6(t, w, e0, e1):
 
 
 @numba.njit(cache=True, nogil=True)
+def _copy16(dst, src):
+    """dst[j] = src[j] for the 16 texels of a block (an explicit loop: slice assignment makes numba compile
+    its general setitem, about a second of the first run)."""
+    for j in range(16):
+        dst[j] = src[j]
+
+
+@numba.njit(cache=True, nogil=True)
 def _least_squares(t, w, pos, n_steps):
     """Weighted least-squares endpoints (lo, hi) for texels at palette fractions pos/n_steps (pos <= n_steps).
 
@@ -200,7 +208,7 @@ def refine(t, w, mode, e0, e1, best, p, pos, best_pos):
         best = err
         e0 = c0
         e1 = c1
-        best_pos[:] = pos
+        _copy16(best_pos, pos)
     radius = p[1] if best > p[6] else 0
     moved = False
     rounds = 0
@@ -283,7 +291,7 @@ def fit_mode6(t, w, p, pos, best_pos):
                 best = err
                 e0 = c0
                 e1 = c1
-                best_pos[:] = pos
+                _copy16(best_pos, pos)
             lo = 256.0
             hi = -1.0
             for j in range(16):
@@ -426,9 +434,9 @@ def fit_bc5_angle(x, y, p, st, ip, out, at):
                     x0, x1, xm = e0, e1, mode
                 else:
                     y0, y1, ym = e0, e1, mode
-                ip[1 + 2 * s][:] = q8
-                ip[2 + 2 * s][:] = q6
-                d[:] = d2
+                _copy16(ip[1 + 2 * s], q8)
+                _copy16(ip[2 + 2 * s], q6)
+                _copy16(d, d2)
                 changed = True
         if not changed:
             break
