@@ -1,27 +1,27 @@
 """numba kernels of the cone-map bake (:mod:`bumptool.cone`): an exact 2-D Euclidean distance transform,
 the far bound per depth level, and the exact near-disc search. Contiguous arrays and scalars in, outputs
-allocated by the caller. Depths are in texels (z = D * S * W); distances in texels."""
+allocated by the caller. Depths are in texels (z = D * S * W); distances in texels.
+
+Each is a ``nogil`` kernel over a range of rows (or columns) ``[i0, i1)`` that
+:func:`bumptool.row_bands.run_bands` runs on threads, every row on its own, so the results do not depend
+on the thread count (``parallel=True`` kernels compile their bodies twice; see :mod:`bumptool.row_bands`)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 _INF = 1e30
 
 
-@njit(cache=True, parallel=True)
-def edt_squared(mask, wrap, out):
-    """Squared Euclidean distance (texels²) from every texel to the nearest True texel of ``mask`` (H, W).
-
-    Exact (Felzenszwalb and Huttenlocher's separable lower envelope of parabolas). ``wrap``: the image
-    tiles (distances to the nearest periodic copy); else only texels inside count. No True texel: 1e30.
-    """
-    h, w = mask.shape
-    g = np.empty((h, w), np.float64)
-    for j in prange(w):  # column pass: 1-D distance along rows, two sweeps (cyclic when wrapping)
+@njit(cache=True, nogil=True)
+def edt_columns(mask, wrap, g, j0, j1):
+    """The column pass of :func:`bumptool.cone.edt_squared` for columns ``[j0, j1)``: ``g[i, j]`` = the 1-D
+    distance (texels) from row i to the nearest True of column j (cyclic when ``wrap``), 1e30 if none."""
+    h = mask.shape[0]
+    for j in range(j0, j1):  # two sweeps (cyclic when wrapping)
         last = -1
         for i in range(h):
             if mask[i, j]:
@@ -49,12 +49,19 @@ def edt_squared(mask, wrap, out):
                     if mask[i, j]:
                         break
                     g[i, j] = min(g[i, j], first + h - i)
+
+
+@njit(cache=True, nogil=True)
+def edt_rows(g, wrap, out, i0, i1):
+    """The row pass for rows ``[i0, i1)``: ``out[i, x]`` = min over q of (x - q)² + g(i, q)², the lower
+    envelope of parabolas (Felzenszwalb and Huttenlocher), over three periods when ``wrap``."""
+    w = g.shape[1]
     reps = 3 if wrap else 1
     n = w * reps
-    for i in prange(h):  # row pass: lower envelope of the parabolas (x - q)² + g(q)² over q
-        v = np.empty(n, np.int64)
-        z = np.empty(n + 1, np.float64)
-        f = np.empty(n, np.float64)
+    v = np.empty(n, np.int64)
+    z = np.empty(n + 1, np.float64)
+    f = np.empty(n, np.float64)
+    for i in range(i0, i1):
         k = -1
         for qq in range(n):
             q = qq - (w if wrap else 0)
@@ -92,17 +99,18 @@ def edt_squared(mask, wrap, out):
             out[i, x] = (x - p) * (x - p) + f[v[kk]]
 
 
-@njit(cache=True, parallel=True)
-def far_update(z, dist2, block, level_min, radius, s_far):
+@njit(cache=True, nogil=True)
+def far_update(z, dist2, block, level_min, radius, s_far, i0, i1):
     """s_far = max(s_far, (z - level_min) / max(d, radius)) where z > level_min.
 
     The bound on (z_p - z_q) / |p - q| over the level's texels q at least ``radius`` away: each is at
     least d away and no shallower than the level's shallowest. ``dist2`` is the squared distance in
     blocks of ``block``² texels (block 1: texels) from p's block to the nearest block holding the level;
-    d = block·sqrt(dist2) - (block - 1)·sqrt(2) <= |p - q| for any two texels of those blocks."""
-    h, w = z.shape
+    d = block·sqrt(dist2) - (block - 1)·sqrt(2) <= |p - q| for any two texels of those blocks. Rows
+    ``[i0, i1)``."""
+    w = z.shape[1]
     slack = (block - 1) * math.sqrt(2.0)
-    for i in prange(h):
+    for i in range(i0, i1):
         for j in range(w):
             dz = z[i, j] - level_min
             if dz > 0.0:
@@ -112,8 +120,8 @@ def far_update(z, dist2, block, level_min, radius, s_far):
                     s_far[i, j] = s
 
 
-@njit(cache=True, parallel=True)
-def near_search(zpad, pad, dirs, radius, s_cons, s_relax):
+@njit(cache=True, nogil=True)
+def near_search(zpad, pad, dirs, radius, s_cons, s_relax, i0, i1):
     """Exact slopes over every texel q with |q - p| < ``radius``, walked along primitive lattice rays.
 
     ``zpad`` is the depth (H + 2·pad, W + 2·pad) padded by ``pad`` >= radius texels: wrapped copies, or NaN
@@ -121,11 +129,11 @@ def near_search(zpad, pad, dirs, radius, s_cons, s_relax):
     primitive (a, b), j = 1, 2, ...), the slope is g = (z_p - z_q) / |q - p|. ``s_cons`` = the largest g
     (the conservative cone's 1 / ratio); ``s_relax`` = the largest g that is not a record low of its ray
     (g > min of the g before it on the same ray): the ray from the top down the cone's edge may be under
-    the surface next to the apex, but once out it stays out. Outputs (H, W).
+    the surface next to the apex, but once out it stays out. Outputs (H, W), rows ``[i0, i1)``.
     """
-    h, w = s_cons.shape
+    w = s_cons.shape[1]
     nd = dirs.shape[0]
-    for i in prange(h):
+    for i in range(i0, i1):
         for jx in range(w):
             zp = zpad[i + pad, jx + pad]
             sc = 0.0

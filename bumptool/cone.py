@@ -130,6 +130,7 @@ def cone_slopes(height_or_depth: np.ndarray, *, depth: float, edges: str = "wrap
     Inputs as :func:`cone_map`. Both come from one bake (the near disc and the levels are shared).
     """
     from bumptool import _cone_kernels as k
+    from bumptool.row_bands import run_bands
 
     field = np.asarray(height_or_depth, np.float64)
     _check(field, depth, edges, levels, radius, DEFAULT_MAX_RATIO)
@@ -143,7 +144,7 @@ def cone_slopes(height_or_depth: np.ndarray, *, depth: float, edges: str = "wrap
         zpad = np.pad(z, pad, mode="wrap")
     else:
         zpad = np.pad(z, pad, mode="constant", constant_values=np.nan)
-    k.near_search(zpad, pad, _primitive_dirs(radius), float(radius), s_cons, s_relax)
+    run_bands(k.near_search, (zpad, pad, _primitive_dirs(radius), float(radius), s_cons, s_relax), z.shape[0])
     del zpad
     s_far = np.zeros_like(z)
     idx = _levels(z, levels)
@@ -158,9 +159,22 @@ def cone_slopes(height_or_depth: np.ndarray, *, depth: float, edges: str = "wrap
         zmin = float(z[mask].min())
         if not zmin < zmax:  # nothing deeper than this level: it constrains no texel
             continue
-        k.edt_squared(_block_any(mask, block, coarse), wrap, dist2)
-        k.far_update(z, dist2, block, float(zmin), float(radius), s_far)
+        edt_squared(_block_any(mask, block, coarse), wrap, dist2)
+        run_bands(k.far_update, (z, dist2, block, float(zmin), float(radius), s_far), z.shape[0])
     return np.maximum(s_cons, s_far), np.maximum(s_relax, s_far)
+
+
+def edt_squared(mask: np.ndarray, wrap: bool, out: np.ndarray) -> None:
+    """Squared Euclidean distance (texels²) from every texel to the nearest True texel of ``mask`` (H, W)
+    bool, into ``out`` (H, W) float64: exact (Felzenszwalb and Huttenlocher's separable lower envelope of
+    parabolas). ``wrap``: the image tiles (distances to the nearest periodic copy); else only texels inside
+    count. No True texel: 1e30."""
+    from bumptool import _cone_kernels as k
+    from bumptool.row_bands import run_bands
+
+    g = np.empty(mask.shape, np.float64)
+    run_bands(k.edt_columns, (mask, bool(wrap), g), mask.shape[1])
+    run_bands(k.edt_rows, (g, bool(wrap), out), mask.shape[0])
 
 
 def _ratio(s: np.ndarray, max_ratio: float) -> np.ndarray:
