@@ -44,7 +44,7 @@ test-py310:
 
 demo: $(STAMP)
 	$(PY) -m bumptool build samples/scene.toml -o out
-	@echo "previews: out/previews/<material>/<technique>.png (contact sheets: out/previews/*/sheet.png); report: out/build-report.json"
+	@echo "previews: out/previews/<material>/<technique>.png (contact sheets: out/previews/*/sheet.png); GPU textures: out/textures/*.bc5.ktx2|dds; report: out/build-report.json"
 
 bench: setup
 	$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[bench]'

@@ -265,3 +265,8 @@ def test_sample_scene_uses_everything_and_validates(tmp_path):
     assert steps["gltf:crate"]["results"]["tangents"] == "none"
     for glb in sorted((tmp_path / "out/meshes").glob("*.glb")):
         assert_valid_gltf(glb)
+    from bumptool.gpu.decode import read_gpu_file
+
+    for name in ("bricks_normal.bc5.ktx2", "bricks_normal.bc5.dds"):  # the sample ships GPU textures too
+        tex = read_gpu_file(tmp_path / "out" / "textures" / name)
+        assert (tex.fmt, tex.width, len(tex.levels)) == ("bc5", 512, 10), name
