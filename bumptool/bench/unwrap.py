@@ -32,6 +32,10 @@ Two kinds of rows, both measured in the same run:
     NaN for every UV, in about 3 s. A time against that is a time against a failure, so the bumptool
     row there has no ``ratio``; it shows that bumptool (which divides by
     :func:`bumptool.unwrap.model_scale` first) unwraps the millimetre asset.
+  - **1 m across, all different** (series "many primitives, 1 m, all different, whole process"): the
+    same spheres, each with its vertices moved radially by up to 2 % (seeded per sphere), so none
+    repeats another and every one is charted: what bumptool's charting costs without the reuse of
+    repeated geometry (no goal; it is there so the reuse is not mistaken for a faster charting).
 
   Both sides' outputs are measured, not assumed. Script rows: ``charts`` (connected UV pieces of
   the OBJ it wrote, corners of one position and UV joined: each is one of xatlas's charts; 7231 at 1 m,
@@ -269,9 +273,11 @@ def _whole_process_rows(meshes: dict, quick: bool, progress) -> list[dict]:
     return rows
 
 
-def many_primitives_scene(primitives: int, sphere_sections: int, *, across: float = 0.007):
+def many_primitives_scene(primitives: int, sphere_sections: int, *, across: float = 0.007, distinct: bool = False):
     """A trimesh Scene of ``primitives`` UV spheres (one mesh and primitive each, no UVs) on a grid
-    ``across`` model units wide (metres: 7 mm), each of about 2 * sphere_sections^2 triangles."""
+    ``across`` model units wide (metres: 7 mm), each of about 2 * sphere_sections^2 triangles. With
+    ``distinct``, sphere k's vertices are moved radially by a factor in [1, 1.02) (seed k), so no sphere
+    repeats another's geometry."""
     import trimesh
 
     side = int(np.ceil(np.sqrt(primitives)))
@@ -279,6 +285,9 @@ def many_primitives_scene(primitives: int, sphere_sections: int, *, across: floa
     scene = trimesh.Scene()
     for k in range(primitives):
         sphere = trimesh.creation.uv_sphere(radius=1.0, count=[sphere_sections, sphere_sections])
+        if distinct:
+            bump = 1.0 + 0.02 * np.random.default_rng(k).random((len(sphere.vertices), 1))
+            sphere.vertices = np.asarray(sphere.vertices) * bump
         sphere.apply_scale(0.4 * pitch)  # made at radius 1: trimesh drops sub-1e-8 faces at creation
         sphere.apply_translation(((k % side) * pitch, (k // side) * pitch, 0.0))
         scene.add_geometry(sphere, geom_name=f"sphere{k}")
@@ -306,6 +315,9 @@ def _glb_layout(path: Path) -> dict:
 
 MANY_PRIMITIVE_SIZES = {"1 m": 1.0, "7 mm": 0.007}
 """Across (model units, metres) of the many-primitive asset per row series: the judged one first."""
+MANY_PRIMITIVE_CASES = [(label, across, False) for label, across in MANY_PRIMITIVE_SIZES.items()] + [
+    ("1 m, all different", 1.0, True)]
+"""(series label, across, distinct spheres) of the many-primitive rows; only the first is judged."""
 MANY_PRIMITIVES_GOAL = 0.5
 """Issue 22: bumptool's time at most this share of the plain script's, where the script makes an atlas."""
 
@@ -358,8 +370,8 @@ def _many_primitives_rows(quick: bool, progress) -> list[dict]:
         tmp = Path(tmp)
         script = tmp / "plain_xatlas.py"
         script.write_text(PLAIN_SCRIPT, encoding="utf-8")
-        for label, across in MANY_PRIMITIVE_SIZES.items():
-            scene = many_primitives_scene(primitives, sections, across=across)
+        for n_case, (label, across, distinct) in enumerate(MANY_PRIMITIVE_CASES):
+            scene = many_primitives_scene(primitives, sections, across=across, distinct=distinct)
             triangles = int(sum(len(g.faces) for g in scene.geometry.values()))
             src = tmp / "spheres.glb"
             src.write_bytes(scene.export(file_type="glb"))
@@ -381,7 +393,7 @@ def _many_primitives_rows(quick: bool, progress) -> list[dict]:
                       "peer_seconds": best["plain"], "repeats": repeats}
             rows.append({"series": series, "setting": "plain xatlas.parametrize script (merged mesh)",
                          "seconds": best["plain"], "ratio": 1.0 if peer["made_atlas"] else None, **peer, **common})
-            judged = peer["made_atlas"] and across == next(iter(MANY_PRIMITIVE_SIZES.values()))
+            judged = peer["made_atlas"] and n_case == 0
             rows.append({"series": series, "setting": "bumptool unwrap (every primitive its own square)",
                          "seconds": best["bumptool"],
                          "ratio": best["bumptool"] / best["plain"] if peer["made_atlas"] else None,
